@@ -1,0 +1,31 @@
+"""pursuit_physics: a 2D robot pursuit-evasion simulator with rigid-body physics and tabular learning."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+import gymnasium as _gym
+
+from .constants import Action, Heading
+from .env import PursuitEvasionEnv, SingleAgentEnv
+from .maps import Map, MapError, bundled_maps, load_map
+
+try:
+    __version__ = version("pursuit_physics")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = [
+    "Action",
+    "Heading",
+    "Map",
+    "MapError",
+    "PursuitEvasionEnv",
+    "SingleAgentEnv",
+    "__version__",
+    "bundled_maps",
+    "load_map",
+]
+
+for _role in ("Pursuer", "Evader"):
+    _id = f"pursuit_physics/{_role}-v0"
+    if _id not in _gym.registry:
+        _gym.register(id=_id, entry_point="pursuit_physics.env.single:SingleAgentEnv", kwargs={"role": _role.lower()})

@@ -1,0 +1,92 @@
+"""Constants and enums of the game, in one place (as MiniGrid's ``core/constants.py``).
+
+Every number here is a fact of the paper "Reinforcement Learning in
+Pursuit-Evasion Games" unless its comment says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+import numpy as np
+
+AGENTS: tuple[str, str] = ("pursuer", "evader")
+"""Agent names, in the order of every ``(..., 2, ...)`` axis of the batched arrays."""
+
+PURSUER = 0
+EVADER = 1
+
+
+class Action(IntEnum):
+    """The paper's six actions, in the paper's order."""
+
+    STOP = 0
+    FORWARD = 1
+    TURN_LEFT = 2
+    TURN_RIGHT = 3
+    MOVE_TURN_LEFT = 4
+    MOVE_TURN_RIGHT = 5
+
+
+class Heading(IntEnum):
+    """The four heading bins; heading 0 points along +x, angles grow counter-clockwise."""
+
+    EAST = 0
+    NORTH = 1
+    WEST = 2
+    SOUTH = 3
+
+
+N_ACTIONS = len(Action)
+N_HEADINGS = len(Heading)
+
+ACTION_COMPONENTS = np.array(
+    [
+        # (linear, angular): linear 1 = one cell per action, angular 1 = a quarter turn (left)
+        (0.0, 0.0),  # stop
+        (1.0, 0.0),  # forward
+        (0.0, 1.0),  # turn left
+        (0.0, -1.0),  # turn right
+        (1.0, 1.0),  # move and turn left
+        (1.0, -1.0),  # move and turn right
+    ],
+    dtype=np.float64,
+)
+"""Linear and angular component of each action, indexed by :class:`Action`."""
+
+QUARTER_TURN = math.pi / 2
+
+# Sensor (paper: range 5, 180-degree field of view, binary reading).
+SENSOR_RANGE = 5.0
+SENSOR_FOV = math.pi
+SENSED = 0
+"""Binary sensor value when the other robot is sensed (the paper's convention)."""
+NOT_SENSED = 1
+"""Binary sensor value when the other robot is not sensed."""
+RANGE_BINS = 5
+"""Distance bins of the ``range`` sensor (the paper's first try)."""
+
+# Rewards per step, (pursuer, evader).
+REWARD_STEP = (-1.0, 1.0)
+"""Every step without capture."""
+REWARD_SENSED = (2.0, -2.0)
+"""Added when the agent's own sensor sees the other robot (and no capture)."""
+REWARD_CAPTURE = (100.0, -100.0)
+"""The capture step's reward, replacing the two above."""
+
+# Episode (public code: capture at centre distance <= 1.5 cells, at most 999 steps).
+CAPTURE_DISTANCE = 1.5
+MAX_STEPS = 999
+
+# Learning (paper: lr 0.01, discount 0.9, 100,000 episodes).
+LEARNING_RATE = 0.01
+DISCOUNT = 0.9
+EPISODES = 100_000
+
+# Physics defaults (ours: the paper has no physics).
+ROBOT_RADIUS = 0.3
+WALL_RADIUS = 0.1
+"""Half-thickness of the walls' collision shapes around their segments, in cells."""
+SUBSTEPS = 10
+DEFAULT_MAP = "paper"

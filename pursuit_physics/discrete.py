@@ -1,0 +1,140 @@
+"""The discrete abstraction: continuous poses to the paper's cells, heading bins and sensor readings.
+
+All functions are vectorized over any leading axes (K games, 2 agents).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constants import (
+    N_HEADINGS,
+    NOT_SENSED,
+    QUARTER_TURN,
+    RANGE_BINS,
+    SENSED,
+    SENSOR_FOV,
+    SENSOR_RANGE,
+)
+
+__all__ = ["SENSOR_MODELS", "Sensor", "cells", "heading_bins", "in_view", "observe"]
+
+SENSOR_MODELS = ("binary", "range")
+
+
+def cells(xy: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Grid cell ``(i, j)`` of each position: the floor, clipped into the grid."""
+    xy = np.asarray(xy, dtype=np.float64)
+    out = np.floor(xy).astype(np.int64)
+    out[..., 0] = np.clip(out[..., 0], 0, width - 1)
+    out[..., 1] = np.clip(out[..., 1], 0, height - 1)
+    return out
+
+
+def heading_bins(theta: np.ndarray) -> np.ndarray:
+    """Heading bin (0 = +x, 1 = +y, 2 = -x, 3 = -y) nearest to each angle in radians."""
+    return np.rint(np.asarray(theta, dtype=np.float64) / QUARTER_TURN).astype(np.int64) % N_HEADINGS
+
+
+def in_view(
+    poses: np.ndarray, sensor_range: float = SENSOR_RANGE, fov: float = SENSOR_FOV
+) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each robot sees the other's centre, ignoring walls, and the distance between them.
+
+    Args:
+        poses: ``(..., 2, 3)`` poses of the two robots of each game.
+
+    Returns:
+        ``(seen, distance)``: ``seen`` of shape ``(..., 2)`` (agent axis: the observer),
+        ``distance`` of shape ``(...)``.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    rel = poses[..., ::-1, :2] - poses[..., :2]  # from each robot to the other
+    distance = np.hypot(rel[..., 0, 0], rel[..., 0, 1])
+    theta = poses[..., 2]
+    # Inside the field of view: the angle to the other robot is within fov/2 of the heading.
+    along = rel[..., 0] * np.cos(theta) + rel[..., 1] * np.sin(theta)
+    half = fov / 2
+    if math.isclose(half, math.pi / 2):
+        inside = along >= 0.0
+    else:
+        inside = along >= np.cos(half) * distance[..., None]
+    seen = inside & (distance[..., None] <= sensor_range)
+    return seen, distance
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A front sensor model.
+
+    Attributes:
+        model: ``"binary"`` (the paper's: ``0`` sensed, ``1`` not sensed) or ``"range"``
+            (the paper's first try: the distance in ``RANGE_BINS`` bins when sensed,
+            ``RANGE_BINS`` when not sensed).
+        occlusion: walls block sight (cast against the physics' wall shapes).
+        sensor_range: how far the sensor sees, in cells.
+        fov: field of view in radians, centred on the heading.
+    """
+
+    model: str = "binary"
+    occlusion: bool = False
+    sensor_range: float = SENSOR_RANGE
+    fov: float = SENSOR_FOV
+
+    def __post_init__(self) -> None:
+        if self.model not in SENSOR_MODELS:
+            raise ValueError(f"sensor must be one of {SENSOR_MODELS}, got {self.model!r}")
+        if not self.sensor_range > 0:
+            raise ValueError(f"sensor_range must be positive, got {self.sensor_range}")
+        if not 0 < self.fov <= 2 * math.pi:
+            raise ValueError(f"fov must be in (0, 2*pi], got {self.fov}")
+
+    @property
+    def n_values(self) -> int:
+        """Number of distinct readings (the ``z`` dimension of the state)."""
+        return 2 if self.model == "binary" else RANGE_BINS + 1
+
+    @property
+    def not_sensed(self) -> int:
+        """The reading meaning "the other robot is not sensed"."""
+        return NOT_SENSED if self.model == "binary" else RANGE_BINS
+
+    def sensed(
+        self,
+        poses: np.ndarray,
+        line_of_sight: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(sensed, distance)`` for ``(K, 2, 3)`` poses: ``sensed`` is ``(K, 2)`` bool.
+
+        ``line_of_sight(games, agents)`` answers the occlusion test for the candidates
+        in view (see :meth:`pursuit_physics.world.World.line_of_sight`); it is
+        required when ``occlusion`` is on.
+        """
+        seen, distance = in_view(poses, self.sensor_range, self.fov)
+        if self.occlusion:
+            if line_of_sight is None:
+                raise ValueError("an occluding sensor needs a line_of_sight test")
+            games, agents = np.nonzero(seen)
+            if len(games):
+                seen[games, agents] = line_of_sight(games, agents)
+        return seen, distance
+
+    def readings(self, sensed: np.ndarray, distance: np.ndarray) -> np.ndarray:
+        """Sensor values ``z`` for the ``sensed`` flags ``(K, 2)`` and distances ``(K,)``."""
+        if self.model == "binary":
+            return np.where(sensed, SENSED, NOT_SENSED).astype(np.int64)
+        bins = np.minimum((distance / self.sensor_range * RANGE_BINS).astype(np.int64), RANGE_BINS - 1)
+        return np.where(sensed, bins[..., None], RANGE_BINS).astype(np.int64)
+
+
+def observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Discrete observations ``(..., 2, 4)`` of ``(x, y, heading, z)`` from poses and sensor values."""
+    out = np.empty(np.shape(z) + (4,), dtype=np.int64)
+    out[..., :2] = cells(poses[..., :2], width, height)
+    out[..., 2] = heading_bins(poses[..., 2])
+    out[..., 3] = z
+    return out

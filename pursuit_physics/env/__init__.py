@@ -1,0 +1,7 @@
+"""Environments: the PettingZoo ParallelEnv, single-agent Gymnasium wrappers and the batched game core."""
+
+from .core import Game, StepResult, step_rewards
+from .parallel import PursuitEvasionEnv, resolve_map
+from .single import SingleAgentEnv, random_policy
+
+__all__ = ["Game", "PursuitEvasionEnv", "SingleAgentEnv", "StepResult", "random_policy", "resolve_map", "step_rewards"]

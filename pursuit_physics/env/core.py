@@ -1,0 +1,164 @@
+"""The rules of the game over K batched games: spawning, sensing, rewards, capture, truncation.
+
+This is the one implementation of the game's rules. The PettingZoo env (K = 1),
+the Gymnasium wrappers, the vector env and the trainers all step a :class:`Game`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import (
+    CAPTURE_DISTANCE,
+    MAX_STEPS,
+    N_HEADINGS,
+    QUARTER_TURN,
+    REWARD_CAPTURE,
+    REWARD_SENSED,
+    REWARD_STEP,
+    ROBOT_RADIUS,
+    SUBSTEPS,
+)
+from ..discrete import Sensor, observe
+from ..maps import Map
+from ..world import Drive, World
+
+__all__ = ["Game", "StepResult", "step_rewards"]
+
+_REWARD_STEP = np.array(REWARD_STEP)
+_REWARD_SENSED = np.array(REWARD_SENSED)
+_REWARD_CAPTURE = np.array(REWARD_CAPTURE)
+
+
+def step_rewards(sensed: np.ndarray, captured: np.ndarray) -> np.ndarray:
+    """Per-step rewards ``(K, 2)`` (pursuer, evader) from each agent's own sensor and capture.
+
+    No capture: pursuer -1, evader +1, plus +2 / -2 for an agent whose own sensor
+    sees the other robot. Capture: +100 / -100 instead.
+    """
+    sensed = np.asarray(sensed, dtype=bool)
+    rewards = _REWARD_STEP + np.where(sensed, _REWARD_SENSED, 0.0)
+    return np.where(np.asarray(captured, dtype=bool)[..., None], _REWARD_CAPTURE, rewards)
+
+
+@dataclass
+class StepResult:
+    """What one step of K games produced (arrays with a leading K axis)."""
+
+    obs: np.ndarray
+    """``(K, 2, 4)`` discrete observations ``(x, y, heading, z)`` per agent."""
+    rewards: np.ndarray
+    """``(K, 2)`` rewards (pursuer, evader)."""
+    captured: np.ndarray
+    """``(K,)`` the step ended in capture (termination)."""
+    truncated: np.ndarray
+    """``(K,)`` the step reached ``max_steps`` without capture."""
+    sensed: np.ndarray
+    """``(K, 2)`` each agent's sensor sees the other robot."""
+    distance: np.ndarray
+    """``(K,)`` centre distance between the two robots."""
+
+
+class Game:
+    """K independent pursuit-evasion games: a :class:`World` plus the discrete abstraction and rules.
+
+    Args:
+        game_map: the map.
+        n_games: K.
+        robot_radius: robot radius in cells.
+        substeps: physics steps per action.
+        max_steps: steps after which an episode is truncated.
+        capture_distance: capture when the centres are at most this far apart.
+        sensor: the sensor model (see :class:`~pursuit_physics.discrete.Sensor`).
+        drive: drive parameters of the robots.
+    """
+
+    def __init__(
+        self,
+        game_map: Map,
+        n_games: int = 1,
+        robot_radius: float = ROBOT_RADIUS,
+        substeps: int = SUBSTEPS,
+        max_steps: int = MAX_STEPS,
+        capture_distance: float = CAPTURE_DISTANCE,
+        sensor: Sensor | None = None,
+        drive: Drive | None = None,
+    ) -> None:
+        if not isinstance(max_steps, int | np.integer) or max_steps < 1:
+            raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+        if not capture_distance > 2 * robot_radius:
+            raise ValueError(
+                f"capture_distance must exceed the robots' diameter {2 * robot_radius:g}, got {capture_distance!r}"
+            )
+        self.map = game_map.with_clearance(robot_radius)
+        self.world = World(self.map, n_games, robot_radius, substeps, drive)
+        self.sensor = sensor or Sensor()
+        self.n_games = n_games
+        self.max_steps = int(max_steps)
+        self.capture_distance = float(capture_distance)
+        self._spawn = [np.array(self.map.spawn[a], dtype=np.float64) + 0.5 for a in ("pursuer", "evader")]
+        if not self._spawn_possible():
+            raise ValueError(
+                f"map {self.map.name}: no pursuer and evader spawn cells are more than "
+                f"capture_distance={capture_distance:g} apart"
+            )
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        """Per-agent state dimensions ``(W, H, 4, n_z)``."""
+        return (self.map.width, self.map.height, N_HEADINGS, self.sensor.n_values)
+
+    def _spawn_possible(self) -> bool:
+        p, e = self._spawn
+        for start in range(0, len(p), 512):
+            d = np.linalg.norm(p[start : start + 512, None, :] - e[None, :, :], axis=2)
+            if (d > self.capture_distance).any():
+                return True
+        return False
+
+    def spawn_poses(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``(n, 2, 3)`` random start poses: cell centres of spawn cells, random headings among the 4,
+        never within capture distance of each other."""
+        poses = np.empty((n, 2, 3))
+        todo = np.arange(n)
+        while len(todo):
+            for agent, cells in enumerate(self._spawn):
+                poses[todo, agent, :2] = cells[rng.integers(len(cells), size=len(todo))]
+            poses[todo, :, 2] = rng.integers(N_HEADINGS, size=(len(todo), 2)) * QUARTER_TURN
+            d = np.linalg.norm(poses[todo, 0, :2] - poses[todo, 1, :2], axis=1)
+            todo = todo[d <= self.capture_distance]
+        return poses
+
+    def reset(self, rng: np.random.Generator, games: np.ndarray | None = None) -> np.ndarray:
+        """Start new episodes in ``games`` (default all); return the ``(K, 2, 4)`` observations of all games."""
+        games = np.arange(self.n_games) if games is None else np.asarray(games, dtype=np.int64)
+        if len(games):
+            self.world.set_poses(self.spawn_poses(rng, len(games)), games)
+        return self.observe()[0]
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(obs, sensed, distance)`` of the current state of all games."""
+        poses = self.world.poses
+        sensed, distance = self.sensor.sensed(poses, self.world.line_of_sight)
+        z = self.sensor.readings(sensed, distance)
+        return observe(poses, z, self.map.width, self.map.height), sensed, distance
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Apply ``(K, 2)`` actions for one time unit in every game and score the result."""
+        self.world.step(actions)
+        obs, sensed, distance = self.observe()
+        captured = distance <= self.capture_distance
+        truncated = ~captured & (self.world.steps >= self.max_steps)
+        return StepResult(obs, step_rewards(sensed, captured), captured, truncated, sensed, distance)
+
+    @property
+    def poses(self) -> np.ndarray:
+        """``(K, 2, 3)`` continuous poses."""
+        return self.world.poses
+
+    @property
+    def steps(self) -> np.ndarray:
+        """``(K,)`` steps taken in each game's current episode."""
+        return self.world.steps

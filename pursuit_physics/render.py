@@ -1,0 +1,381 @@
+"""OpenCV rendering of game states into RGB frames, and headless video writers.
+
+No display is needed: frames are numpy arrays drawn with OpenCV, and videos are
+written with OpenCV's ``VideoWriter`` (mp4, webm) or Pillow (gif).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections import deque
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .constants import AGENTS, SENSOR_FOV, SENSOR_RANGE, WALL_RADIUS
+from .discrete import Sensor
+from .maps import Map
+
+__all__ = ["COLOURS", "Renderer", "VideoError", "VideoWriter", "contact_sheet", "field_polygon", "map_image"]
+
+COLOURS = {
+    "background": (250, 250, 247),
+    "grid": (226, 226, 222),
+    "solid": (150, 150, 150),
+    "wall": (40, 40, 40),
+    "pursuer": (214, 39, 40),
+    "evader": (31, 119, 180),
+    "text": (20, 20, 20),
+    "capture": (255, 170, 0),
+}
+"""RGB colours of the drawing."""
+
+FORMATS = ("mp4", "webm", "gif", "png")
+_FOURCC = {"mp4": ("mp4v",), "webm": ("VP90", "VP80")}
+
+
+class VideoError(RuntimeError):
+    """A video could not be written (for example, the codec is not available)."""
+
+
+def field_polygon(
+    pose: np.ndarray,
+    walls: np.ndarray | None = None,
+    sensor_range: float = SENSOR_RANGE,
+    fov: float = SENSOR_FOV,
+    rays: int = 121,
+) -> np.ndarray:
+    """The sensor field of a robot at ``pose`` as a polygon ``(n, 2)`` in map coordinates.
+
+    Without ``walls`` this is the sector (the paper's half disc). With ``walls``
+    (``(N, 2, 2)`` segments) each ray stops at the first wall: the visible region.
+    """
+    x, y, theta = (float(v) for v in pose[:3])
+    angles = theta + np.linspace(-fov / 2, fov / 2, rays)
+    d = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    reach = np.full(rays, sensor_range)
+    if walls is not None and len(walls):
+        a = walls[:, 0, :]
+        e = walls[:, 1, :] - a
+        # Solve origin + t d = a + s e for every ray and segment.
+        denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+        w = a[None, :, :] - np.array([x, y])[None, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
+            s = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / denom
+        hit = (np.abs(denom) > 1e-12) & (t > 1e-9) & (s >= 0) & (s <= 1)
+        t = np.where(hit, t, np.inf)
+        reach = np.minimum(reach, t.min(axis=1))
+    points = np.array([x, y]) + d * reach[:, None]
+    if fov < 2 * math.pi - 1e-9:
+        points = np.vstack([[x, y], points])
+    return points
+
+
+class Renderer:
+    """Draws game states of one map into RGB ``uint8`` frames.
+
+    Args:
+        game_map: the map.
+        sensor: the sensor model (range, field of view, occlusion).
+        size: pixels along the longer side of the map; the aspect follows the map.
+        trail: how many recent positions the fading trail keeps.
+        robot_radius: robot radius in cells.
+    """
+
+    def __init__(
+        self,
+        game_map: Map,
+        sensor: Sensor | None = None,
+        size: int = 640,
+        trail: int = 30,
+        robot_radius: float = 0.3,
+    ) -> None:
+        if size < 64:
+            raise ValueError(f"size must be at least 64 pixels, got {size}")
+        self.map = game_map
+        self.sensor = sensor or Sensor()
+        self.robot_radius = robot_radius
+        self.margin_top = max(24, size // 20)
+        self.scale = size / max(game_map.width, game_map.height)
+        self.width = int(round(game_map.width * self.scale))
+        self.height = int(round(game_map.height * self.scale)) + self.margin_top
+        self._trails = [deque(maxlen=trail) for _ in AGENTS]
+        self._background = self._draw_background()
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(height, width, 3)`` of every frame."""
+        return (self.height, self.width, 3)
+
+    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        """Map coordinates to pixel coordinates (origin top left), as float."""
+        xy = np.asarray(xy, dtype=np.float64)
+        out = np.empty_like(xy)
+        out[..., 0] = xy[..., 0] * self.scale
+        out[..., 1] = self.margin_top + (self.map.height - xy[..., 1]) * self.scale
+        return out
+
+    def _px(self, xy: np.ndarray) -> np.ndarray:
+        # OpenCV draws with fixed-point sub-pixel coordinates (shift=4) for smooth shapes.
+        return np.rint(self.to_pixels(xy) * 16).astype(np.int32)
+
+    def _draw_background(self) -> np.ndarray:
+        img = np.empty(self.shape, dtype=np.uint8)
+        img[:] = COLOURS["background"]
+        for x in range(self.map.width):
+            for y in range(self.map.height):
+                if self.map.solid[x, y]:
+                    corners = self._px(np.array([[x, y], [x + 1, y + 1]]))
+                    cv2.rectangle(img, tuple(corners[0]), tuple(corners[1]), COLOURS["solid"], -1, cv2.LINE_8, 4)
+        for x in range(self.map.width + 1):
+            a, b = self._px(np.array([[x, 0], [x, self.map.height]]))
+            cv2.line(img, tuple(a), tuple(b), COLOURS["grid"], 1, cv2.LINE_AA, 4)
+        for y in range(self.map.height + 1):
+            a, b = self._px(np.array([[0, y], [self.map.width, y]]))
+            cv2.line(img, tuple(a), tuple(b), COLOURS["grid"], 1, cv2.LINE_AA, 4)
+        thickness = max(2, int(round(2 * WALL_RADIUS * self.scale)))  # as thick as the physics' walls
+        for seg in self.map.walls:
+            a, b = self._px(seg)
+            cv2.line(img, tuple(a), tuple(b), COLOURS["wall"], thickness, cv2.LINE_AA, 4)
+        img[: self.margin_top] = COLOURS["background"]
+        return img
+
+    def reset(self) -> None:
+        """Forget the trails (a new episode)."""
+        for trail in self._trails:
+            trail.clear()
+
+    def draw(
+        self,
+        poses: np.ndarray,
+        sensed: Sequence[bool] | np.ndarray | None = None,
+        captured: bool = False,
+        step: int = 0,
+        returns: Sequence[float] | np.ndarray | None = None,
+        episode: int | None = None,
+    ) -> np.ndarray:
+        """One RGB frame of the ``(2, 3)`` poses; also appends them to the trails."""
+        poses = np.asarray(poses, dtype=np.float64)
+        sensed = np.zeros(2, dtype=bool) if sensed is None else np.asarray(sensed, dtype=bool)
+        img = self._background.copy()
+        walls = self.map.walls if self.sensor.occlusion else None
+        overlay = img.copy()
+        for i, agent in enumerate(AGENTS):
+            poly = field_polygon(poses[i], walls, self.sensor.sensor_range, self.sensor.fov)
+            cv2.fillPoly(overlay, [self._px(poly)], COLOURS[agent], cv2.LINE_AA, 4)
+        img = cv2.addWeighted(overlay, 0.18, img, 0.82, 0)
+        for i, agent in enumerate(AGENTS):
+            self._trails[i].append(poses[i, :2].copy())
+            points = list(self._trails[i])
+            for k in range(1, len(points)):
+                fade = k / len(points)
+                colour = tuple(
+                    int(c * fade + b * (1 - fade)) for c, b in zip(COLOURS[agent], COLOURS["background"], strict=True)
+                )
+                a, b = self._px(np.array([points[k - 1], points[k]]))
+                cv2.line(img, tuple(a), tuple(b), colour, 2, cv2.LINE_AA, 4)
+        r_px = int(round(self.robot_radius * self.scale * 16))
+        for i, agent in enumerate(AGENTS):
+            centre = tuple(self._px(poses[i, :2]))
+            if sensed[i]:
+                cv2.circle(
+                    img, centre, int(r_px * 1.7), COLOURS["capture"], max(2, int(self.scale / 12)), cv2.LINE_AA, 4
+                )
+            cv2.circle(img, centre, r_px, COLOURS[agent], -1, cv2.LINE_AA, 4)
+            tip = poses[i, :2] + self.robot_radius * np.array([math.cos(poses[i, 2]), math.sin(poses[i, 2])])
+            cv2.line(img, centre, tuple(self._px(tip)), (255, 255, 255), max(2, int(self.scale / 10)), cv2.LINE_AA, 4)
+        if captured:
+            mid = tuple(self._px(poses[:, :2].mean(axis=0)))
+            cv2.drawMarker(
+                img,
+                (mid[0] // 16, mid[1] // 16),
+                COLOURS["capture"],
+                cv2.MARKER_STAR,
+                int(self.scale * 2),
+                3,
+                cv2.LINE_AA,
+            )
+        returns = np.zeros(2) if returns is None else np.asarray(returns, dtype=np.float64)
+        parts = [] if episode is None else [f"episode {episode}"]
+        parts += [f"step {step}", f"pursuer {returns[0]:+.0f}", f"evader {returns[1]:+.0f}"]
+        if captured:
+            parts.append("CAPTURED")
+        font_scale = self.margin_top / 48
+        cv2.putText(
+            img,
+            "   ".join(parts),
+            (8, int(self.margin_top * 0.72)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            font_scale,
+            COLOURS["text"],
+            1,
+            cv2.LINE_AA,
+        )
+        return img
+
+
+def map_image(game_map: Map, size: int = 640) -> np.ndarray:
+    """An RGB picture of a map with its spawn cells (pursuer red, evader blue)."""
+    renderer = Renderer(game_map, size=size)
+    img = renderer._background.copy()
+    overlay = img.copy()
+    for agent in AGENTS:
+        for x, y in game_map.spawn[agent]:
+            a, b = renderer._px(np.array([[x + 0.15, y + 0.15], [x + 0.85, y + 0.85]]))
+            cv2.rectangle(overlay, tuple(a), tuple(b), COLOURS[agent], -1, cv2.LINE_8, 4)
+    img = cv2.addWeighted(overlay, 0.35, img, 0.65, 0)
+    text = f"{game_map.name}  {game_map.width}x{game_map.height}  spawn: pursuer red, evader blue"
+    cv2.putText(
+        img,
+        text,
+        (8, int(renderer.margin_top * 0.72)),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        renderer.margin_top / 48,
+        COLOURS["text"],
+        1,
+        cv2.LINE_AA,
+    )
+    return img
+
+
+def contact_sheet(
+    frames: Sequence[np.ndarray], every: int = 10, columns: int = 4, labels: Sequence[str] | None = None
+) -> np.ndarray:
+    """Every ``every``-th frame (and the last) in a grid, each with its label (default: its step)."""
+    if not frames:
+        raise ValueError("contact_sheet needs at least one frame")
+    picks = list(range(0, len(frames), max(1, every)))
+    if picks[-1] != len(frames) - 1:
+        picks.append(len(frames) - 1)
+    h, w = frames[0].shape[:2]
+    rows = math.ceil(len(picks) / columns)
+    sheet = np.full((rows * h, min(columns, len(picks)) * w, 3), 255, dtype=np.uint8)
+    for k, idx in enumerate(picks):
+        r, c = divmod(k, columns)
+        tile = frames[idx].copy()
+        label = labels[idx] if labels is not None else f"step {idx}"
+        cv2.putText(tile, label, (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2, cv2.LINE_AA)
+        sheet[r * h : (r + 1) * h, c * w : (c + 1) * w] = tile
+    return sheet
+
+
+def write_png(path: str | Path, image: np.ndarray) -> Path:
+    """Write an RGB image as PNG atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise VideoError(f"{path}: PNG encoding failed")
+    _atomic_write(path, data.tobytes())
+    return path
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class VideoWriter:
+    """Writes RGB frames to ``path`` in ``fmt`` (mp4, webm, gif, or png: a folder of frames).
+
+    The file appears under its final name only when :meth:`close` succeeds.
+    """
+
+    def __init__(self, path: str | Path, fmt: str = "mp4", fps: float = 10.0) -> None:
+        if fmt not in FORMATS:
+            raise VideoError(f"unknown video format {fmt!r} (expected one of {', '.join(FORMATS)})")
+        if not fps > 0:
+            raise VideoError(f"fps must be positive, got {fps}")
+        self.path = Path(path)
+        self.fmt = fmt
+        self.fps = float(fps)
+        self.frames = 0
+        self._gif: list[np.ndarray] = []
+        self._cv: Any = None
+        self._tmp: Path | None = None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+
+    def write(self, frame: np.ndarray) -> None:
+        """Append one RGB ``uint8`` frame."""
+        if self.fmt == "png":
+            self.path.mkdir(parents=True, exist_ok=True)
+            write_png(self.path / f"frame_{self.frames:05d}.png", frame)
+        elif self.fmt == "gif":
+            self._gif.append(frame)
+        else:
+            if self._cv is None:
+                self._open(frame.shape[1], frame.shape[0])
+            self._cv.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        self.frames += 1
+
+    def _open(self, width: int, height: int) -> None:
+        self._tmp = self.path.with_name(f".{self.path.stem}.part{self.path.suffix}")
+        for code in _FOURCC[self.fmt]:
+            writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*code), self.fps, (width, height))
+            if writer.isOpened():
+                self._cv = writer
+                return
+            writer.release()
+        self._tmp.unlink(missing_ok=True)
+        raise VideoError(
+            f"{self.path}: no {self.fmt} encoder ({'/'.join(_FOURCC[self.fmt])}) in this OpenCV build; "
+            "try --format mp4, gif or png"
+        )
+
+    def close(self) -> Path:
+        """Finish the file and return its path."""
+        if self.fmt == "gif":
+            self._write_gif()
+        elif self._cv is not None:
+            self._cv.release()
+            self._cv = None
+            assert self._tmp is not None
+            os.replace(self._tmp, self.path)
+        return self.path
+
+    def _write_gif(self) -> None:
+        try:
+            from PIL import Image
+        except ImportError:  # pragma: no cover - Pillow comes with matplotlib
+            raise VideoError("gif output needs Pillow: pip install pillow") from None
+        if not self._gif:
+            raise VideoError(f"{self.path}: no frames to write")
+        images = [Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in self._gif]
+        tmp = self.path.with_name(f".{self.path.stem}.part.gif")
+        images[0].save(
+            tmp, save_all=True, append_images=images[1:], duration=int(1000 / self.fps), loop=0, optimize=False
+        )
+        os.replace(tmp, self.path)
+
+    def __enter__(self) -> VideoWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if exc[0] is None:
+            self.close()
+        elif self._cv is not None:
+            self._cv.release()
+            if self._tmp is not None:
+                self._tmp.unlink(missing_ok=True)
+
+
+def write_video(path: str | Path, frames: Iterable[np.ndarray], fmt: str = "mp4", fps: float = 10.0) -> Path:
+    """Write all ``frames`` to one video file."""
+    with VideoWriter(path, fmt, fps) as writer:
+        for frame in frames:
+            writer.write(frame)
+    return writer.path

@@ -1,0 +1,4 @@
+image: ../../../maps/floorplan.pgm
+resolution: 0.05
+origin: [0, 0, 0]
+negat: 1

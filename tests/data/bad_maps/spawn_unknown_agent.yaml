@@ -1,0 +1,3 @@
+size: [10, 10]
+spawn:
+  persuer: [[0, 0, 2, 2]]

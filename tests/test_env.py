@@ -1,0 +1,184 @@
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import pursuit_physics  # noqa: F401 - registers the Gymnasium ids
+from pursuit_physics import PursuitEvasionEnv, SingleAgentEnv
+from pursuit_physics.env.core import Game, step_rewards
+from pursuit_physics.maps import load_map
+
+from .conftest import BUNDLED
+
+
+@pytest.mark.parametrize("map_name", BUNDLED)
+def test_pettingzoo_api_and_seed(map_name):
+    parallel_api_test(PursuitEvasionEnv(map=map_name), num_cycles=300)
+    parallel_seed_test(lambda: PursuitEvasionEnv(map=map_name))
+
+
+@pytest.mark.parametrize("env_id", ["pursuit_physics/Pursuer-v0", "pursuit_physics/Evader-v0"])
+def test_gymnasium_check_env(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert "pose" in info
+
+
+def test_spaces_and_infos():
+    env = PursuitEvasionEnv(map="rooms", sensor="range")
+    assert env.possible_agents == ["pursuer", "evader"]
+    assert env.observation_space("pursuer") is env.observation_space("pursuer")
+    assert env.observation_space("evader").nvec.tolist() == [20, 20, 4, 6]
+    assert env.action_space("pursuer").n == 6
+    obs, infos = env.reset(seed=3)
+    for agent in env.possible_agents:
+        pose = infos[agent]["pose"]
+        assert pose.shape == (3,)
+        assert obs[agent][0] == math.floor(pose[0]) and obs[agent][1] == math.floor(pose[1])
+        assert infos[agent]["captured"] is False
+
+
+def rollout(seed, steps=150, map_name="paper"):
+    env = PursuitEvasionEnv(map=map_name)
+    obs, infos = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    poses = [np.stack([infos[a]["pose"] for a in env.possible_agents])]
+    for _ in range(steps):
+        if not env.agents:
+            obs, infos = env.reset()
+        actions = {a: int(rng.integers(6)) for a in env.agents}
+        obs, rewards, terms, truncs, infos = env.step(actions)
+        poses.append(np.stack([infos[a]["pose"] for a in env.possible_agents]))
+    return np.array(poses)
+
+
+def test_same_seed_same_trajectory_different_seed_differs():
+    a, b, c = rollout(1), rollout(1), rollout(2)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_rewards_follow_rules_and_capture_terminates():
+    env = PursuitEvasionEnv(map="open")
+    env.reset(seed=0)
+    # place the robots facing each other two cells apart, then drive the pursuer forward
+    env.game.world.set_poses(np.array([[[5.5, 5.5, 0.0], [7.6, 5.5, math.pi]]]))
+    obs, rewards, terms, truncs, infos = env.step({"pursuer": 1, "evader": 0})
+    assert terms == {"pursuer": True, "evader": True}
+    assert rewards == {"pursuer": 100.0, "evader": -100.0}
+    assert infos["pursuer"]["captured"] and env.agents == []
+    with pytest.raises(RuntimeError):
+        env.step({"pursuer": 0, "evader": 0})
+
+
+def test_sensing_rewards_in_env():
+    env = PursuitEvasionEnv(map="open")
+    env.reset(seed=0)
+    # the pursuer faces the evader 4 cells away; the evader faces away
+    env.game.world.set_poses(np.array([[[5.5, 5.5, 0.0], [9.5, 5.5, 0.0]]]))
+    obs, rewards, terms, truncs, infos = env.step({"pursuer": 0, "evader": 0})
+    assert obs["pursuer"][3] == 0 and obs["evader"][3] == 1
+    assert rewards == {"pursuer": 1.0, "evader": 1.0}
+    assert not any(terms.values())
+
+
+def test_truncation_at_max_steps():
+    env = PursuitEvasionEnv(map="open", max_steps=5)
+    env.reset(seed=0)
+    env.game.world.set_poses(np.array([[[1.5, 1.5, math.pi], [18.5, 18.5, 0.0]]]))
+    for i in range(5):
+        obs, rewards, terms, truncs, infos = env.step({"pursuer": 0, "evader": 0})
+        assert truncs["pursuer"] == (i == 4) and not terms["pursuer"]
+    assert env.agents == []
+
+
+def test_occlusion_blocks_sensor_through_walls():
+    # The pursuer at (4.5, 9.6) faces +x; the evader at (8.0, 12.9) is 4.8 cells away, in view,
+    # but the line between them crosses the corner of the block [0:5, 10:15].
+    poses = np.array([[[4.5, 9.6, 0.0], [8.0, 12.9, math.pi]]])
+    for occlusion, expected in ((False, True), (True, False)):
+        env = PursuitEvasionEnv(map="paper", occlusion=occlusion)
+        env.reset(seed=0)
+        env.game.world.set_poses(poses)
+        _, sensed, _ = env.game.observe()
+        assert sensed[0, 0] == expected
+    # with a clear line, occlusion changes nothing
+    env.game.world.set_poses(np.array([[[5.5, 7.5, 0.0], [9.5, 7.5, math.pi]]]))
+    _, sensed, _ = env.game.observe()
+    assert sensed[0].tolist() == [True, True]
+
+
+def test_bad_actions_and_arguments():
+    env = PursuitEvasionEnv()
+    env.reset(seed=0)
+    for bad in (6, -1, 1.5, "1", None, True):
+        with pytest.raises(ValueError, match="action for 'pursuer'"):
+            env.step({"pursuer": bad, "evader": 0})
+    with pytest.raises(ValueError, match="missing action"):
+        env.step({"pursuer": 0})
+    with pytest.raises(ValueError, match="unknown agent"):
+        env.step({"pursuer": 0, "evader": 0, "ghost": 1})
+    with pytest.raises(ValueError, match="render_mode"):
+        PursuitEvasionEnv(render_mode="human")
+    with pytest.raises(ValueError, match="sensor"):
+        PursuitEvasionEnv(sensor="lidar")
+    with pytest.raises(ValueError, match="capture_distance"):
+        PursuitEvasionEnv(capture_distance=0.2)
+    with pytest.raises(ValueError, match="max_steps"):
+        PursuitEvasionEnv(max_steps=0)
+    with pytest.raises(ValueError, match="map"):
+        PursuitEvasionEnv(map=3)
+    with pytest.raises(ValueError, match="role"):
+        SingleAgentEnv(role="referee")
+
+
+def test_start_state():
+    game = Game(load_map("paper"))
+    rng = np.random.default_rng(0)
+    poses = game.spawn_poses(rng, 500)
+    assert (np.linalg.norm(poses[:, 0, :2] - poses[:, 1, :2], axis=1) > 1.5).all()
+    assert np.allclose(poses[..., :2] % 1, 0.5)
+    assert set(np.round(poses[..., 2] / (math.pi / 2)).astype(int).ravel()) == {0, 1, 2, 3}
+    cells = poses[..., :2].astype(int)
+    assert not game.map.occupancy[cells[..., 0], cells[..., 1]].any()
+
+
+def test_batched_game_matches_single_envs():
+    game_map = load_map("paper")
+    k = 4
+    batched = Game(game_map, n_games=k)
+    singles = [Game(game_map) for _ in range(k)]
+    rng = np.random.default_rng(5)
+    start = batched.spawn_poses(rng, k)
+    batched.world.set_poses(start)
+    for g, s in enumerate(singles):
+        s.world.set_poses(start[g : g + 1])
+    for _ in range(100):
+        actions = rng.integers(6, size=(k, 2))
+        res = batched.step(actions)
+        for g, s in enumerate(singles):
+            one = s.step(actions[g : g + 1])
+            assert np.array_equal(res.obs[g], one.obs[0])
+            assert np.array_equal(res.rewards[g], one.rewards[0])
+            assert np.allclose(batched.poses[g], s.poses[0], atol=1e-6)
+        assert np.array_equal(res.rewards, step_rewards(res.sensed, res.captured))
+
+
+def test_single_agent_opponent_policy():
+    seen = []
+
+    def always_stop(obs, info, rng):
+        seen.append(obs.copy())
+        return 0
+
+    env = SingleAgentEnv(role="evader", opponent=always_stop, map="open")
+    obs, info = env.reset(seed=0)
+    start = env.game.state()[0].copy()
+    env.step(1)
+    assert np.allclose(env.game.state()[0], start, atol=1e-6)  # the pursuer stood still
+    assert len(seen) == 1

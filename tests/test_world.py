@@ -1,0 +1,180 @@
+"""Physical invariants of the pymunk world."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pursuit_physics.constants import WALL_RADIUS, Action
+from pursuit_physics.env.core import Game
+from pursuit_physics.maps import load_map, wall_distance
+from pursuit_physics.world import Drive, World, wrap_angle
+
+from .conftest import BUNDLED
+
+R = 0.3
+
+
+def make(map_name="open", k=1):
+    return World(load_map(map_name), k, robot_radius=R)
+
+
+def place(world, pursuer, evader=(15.5, 15.5, 0.0)):
+    world.set_poses(np.array([[pursuer, evader]], dtype=float))
+
+
+def act(world, a, b=Action.STOP):
+    before = world.poses[0, 0].copy()
+    after = world.step(np.array([[int(a), int(b)]]))[0, 0]
+    return before, after
+
+
+def turned_deg(before, after):
+    return math.degrees(float(wrap_angle(after[2] - before[2])))
+
+
+@pytest.mark.parametrize("heading", [0.0, math.pi / 2, math.pi, -math.pi / 2, 0.3])
+def test_forward_moves_one_cell_in_free_space(heading):
+    w = make()
+    place(w, (8.5, 8.5, heading))
+    for _ in range(3):  # from rest and while already moving
+        before, after = act(w, Action.FORWARD)
+        assert np.hypot(*(after[:2] - before[:2])) == pytest.approx(1.0, abs=0.02)
+        assert abs(turned_deg(before, after)) < 1.0
+        direction = math.atan2(after[1] - before[1], after[0] - before[0])
+        assert abs(math.degrees(float(wrap_angle(direction - heading)))) < 1.0
+
+
+def test_turns_rotate_a_quarter_in_place():
+    w = make()
+    place(w, (8.5, 8.5, 0.0))
+    act(w, Action.FORWARD)  # moving first: the turn must not inherit the lag
+    for action, sign in [(Action.TURN_LEFT, 1), (Action.TURN_LEFT, 1), (Action.TURN_RIGHT, -1), (Action.TURN_LEFT, 1)]:
+        before, after = act(w, action)
+        assert turned_deg(before, after) == pytest.approx(90.0 * sign, abs=1.0)
+        assert np.hypot(*(after[:2] - before[:2])) < 0.02
+
+
+@pytest.mark.parametrize(("action", "side"), [(Action.MOVE_TURN_LEFT, 1), (Action.MOVE_TURN_RIGHT, -1)])
+def test_move_and_turn_is_a_true_arc(action, side):
+    w = make()
+    place(w, (8.5, 8.5, 0.0))
+    before, after = act(w, action)
+    radius = 1.0 / (math.pi / 2)  # arc length one cell over a quarter turn
+    expected = np.array([8.5 + radius, 8.5 + side * radius])
+    assert np.allclose(after[:2], expected, atol=0.02)
+    assert turned_deg(before, after) == pytest.approx(90.0 * side, abs=1.0)
+
+
+def test_stop_stays_put():
+    w = make()
+    place(w, (8.5, 8.5, 0.0))
+    act(w, Action.FORWARD)
+    before, after = act(w, Action.STOP)
+    assert np.allclose(before, after, atol=1e-6)
+
+
+def test_slides_along_wall_when_driven_at_an_angle():
+    w = make()
+    place(w, (5.5, 1.5, -math.radians(60)))  # towards the bottom border, 30 degrees off its normal
+    xs = []
+    for _ in range(8):
+        _, after = act(w, Action.FORWARD)
+        xs.append(after[0])
+        assert after[1] >= R - 0.05
+    assert after[1] == pytest.approx(R + WALL_RADIUS, abs=0.05)  # in contact with the wall's surface
+    assert xs[-1] - xs[-4] > 0.3 * 3  # still moving along it, a good part of a cell per step
+    assert abs(math.degrees(float(wrap_angle(after[2] + math.radians(60))))) < 1.0
+
+
+def test_wall_blocks_head_on():
+    w = make()
+    place(w, (1.5, 5.5, math.pi))
+    for _ in range(4):
+        _, after = act(w, Action.FORWARD)
+    assert after[0] == pytest.approx(R + WALL_RADIUS, abs=0.05) and after[1] == pytest.approx(5.5, abs=1e-3)
+
+
+def test_robots_push_each_other():
+    w = make()
+    w.set_poses(np.array([[[5.5, 5.5, 0.0], [6.5, 5.5, 0.0]]]))
+    for _ in range(4):
+        poses = w.step(np.array([[Action.FORWARD, Action.STOP]]))
+    assert poses[0, 1, 0] > 7.5  # the stopped evader was shoved along
+    assert poses[0, 1, 0] - poses[0, 0, 0] >= 2 * R - 0.05
+
+
+def _wall_seeker(rng, k):
+    # mostly forward, so robots keep driving into walls, with some turns to change the angle
+    return rng.choice(6, size=(k, 2), p=[0.02, 0.7, 0.06, 0.06, 0.08, 0.08])
+
+
+@pytest.mark.parametrize("map_name", BUNDLED)
+@pytest.mark.parametrize("policy", ["random", "wall_seeker"])
+def test_invariants_over_thousands_of_steps(map_name, policy):
+    k, steps = 8, 400
+    game_map = load_map(map_name)
+    world = World(game_map, k, robot_radius=R)
+    game = Game(game_map, n_games=1)  # only for its spawner
+    rng = np.random.default_rng(7)
+    world.set_poses(game.spawn_poses(rng, k))
+    for _ in range(steps):
+        actions = rng.integers(6, size=(k, 2)) if policy == "random" else _wall_seeker(rng, k)
+        poses = world.step(actions)
+        assert np.isfinite(poses).all()
+        xy = poses[..., :2]
+        assert (wall_distance(xy, game_map.walls) >= R - 0.05).all()
+        assert (xy >= R - 0.05).all()
+        assert (xy[..., 0] <= game_map.width - R + 0.05).all() and (xy[..., 1] <= game_map.height - R + 0.05).all()
+        cells = np.floor(xy).astype(int)
+        assert not game_map.solid[cells[..., 0], cells[..., 1]].any()
+        # two robots closing at two cells per time unit meet a fifth of a cell deep before the solver parts them
+        assert (np.linalg.norm(xy[:, 0] - xy[:, 1], axis=1) >= 2 * R - 0.2).all()
+
+
+def test_batched_games_are_independent():
+    game_map = load_map("paper")
+    rng = np.random.default_rng(3)
+    game = Game(game_map)
+    start = game.spawn_poses(rng, 3)
+    actions = rng.integers(6, size=(60, 3, 2))
+    batched = World(game_map, 3)
+    batched.set_poses(start)
+    singles = [World(game_map, 1) for _ in range(3)]
+    for g, w in enumerate(singles):
+        w.set_poses(start[g : g + 1])
+    for t in range(60):
+        together = batched.step(actions[t])
+        for g, w in enumerate(singles):
+            alone = w.step(actions[t, g : g + 1])
+            assert np.allclose(together[g], alone[0], atol=1e-6)
+
+
+def test_bad_actions_and_arguments():
+    w = make()
+    with pytest.raises(ValueError, match="shape"):
+        w.step(np.array([1, 2]))
+    with pytest.raises(ValueError, match="integers"):
+        w.step(np.array([[6, 0]]))
+    with pytest.raises(ValueError, match="robot_radius"):
+        World(load_map("open"), robot_radius=0.7)
+    with pytest.raises(ValueError, match="substeps"):
+        World(load_map("open"), substeps=1)
+
+
+def test_wheel_speed_limit_slows_arcs():
+    drive = Drive(max_wheel_speed=1.0)
+    v = drive.body_velocities()
+    assert v[Action.FORWARD].tolist() == [1.0, 0.0]
+    assert (
+        max(
+            abs(v[Action.MOVE_TURN_LEFT, 0] - v[Action.MOVE_TURN_LEFT, 1] * drive.wheel_base / 2),
+            abs(v[Action.MOVE_TURN_LEFT, 0] + v[Action.MOVE_TURN_LEFT, 1] * drive.wheel_base / 2),
+        )
+        <= 1.0 + 1e-12
+    )
+    # the ratio of the wheels, so the arc's radius, is kept
+    default = Drive().body_velocities()
+    assert v[Action.MOVE_TURN_LEFT, 0] / v[Action.MOVE_TURN_LEFT, 1] == pytest.approx(
+        default[Action.MOVE_TURN_LEFT, 0] / default[Action.MOVE_TURN_LEFT, 1]
+    )

@@ -6,13 +6,17 @@ Errors in user input print one line and exit non-zero, never a traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from . import __version__
+from .config import ConfigError, field_docs
 from .maps import MapError, MapWarning, load_map
 
 log = logging.getLogger("pursuit_physics")
@@ -58,6 +62,101 @@ def cmd_map_show(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- jobs
+
+
+def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[str, ...] = ()) -> None:
+    """One ``--flag`` per dataclass field, typed by its default, with its docstring as help.
+
+    Flags not given stay out of the namespace (``SUPPRESS``), so a job can tell what was set.
+    """
+    docs = field_docs(cls)
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        default = f.default
+        help_text = f"{docs.get(f.name, '')} (default: {default})"
+        if isinstance(default, bool):
+            parser.add_argument(flag, dest=f.name, action="store_true", default=argparse.SUPPRESS, help=help_text)
+        else:
+            parser.add_argument(flag, dest=f.name, type=type(default), default=argparse.SUPPRESS,
+                                metavar=f.name.upper(), help=help_text)
+
+
+def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
+    return {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)}
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .env.parallel import resolve_map
+    from .learning import RunError, TrainConfig, train
+
+    given = _given(args, TrainConfig)
+    if args.resume:
+        if given or args.out or args.force:
+            names = ", ".join("--" + k.replace("_", "-") for k in given) or ("--out" if args.out else "--force")
+            raise UsageError(f"--resume takes every setting from RUN/config.json; drop {names}")
+        run_dir = Path(args.resume)
+        try:
+            from .learning.runs import read_config
+
+            config = read_config(run_dir)["config"]
+        except RunError as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        config = TrainConfig(**given)
+        try:
+            config.validate()
+            game_map = resolve_map(config.map, config.robot_radius)
+        except ConfigError as exc:
+            raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+        except MapError as exc:
+            raise UsageError(f"--map: {exc}") from None
+        run_dir = Path(args.out) if args.out else Path("runs") / f"{game_map.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        result = train(config, run_dir, resume=bool(args.resume), force=args.force, progress=not args.quiet)
+    except (RunError, MapError, ConfigError) as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        return 130
+    print(f"{result.run_dir}: {result.episodes} episodes in {result.seconds:.1f} s")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .learning import EvalConfig, RunError
+    from .learning.evaluate import evaluate_run, results_table
+
+    config = EvalConfig(**_given(args, EvalConfig))
+    try:
+        config.validate()
+    except ConfigError as exc:
+        raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+    try:
+        results = evaluate_run(Path(args.run), config)
+    except (RunError, MapError) as exc:
+        raise UsageError(str(exc)) from None
+    print(results_table(results))
+    print(f"wrote {Path(args.run) / 'eval.csv'} and {Path(args.run) / 'eval.json'}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .learning import RunError
+    from .plots import plot_run
+
+    if args.width < 1 or args.width % 2 == 0:
+        raise UsageError(f"--width must be a positive odd number, got {args.width}")
+    try:
+        paths = plot_run(Path(args.run), args.width)
+    except RunError as exc:
+        raise UsageError(str(exc)) from None
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 
 
@@ -83,6 +182,27 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--size", type=int, default=640, help="pixels along the longer side (default 640)")
     show.set_defaults(func=cmd_map_show)
 
+    from .learning.config import EvalConfig, TrainConfig
+
+    train = sub.add_parser("train", help="train a pursuer and an evader against each other",
+                           description="Independent Q-learning for both agents on a physics world.")
+    add_dataclass_flags(train, TrainConfig)
+    train.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
+    train.add_argument("--resume", metavar="RUN", help="continue a stopped or killed run from its last checkpoint")
+    train.add_argument("--force", action="store_true", help="replace an existing run folder")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser("eval", help="evaluate a run's greedy policies against random and scripted baselines")
+    ev.add_argument("run", help="run folder")
+    add_dataclass_flags(ev, EvalConfig)
+    ev.set_defaults(func=cmd_eval)
+
+    plot = sub.add_parser("plot", help="draw a run's learning curves into RUN/plots/")
+    plot.add_argument("run", help="run folder")
+    plot.add_argument("--width", type=int, default=101, help="median filter width in episodes (default 101)")
+    plot.set_defaults(func=cmd_plot)
+
     return parser
 
 
@@ -93,6 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    logging.getLogger("matplotlib").setLevel(logging.WARNING)
     warnings.simplefilter("always", MapWarning)
     warnings.showwarning = _show_warning
     try:

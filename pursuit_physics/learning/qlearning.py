@@ -1,0 +1,143 @@
+"""Independent tabular Q-learning, vectorized over K games, and its epsilon schedule."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
+
+__all__ = ["EpsilonSchedule", "QLearner", "greedy_actions", "state_strides"]
+
+
+def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
+    """Multipliers that turn a state ``(x, y, heading, z)`` into a flat table row."""
+    return np.array([math.prod(state_shape[i + 1 :]) for i in range(len(state_shape))], dtype=np.int64)
+
+
+def greedy_actions(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The best action of each row of ``q`` ``(K, A)``, ties broken uniformly at random by ``rng``."""
+    best = q == q.max(axis=1, keepdims=True)
+    # A random key per tied action; the largest key wins: uniform among the ties.
+    return (rng.random(q.shape) * best).argmax(axis=1)
+
+
+@dataclass(frozen=True)
+class EpsilonSchedule:
+    """Exploration rate by episode: linear from ``start`` to ``end`` over ``decay_episodes``, then ``end``.
+
+    The paper's public code computes its epsilon as a value that evaluates to
+    infinity, so it never exploits; this schedule is the documented replacement.
+    """
+
+    start: float = 1.0
+    end: float = 0.05
+    decay_episodes: int = 50_000
+
+    def __post_init__(self) -> None:
+        for name in ("start", "end"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"epsilon {name} must be in [0, 1], got {value}")
+        if self.decay_episodes < 0:
+            raise ValueError(f"epsilon decay_episodes must be >= 0, got {self.decay_episodes}")
+
+    def __call__(self, episode: np.ndarray | int) -> np.ndarray:
+        """Epsilon for 0-based episode indices."""
+        episode = np.asarray(episode, dtype=np.float64)
+        if self.decay_episodes == 0:
+            return np.full(episode.shape, self.end)
+        frac = np.clip(episode / self.decay_episodes, 0.0, 1.0)
+        return self.start + (self.end - self.start) * frac
+
+
+class QLearner:
+    """One agent's Q-table over its discrete state ``(x, y, heading, z)`` and 6 actions.
+
+    Args:
+        state_shape: ``(W, H, 4, n_z)``.
+        lr: learning rate (the paper: 0.01).
+        gamma: discount (the paper: 0.9).
+        rng: this learner's own generator (exploration and greedy tie-breaks).
+        n_actions: number of actions.
+    """
+
+    def __init__(
+        self,
+        state_shape: tuple[int, ...],
+        lr: float = LEARNING_RATE,
+        gamma: float = DISCOUNT,
+        rng: np.random.Generator | None = None,
+        n_actions: int = N_ACTIONS,
+    ) -> None:
+        if not 0.0 < lr <= 1.0:
+            raise ValueError(f"lr must be in (0, 1], got {lr}")
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+        self.state_shape = tuple(int(s) for s in state_shape)
+        self.n_actions = n_actions
+        self.lr = float(lr)
+        self.gamma = float(gamma)
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.table = np.zeros(self.state_shape + (n_actions,), dtype=np.float64)
+        self._flat = self.table.reshape(-1, n_actions)
+        self._strides = state_strides(self.state_shape)
+
+    def state_index(self, obs: np.ndarray) -> np.ndarray:
+        """Flat state indices of ``(K, 4)`` observations."""
+        return np.asarray(obs, dtype=np.int64) @ self._strides
+
+    def greedy(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions ``(K,)``; ties are broken uniformly at random by this learner's generator."""
+        return greedy_actions(self._flat[self.state_index(obs)], self.rng)
+
+    def act(self, obs: np.ndarray, epsilon: np.ndarray | float) -> np.ndarray:
+        """Epsilon-greedy actions ``(K,)`` for ``(K, 4)`` observations."""
+        k = len(obs)
+        actions = self.greedy(obs)
+        explore = self.rng.random(k) < np.broadcast_to(epsilon, (k,))
+        n = int(explore.sum())
+        if n:
+            actions[explore] = self.rng.integers(self.n_actions, size=n)
+        return actions
+
+    def targets(self, rewards: np.ndarray, next_obs: np.ndarray, terminal: np.ndarray) -> np.ndarray:
+        """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal`` (capture)."""
+        bootstrap = self._flat[self.state_index(next_obs)].max(axis=1)
+        return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)
+
+    def update(
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminal: np.ndarray,
+    ) -> None:
+        """``Q[s, a] += lr * (target - Q[s, a])`` for a batch of K transitions.
+
+        Targets are computed from the table as it was before the batch. Several
+        transitions that update the same ``(s, a)`` compose as if applied one
+        after another in batch order: after n of them,
+        ``Q = (1 - lr)^n Q + sum_i lr (1 - lr)^(n - i) target_i``. With one
+        transition per batch (K = 1) this is the paper's sequential update.
+        """
+        target = self.targets(rewards, next_obs, terminal)
+        flat = self.state_index(obs) * self.n_actions + np.asarray(actions, dtype=np.int64)
+        values = self.table.reshape(-1)
+        if len(flat) == 1 or len(np.unique(flat)) == len(flat):
+            values[flat] += self.lr * (target - values[flat])
+            return
+        order = np.argsort(flat, kind="stable")
+        keys = flat[order]
+        starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
+        counts = np.diff(np.r_[starts, len(keys)])
+        group = np.repeat(np.arange(len(starts)), counts)
+        rank = np.arange(len(keys)) - starts[group]  # 0 for the first update of an entry
+        later = counts[group] - rank - 1  # updates of the same entry that come after this one
+        weights = self.lr * (1.0 - self.lr) ** later
+        mixed = np.bincount(group, weights=weights * target[order], minlength=len(starts))
+        entries = keys[starts]
+        values[entries] = (1.0 - self.lr) ** counts * values[entries] + mixed

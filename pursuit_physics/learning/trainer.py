@@ -1,0 +1,264 @@
+"""Training: both agents learn at once, by independent Q-learning, over K batched games.
+
+Training runs in *rounds* of ``checkpoint_every`` episodes. Each round starts
+from a freshly built physics world and ends when all of its episodes have
+finished; the checkpoint is written between rounds. Because the round
+structure does not depend on whether a checkpoint was written or read, a run
+that is killed and resumed ends with exactly the tables and metrics of an
+uninterrupted run with the same seed (for a given number of games K).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import shutil
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import AGENTS, EVADER, PURSUER, Action
+from ..discrete import Sensor
+from ..env.core import Game
+from ..env.parallel import resolve_map
+from ..maps import Map
+from . import runs
+from .config import TrainConfig
+from .qlearning import EpsilonSchedule, QLearner
+
+__all__ = ["TrainResult", "Trainer", "config_hash", "train"]
+
+log = logging.getLogger(__name__)
+
+
+def config_hash(config: TrainConfig) -> str:
+    """A short hash of every setting; a checkpoint only resumes the run it came from."""
+    blob = json.dumps(dataclasses.asdict(config), sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    episodes: int
+    seconds: float
+    env_steps: int
+
+
+class Trainer:
+    """Independent Q-learners for the pursuer and the evader, trained on a batched :class:`Game`.
+
+    Args:
+        config: the run's settings.
+        game_map: the map (resolved from ``config.map`` when not given).
+    """
+
+    def __init__(self, config: TrainConfig, game_map: Map | None = None) -> None:
+        config.validate()
+        self.config = config
+        self.map = game_map if game_map is not None else resolve_map(config.map, config.robot_radius)
+        self.sensor = Sensor(config.sensor, config.occlusion)
+        self.schedule = EpsilonSchedule(
+            config.epsilon_start, config.epsilon_end, int(round(config.epsilon_decay * config.episodes))
+        )
+        env_seed, pursuer_seed, evader_seed = np.random.SeedSequence(config.seed).spawn(3)
+        self.env_rng = np.random.default_rng(env_seed)
+        shape = (self.map.width, self.map.height, 4, self.sensor.n_values)
+        self.learners = {
+            "pursuer": QLearner(shape, config.lr, config.gamma, np.random.default_rng(pursuer_seed)),
+            "evader": QLearner(shape, config.lr, config.gamma, np.random.default_rng(evader_seed)),
+        }
+        self.state_shape = shape
+        self.episodes_done = 0
+        self.env_steps = 0
+        self.hash = config_hash(config)
+
+    # ------------------------------------------------------------------ state
+
+    def checkpoint(self) -> runs.Checkpoint:
+        return runs.Checkpoint(
+            episodes_done=self.episodes_done,
+            tables={a: self.learners[a].table for a in AGENTS},
+            rng_states={
+                "env": self.env_rng.bit_generator.state,
+                **{a: self.learners[a].rng.bit_generator.state for a in AGENTS},
+            },
+            config_hash=self.hash,
+        )
+
+    def restore(self, checkpoint: runs.Checkpoint) -> None:
+        for agent in AGENTS:
+            self.learners[agent].table[...] = checkpoint.tables[agent]
+            self.learners[agent].rng.bit_generator.state = checkpoint.rng_states[agent]
+        self.env_rng.bit_generator.state = checkpoint.rng_states["env"]
+        self.episodes_done = checkpoint.episodes_done
+
+    # ------------------------------------------------------------------ training
+
+    def _game(self, n_games: int) -> Game:
+        c = self.config
+        return Game(
+            self.map,
+            n_games=n_games,
+            robot_radius=c.robot_radius,
+            substeps=c.substeps,
+            max_steps=c.max_steps,
+            capture_distance=c.capture_distance,
+            sensor=self.sensor,
+        )
+
+    def run_round(self, n_episodes: int, on_episodes: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
+        """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows.
+
+        ``on_episodes(rows)`` is called with the rows of the episodes that finish at each step.
+        """
+        k = min(self.config.envs, n_episodes)
+        game = self._game(k)
+        first = self.episodes_done
+        episode_of = first + np.arange(k)  # which episode each game is playing
+        next_episode = first + k
+        active = np.ones(k, dtype=bool)
+        obs = game.reset(self.env_rng)
+        returns = np.zeros((k, 2))
+        rows = np.zeros((n_episodes, len(runs.METRICS_FIELDS)))
+        finished = 0
+        pursuer, evader = self.learners["pursuer"], self.learners["evader"]
+        actions = np.zeros((k, 2), dtype=np.int64)
+        while finished < n_episodes:
+            idx = np.flatnonzero(active)
+            epsilon = self.schedule(episode_of[idx])
+            actions[:] = Action.STOP
+            actions[idx, PURSUER] = pursuer.act(obs[idx, PURSUER], epsilon)
+            actions[idx, EVADER] = evader.act(obs[idx, EVADER], epsilon)
+            result = game.step(actions)
+            terminal = result.captured[idx]
+            pursuer.update(obs[idx, PURSUER], actions[idx, PURSUER], result.rewards[idx, PURSUER],
+                           result.obs[idx, PURSUER], terminal)
+            evader.update(obs[idx, EVADER], actions[idx, EVADER], result.rewards[idx, EVADER],
+                          result.obs[idx, EVADER], terminal)
+            returns[idx] += result.rewards[idx]
+            self.env_steps += len(idx)
+            obs = result.obs
+            done = idx[(result.captured | result.truncated)[idx]]
+            if len(done):
+                for g in done.tolist():  # in game order: the metrics' order is deterministic
+                    rows[finished] = (
+                        self.episodes_done + finished,
+                        returns[g, PURSUER],
+                        returns[g, EVADER],
+                        game.steps[g],
+                        result.captured[g],
+                        self.schedule(episode_of[g]),
+                    )
+                    finished += 1
+                if on_episodes is not None:
+                    on_episodes(rows[finished - len(done) : finished])
+                returns[done] = 0.0
+                restart = done[: max(0, first + n_episodes - next_episode)]
+                active[done[len(restart):]] = False
+                if len(restart):
+                    episode_of[restart] = next_episode + np.arange(len(restart))
+                    next_episode += len(restart)
+                    obs = obs.copy()
+                    fresh = game.reset(self.env_rng, restart)
+                    obs[restart] = fresh[restart]
+        self.episodes_done += n_episodes
+        return rows
+
+
+def _start_run(run_dir: Path, config: TrainConfig, game_map: Map, force: bool) -> None:
+    if run_dir.exists() and not run_dir.is_dir():
+        raise runs.RunError(f"{run_dir}: exists and is not a folder")
+    if run_dir.is_dir() and any(run_dir.iterdir()):
+        if not force:
+            raise runs.RunError(f"{run_dir}: folder exists and is not empty (use --resume to continue it, --force to replace it)")
+        if not runs.is_run(run_dir):
+            raise runs.RunError(f"{run_dir}: --force replaces only run folders, and this is not one")
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    runs.write_config(run_dir, config, game_map)
+    runs.write_metrics_header(run_dir)
+
+
+def train(
+    config: TrainConfig,
+    run_dir: Path,
+    resume: bool = False,
+    force: bool = False,
+    progress: bool = True,
+) -> TrainResult:
+    """Train (or resume) the run in ``run_dir``; write metrics, checkpoints and final Q-tables.
+
+    Raises:
+        RunError: the run folder cannot be used (exists, corrupt, foreign).
+        ConfigError: a bad setting.
+    """
+    config.validate()
+    trainer = Trainer(config)
+    if resume:
+        saved = runs.read_config(run_dir)
+        if saved["map"]["sha256"] != trainer.map.content_hash():
+            raise runs.RunError(f"{run_dir / runs.CONFIG}: the map {config.map!r} changed since the run started")
+        if (run_dir / runs.CHECKPOINT).exists():
+            checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape)
+            if checkpoint.config_hash != trainer.hash:
+                raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
+            trainer.restore(checkpoint)
+        runs.truncate_metrics(run_dir, trainer.episodes_done)
+        if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
+            log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
+            return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
+        log.info("resuming %s at episode %d of %d", run_dir, trainer.episodes_done, config.episodes)
+    else:
+        _start_run(run_dir, config, trainer.map, force)
+        log.info("training %s on %s: %d episodes, %d game(s) at once", run_dir, trainer.map.name,
+                 config.episodes, config.envs)
+    bar = _progress(config.episodes, trainer.episodes_done, progress)
+    recent_steps: deque[float] = deque(maxlen=500)
+    recent_capture: deque[float] = deque(maxlen=500)
+    start = time.perf_counter()
+    start_steps = trainer.env_steps
+
+    def show(rows: np.ndarray) -> None:
+        recent_steps.extend(rows[:, 3].tolist())
+        recent_capture.extend(rows[:, 4].tolist())
+        if bar is not None:
+            bar.update(len(rows))
+            bar.set_postfix(capture=f"{np.mean(recent_capture):.0%}", median_steps=f"{np.median(recent_steps):.0f}",
+                            refresh=False)
+
+    try:
+        while trainer.episodes_done < config.episodes:
+            rows = trainer.run_round(min(config.checkpoint_every, config.episodes - trainer.episodes_done), show)
+            runs.append_metrics(run_dir, rows)
+            runs.write_checkpoint(run_dir, trainer.checkpoint())
+            log.debug("checkpoint at episode %d: capture %.0f%%, median steps %.0f", trainer.episodes_done,
+                      100 * np.mean(recent_capture), np.median(recent_steps))
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        log.warning("interrupted: checkpoint at episode %d is saved; continue with: pursuit-physics train --resume %s",
+                    trainer.episodes_done, run_dir)
+        raise
+    if bar is not None:
+        bar.close()
+    runs.write_qtables(run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash)
+    seconds = time.perf_counter() - start
+    steps = trainer.env_steps - start_steps
+    log.info("done: %d episodes in %.1f s (%.0f env-steps/s); tables in %s", trainer.episodes_done, seconds,
+             steps / max(seconds, 1e-9), run_dir / runs.QTABLES)
+    return TrainResult(run_dir, trainer.episodes_done, seconds, steps)
+
+
+def _progress(total: int, done: int, enabled: bool):  # noqa: ANN202
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, unit="ep", dynamic_ncols=True, desc="train")

@@ -1,0 +1,191 @@
+"""Training, run folders, resume after SIGKILL, evaluation and the learning CLI."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pursuit_physics.cli import main
+from pursuit_physics.learning import EvalConfig, RunError, TrainConfig, load_qtables, train
+from pursuit_physics.learning.evaluate import evaluate, evaluate_run
+from pursuit_physics.learning.runs import read_checkpoint, read_metrics
+from pursuit_physics.maps import load_map
+
+SMALL_MAPS = {
+    "blocks.txt": "..........\n..........\n..........\n...##.....\n...##.....\n"
+    ".......#..\n.......#..\n..........\n..........\n..........\n",
+    "open8.yaml": "size: [8, 8]\n",
+}
+
+
+def quick(map_name, **kw):
+    settings = dict(map=str(map_name), episodes=5000, envs=32, lr=0.1, max_steps=300, checkpoint_every=5000, seed=1)
+    settings.update(kw)
+    return TrainConfig(**settings)
+
+
+@pytest.mark.parametrize("map_name", ["small", *SMALL_MAPS])
+def test_small_budget_really_learns(map_name, tmp_path):
+    if map_name in SMALL_MAPS:
+        (tmp_path / map_name).write_text(SMALL_MAPS[map_name])
+        map_name = tmp_path / map_name
+    run = tmp_path / "run"
+    config = quick(map_name)
+    train(config, run, progress=False)
+    game_map = load_map(map_name)
+    tables = load_qtables(run)
+    results = evaluate(config, game_map, tables, EvalConfig(episodes=200, seed=3),
+                       pairings=[("learned", "random"), ("random", "random")])
+    learned, baseline = (r["median_steps"] for r in results)
+    assert learned <= baseline / 2, results
+
+
+def test_same_seed_same_run_and_different_seed_differs(tmp_path):
+    a = train(quick("small", episodes=120, checkpoint_every=50, envs=4), tmp_path / "a", progress=False)
+    b = train(quick("small", episodes=120, checkpoint_every=50, envs=4), tmp_path / "b", progress=False)
+    c = train(quick("small", episodes=120, checkpoint_every=50, envs=4, seed=2), tmp_path / "c", progress=False)
+    read = lambda r: (r.run_dir / "metrics.csv").read_bytes()  # noqa: E731
+    assert read(a) == read(b) and read(a) != read(c)
+    assert np.array_equal(load_qtables(a.run_dir)["pursuer"], load_qtables(b.run_dir)["pursuer"])
+
+
+def test_run_folder_contents(tmp_path):
+    run = tmp_path / "run"
+    train(quick("small", episodes=30, checkpoint_every=10, envs=2, sensor="range"), run, progress=False)
+    config = json.loads((run / "config.json").read_text())
+    assert config["config"]["episodes"] == 30 and config["seed"] == 1
+    assert len(config["map"]["sha256"]) == 64 and "pymunk" in config["versions"]
+    metrics = read_metrics(run)
+    assert metrics["episode"].tolist() == list(range(30))
+    assert set(np.unique(metrics["captured"])) <= {0.0, 1.0}
+    assert (metrics["steps"] >= 1).all() and (metrics["steps"] <= 300).all()
+    with np.load(run / "qtables.npz", allow_pickle=False) as data:
+        assert data["pursuer"].shape == (10, 10, 4, 6, 6)
+        assert str(data["sensor"]) == "range"
+        assert list(data["actions"])[:2] == ["stop", "forward"]
+
+
+def _train_cmd(out):
+    return [sys.executable, "-m", "pursuit_physics.cli", "train", "--map", "small", "--episodes", "240",
+            "--envs", "4", "--checkpoint-every", "30", "--max-steps", "200", "--lr", "0.1", "--seed", "5",
+            "--quiet", "--out", str(out)]
+
+
+def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
+    reference = tmp_path / "reference"
+    assert subprocess.run(_train_cmd(reference), capture_output=True, check=False).returncode == 0
+    run = tmp_path / "killed"
+    rng = random.Random(11)
+    proc = subprocess.Popen(_train_cmd(run), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kills = 0
+    while True:
+        deadline = time.monotonic() + 30
+        while not (run / "config.json").exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+        time.sleep(rng.uniform(0.05, 1.2))
+        if proc.poll() is not None:
+            break
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        kills += 1
+        if (run / "checkpoint.npz").exists():  # never half-written: it always loads
+            read_checkpoint(run, (10, 10, 4, 2))
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "pursuit_physics.cli", "train", "--resume", str(run), "--quiet"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+        if kills >= 4:
+            break
+    assert proc.wait() == 0
+    assert kills >= 1
+    assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
+    a, b = load_qtables(run), load_qtables(reference)
+    assert np.array_equal(a["pursuer"], b["pursuer"]) and np.array_equal(a["evader"], b["evader"])
+
+
+def test_corrupt_truncated_and_foreign_files(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(quick("small", episodes=20, checkpoint_every=10, envs=2), run, progress=False)
+    good = (run / "qtables.npz").read_bytes()
+    (run / "qtables.npz").write_bytes(good[: len(good) // 2])
+    with pytest.raises(RunError, match="qtables.npz: corrupt"):
+        load_qtables(run)
+    np.savez(run / "qtables.npz", weights=np.zeros(3))
+    with pytest.raises(RunError, match="not a pursuit_physics Q-table file"):
+        load_qtables(run)
+    (run / "qtables.npz").write_bytes(b"hello")
+    assert main(["eval", str(run), "--episodes", "5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "qtables.npz" in err[0]
+    ckpt = (run / "checkpoint.npz").read_bytes()
+    (run / "checkpoint.npz").write_bytes(ckpt[:100])
+    assert main(["train", "--resume", str(run), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "checkpoint.npz" in err[0]
+    with zipfile.ZipFile(run / "checkpoint.npz", "w") as z:
+        z.writestr("other.npy", b"not numpy")
+    assert main(["train", "--resume", str(run), "--quiet"]) == 2
+
+
+def test_cli_train_eval_plot(tmp_path, capsys):
+    run = tmp_path / "run"
+    args = ["train", "--map", "small", "--episodes", "40", "--envs", "8", "--max-steps", "100", "--quiet",
+            "--out", str(run)]
+    assert main(args) == 0
+    assert main(args) == 2  # refuses an existing run folder
+    assert "--resume" in capsys.readouterr().err
+    assert main([*args, "--force"]) == 0
+    assert main(["eval", str(run), "--episodes", "10", "--seed", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "| learned | random |" in out and "| chase | flee |" in out
+    data = json.loads((run / "eval.json").read_text())
+    assert len(data["results"]) == 9
+    first = data["results"][0]
+    assert set(first) == {"pursuer", "evader", "episodes", "capture_rate", "median_steps", "median_steps_ci",
+                          "pursuer_return_mean", "evader_return_mean"}
+    assert first["median_steps_ci"][0] <= first["median_steps"] <= first["median_steps_ci"][1]
+    assert (run / "eval.csv").read_text().count("\n") == 10
+    assert main(["plot", str(run)]) == 0
+    for name in ("returns.png", "steps.png", "capture_rate.png"):
+        assert (run / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["train", "--episodes", "-5"], "--episodes"),
+        (["train", "--lr", "0"], "--lr"),
+        (["train", "--lr", "1.5"], "--lr"),
+        (["train", "--map", "nowhere"], "--map"),
+        (["train", "--sensor", "sonar"], "--sensor"),
+        (["train", "--envs", "0"], "--envs"),
+        (["train", "--resume", "/nonexistent/run"], "no such run folder"),
+        (["eval", "/"], "not a run folder"),
+        (["plot", "/"], "metrics"),
+    ],
+)
+def test_bad_flags_exit_2_with_one_line(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_resume_rejects_new_settings(tmp_path, capsys):
+    assert main(["train", "--resume", str(tmp_path), "--lr", "0.5"]) == 2
+    assert "--resume takes every setting" in capsys.readouterr().err
+
+
+def test_eval_is_reproducible(tmp_path):
+    run = tmp_path / "run"
+    train(quick("small", episodes=20, checkpoint_every=20, envs=4), run, progress=False)
+    a = evaluate_run(run, EvalConfig(episodes=12, seed=4))
+    b = evaluate_run(run, EvalConfig(episodes=12, seed=4))
+    assert a == b

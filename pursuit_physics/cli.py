@@ -80,8 +80,9 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
         if isinstance(default, bool):
             parser.add_argument(flag, dest=f.name, action="store_true", default=argparse.SUPPRESS, help=help_text)
         else:
-            parser.add_argument(flag, dest=f.name, type=type(default), default=argparse.SUPPRESS,
-                                metavar=f.name.upper(), help=help_text)
+            parser.add_argument(
+                flag, dest=f.name, type=type(default), default=argparse.SUPPRESS, metavar=f.name.upper(), help=help_text
+            )
 
 
 def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
@@ -157,6 +158,29 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    from .learning import RunError
+    from .record import RenderConfig, record_run
+    from .render import VideoError
+
+    config = RenderConfig(**_given(args, RenderConfig))
+    try:
+        config.validate()
+    except ConfigError as exc:
+        raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+    run_dir = Path(args.run)
+    out = Path(args.out) if args.out else Path("videos") / run_dir.resolve().name
+    try:
+        paths = record_run(run_dir, out, config, progress=not args.quiet)
+    except (RunError, MapError) as exc:
+        raise UsageError(str(exc)) from None
+    except VideoError as exc:
+        return _fail(str(exc), 1)
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 
 
@@ -184,8 +208,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .learning.config import EvalConfig, TrainConfig
 
-    train = sub.add_parser("train", help="train a pursuer and an evader against each other",
-                           description="Independent Q-learning for both agents on a physics world.")
+    train = sub.add_parser(
+        "train",
+        help="train a pursuer and an evader against each other",
+        description="Independent Q-learning for both agents on a physics world.",
+    )
     add_dataclass_flags(train, TrainConfig)
     train.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
     train.add_argument("--resume", metavar="RUN", help="continue a stopped or killed run from its last checkpoint")
@@ -202,6 +229,15 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("run", help="run folder")
     plot.add_argument("--width", type=int, default=101, help="median filter width in episodes (default 101)")
     plot.set_defaults(func=cmd_plot)
+
+    from .record import RenderConfig
+
+    render = sub.add_parser("render", help="write capture videos of a run's policies (no display needed)")
+    render.add_argument("run", help="run folder")
+    add_dataclass_flags(render, RenderConfig)
+    render.add_argument("--out", help="folder for the videos (default: videos/RUN_NAME)")
+    render.add_argument("--quiet", action="store_true", help="no progress bar")
+    render.set_defaults(func=cmd_render)
 
     return parser
 

@@ -6,11 +6,13 @@ written with OpenCV's ``VideoWriter`` (mp4, webm) or Pillow (gif).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-import tempfile
+import queue
+import threading
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,7 @@ import numpy as np
 
 from .constants import AGENTS, SENSOR_FOV, SENSOR_RANGE, WALL_RADIUS
 from .discrete import Sensor
+from .files import atomic_write
 from .maps import Map
 
 __all__ = ["COLOURS", "Renderer", "VideoError", "VideoWriter", "contact_sheet", "field_polygon", "map_image"]
@@ -86,6 +89,7 @@ class Renderer:
         size: pixels along the longer side of the map; the aspect follows the map.
         trail: how many recent positions the fading trail keeps.
         robot_radius: robot radius in cells.
+        bgr: draw frames in BGR channel order (for OpenCV's writers) instead of RGB.
     """
 
     def __init__(
@@ -95,10 +99,14 @@ class Renderer:
         size: int = 640,
         trail: int = 30,
         robot_radius: float = 0.3,
+        bgr: bool = False,
     ) -> None:
         if size < 64:
             raise ValueError(f"size must be at least 64 pixels, got {size}")
         self.map = game_map
+        self.bgr = bgr
+        # OpenCV's video encoders take BGR: drawing in BGR spares a conversion per frame.
+        self.colours = {k: (v[::-1] if bgr else v) for k, v in COLOURS.items()}
         self.sensor = sensor or Sensor()
         self.robot_radius = robot_radius
         self.margin_top = max(24, size // 20)
@@ -127,24 +135,54 @@ class Renderer:
 
     def _draw_background(self) -> np.ndarray:
         img = np.empty(self.shape, dtype=np.uint8)
-        img[:] = COLOURS["background"]
+        img[:] = self.colours["background"]
+        for x in range(self.map.width + 1):
+            a, b = self._px(np.array([[x, 0], [x, self.map.height]]))
+            cv2.line(img, tuple(a), tuple(b), self.colours["grid"], 1, cv2.LINE_AA, 4)
+        for y in range(self.map.height + 1):
+            a, b = self._px(np.array([[0, y], [self.map.width, y]]))
+            cv2.line(img, tuple(a), tuple(b), self.colours["grid"], 1, cv2.LINE_AA, 4)
         for x in range(self.map.width):
             for y in range(self.map.height):
                 if self.map.solid[x, y]:
                     corners = self._px(np.array([[x, y], [x + 1, y + 1]]))
-                    cv2.rectangle(img, tuple(corners[0]), tuple(corners[1]), COLOURS["solid"], -1, cv2.LINE_8, 4)
-        for x in range(self.map.width + 1):
-            a, b = self._px(np.array([[x, 0], [x, self.map.height]]))
-            cv2.line(img, tuple(a), tuple(b), COLOURS["grid"], 1, cv2.LINE_AA, 4)
-        for y in range(self.map.height + 1):
-            a, b = self._px(np.array([[0, y], [self.map.width, y]]))
-            cv2.line(img, tuple(a), tuple(b), COLOURS["grid"], 1, cv2.LINE_AA, 4)
+                    cv2.rectangle(img, tuple(corners[0]), tuple(corners[1]), self.colours["solid"], -1, cv2.LINE_8, 4)
         thickness = max(2, int(round(2 * WALL_RADIUS * self.scale)))  # as thick as the physics' walls
         for seg in self.map.walls:
             a, b = self._px(seg)
-            cv2.line(img, tuple(a), tuple(b), COLOURS["wall"], thickness, cv2.LINE_AA, 4)
-        img[: self.margin_top] = COLOURS["background"]
+            cv2.line(img, tuple(a), tuple(b), self.colours["wall"], thickness, cv2.LINE_AA, 4)
+        img[: self.margin_top] = self.colours["background"]
         return img
+
+    def _blend_fields(self, img: np.ndarray, polygons: list[np.ndarray]) -> None:
+        """Tint the sensor fields semi-transparently, blending only their bounding box (the costly part)."""
+        points = np.concatenate(polygons) // 16
+        x0, y0 = np.maximum(points.min(axis=0) - 2, 0)
+        x1, y1 = np.minimum(points.max(axis=0) + 3, [img.shape[1], img.shape[0]])
+        if x1 <= x0 or y1 <= y0:
+            return
+        roi = img[y0:y1, x0:x1]
+        overlay = roi.copy()
+        offset = np.array([x0, y0]) * 16
+        for poly, agent in zip(polygons, AGENTS, strict=True):
+            cv2.fillPoly(overlay, [poly - offset], self.colours[agent], cv2.LINE_AA, 4)
+        cv2.addWeighted(overlay, 0.18, roi, 0.82, 0, dst=roi)
+
+    def _draw_trail(self, img: np.ndarray, points: np.ndarray, colour: tuple[int, int, int]) -> None:
+        """Recent positions as a line that fades into the background with age, in a few bands."""
+        if len(points) < 2:
+            return
+        px = self._px(points)
+        bands = 6
+        edges = np.linspace(0, len(px) - 1, bands + 1).round().astype(int)
+        background = np.array(self.colours["background"])
+        for band in range(bands):
+            lo, hi = edges[band], edges[band + 1]
+            if hi <= lo:
+                continue
+            fade = (band + 1) / bands
+            shade = tuple(int(v) for v in np.array(colour) * fade + background * (1 - fade))
+            cv2.polylines(img, [px[lo : hi + 1]], False, shade, 2, cv2.LINE_AA, 4)
 
     def reset(self) -> None:
         """Forget the trails (a new episode)."""
@@ -165,29 +203,21 @@ class Renderer:
         sensed = np.zeros(2, dtype=bool) if sensed is None else np.asarray(sensed, dtype=bool)
         img = self._background.copy()
         walls = self.map.walls if self.sensor.occlusion else None
-        overlay = img.copy()
-        for i, agent in enumerate(AGENTS):
-            poly = field_polygon(poses[i], walls, self.sensor.sensor_range, self.sensor.fov)
-            cv2.fillPoly(overlay, [self._px(poly)], COLOURS[agent], cv2.LINE_AA, 4)
-        img = cv2.addWeighted(overlay, 0.18, img, 0.82, 0)
+        polygons = [
+            self._px(field_polygon(poses[i], walls, self.sensor.sensor_range, self.sensor.fov)) for i in range(2)
+        ]
+        self._blend_fields(img, polygons)
         for i, agent in enumerate(AGENTS):
             self._trails[i].append(poses[i, :2].copy())
-            points = list(self._trails[i])
-            for k in range(1, len(points)):
-                fade = k / len(points)
-                colour = tuple(
-                    int(c * fade + b * (1 - fade)) for c, b in zip(COLOURS[agent], COLOURS["background"], strict=True)
-                )
-                a, b = self._px(np.array([points[k - 1], points[k]]))
-                cv2.line(img, tuple(a), tuple(b), colour, 2, cv2.LINE_AA, 4)
+            self._draw_trail(img, np.array(self._trails[i]), self.colours[agent])
         r_px = int(round(self.robot_radius * self.scale * 16))
         for i, agent in enumerate(AGENTS):
             centre = tuple(self._px(poses[i, :2]))
             if sensed[i]:
                 cv2.circle(
-                    img, centre, int(r_px * 1.7), COLOURS["capture"], max(2, int(self.scale / 12)), cv2.LINE_AA, 4
+                    img, centre, int(r_px * 1.7), self.colours["capture"], max(2, int(self.scale / 12)), cv2.LINE_AA, 4
                 )
-            cv2.circle(img, centre, r_px, COLOURS[agent], -1, cv2.LINE_AA, 4)
+            cv2.circle(img, centre, r_px, self.colours[agent], -1, cv2.LINE_AA, 4)
             tip = poses[i, :2] + self.robot_radius * np.array([math.cos(poses[i, 2]), math.sin(poses[i, 2])])
             cv2.line(img, centre, tuple(self._px(tip)), (255, 255, 255), max(2, int(self.scale / 10)), cv2.LINE_AA, 4)
         if captured:
@@ -195,7 +225,7 @@ class Renderer:
             cv2.drawMarker(
                 img,
                 (mid[0] // 16, mid[1] // 16),
-                COLOURS["capture"],
+                self.colours["capture"],
                 cv2.MARKER_STAR,
                 int(self.scale * 2),
                 3,
@@ -213,7 +243,7 @@ class Renderer:
             (8, int(self.margin_top * 0.72)),
             cv2.FONT_HERSHEY_SIMPLEX,
             font_scale,
-            COLOURS["text"],
+            self.colours["text"],
             1,
             cv2.LINE_AA,
         )
@@ -272,27 +302,33 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     if not ok:
         raise VideoError(f"{path}: PNG encoding failed")
-    _atomic_write(path, data.tobytes())
+    atomic_write(path, data.tobytes())
     return path
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence file descriptor 2 (native libraries write there directly)."""
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        saved = os.dup(2)
+    except OSError:  # pragma: no cover - no stderr at all
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 class VideoWriter:
     """Writes RGB frames to ``path`` in ``fmt`` (mp4, webm, gif, or png: a folder of frames).
 
     The file appears under its final name only when :meth:`close` succeeds.
+    mp4 and webm frames are encoded on a background thread (OpenCV releases the
+    GIL while encoding), so drawing the next frame overlaps encoding this one.
     """
 
     def __init__(self, path: str | Path, fmt: str = "mp4", fps: float = 10.0) -> None:
@@ -307,41 +343,72 @@ class VideoWriter:
         self._gif: list[np.ndarray] = []
         self._cv: Any = None
         self._tmp: Path | None = None
+        self._queue: queue.Queue[np.ndarray | None] | None = None
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
         self.path.parent.mkdir(parents=True, exist_ok=True)
 
-    def write(self, frame: np.ndarray) -> None:
-        """Append one RGB ``uint8`` frame."""
+    def write(self, frame: np.ndarray, bgr: bool = False) -> None:
+        """Append one ``uint8`` frame, RGB (or BGR when ``bgr``)."""
         if self.fmt == "png":
             self.path.mkdir(parents=True, exist_ok=True)
-            write_png(self.path / f"frame_{self.frames:05d}.png", frame)
+            write_png(self.path / f"frame_{self.frames:05d}.png", frame[..., ::-1] if bgr else frame)
         elif self.fmt == "gif":
-            self._gif.append(frame)
+            self._gif.append(np.ascontiguousarray(frame[..., ::-1]) if bgr else frame)
         else:
             if self._cv is None:
                 self._open(frame.shape[1], frame.shape[0])
-            self._cv.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+                self._queue = queue.Queue(maxsize=16)
+                self._thread = threading.Thread(target=self._encode, name="video-encoder", daemon=True)
+                self._thread.start()
+            if self._error is not None:
+                raise VideoError(f"{self.path}: encoding failed: {self._error}")
+            assert self._queue is not None
+            self._queue.put(frame if bgr else cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
         self.frames += 1
 
     def _open(self, width: int, height: int) -> None:
         self._tmp = self.path.with_name(f".{self.path.stem}.part{self.path.suffix}")
-        for code in _FOURCC[self.fmt]:
-            writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*code), self.fps, (width, height))
-            if writer.isOpened():
-                self._cv = writer
-                return
-            writer.release()
+        with _quiet_stderr():  # probing codecs: FFmpeg reports the ones it lacks on stderr
+            for code in _FOURCC[self.fmt]:
+                writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*code), self.fps, (width, height))
+                if writer.isOpened():
+                    self._cv = writer
+                    return
+                writer.release()
         self._tmp.unlink(missing_ok=True)
         raise VideoError(
             f"{self.path}: no {self.fmt} encoder ({'/'.join(_FOURCC[self.fmt])}) in this OpenCV build; "
             "try --format mp4, gif or png"
         )
 
+    def _encode(self) -> None:
+        assert self._queue is not None
+        while True:
+            frame = self._queue.get()
+            if frame is None:
+                return
+            if self._error is None:
+                try:
+                    self._cv.write(frame)
+                except BaseException as exc:  # reported to the writing thread
+                    self._error = exc
+
+    def _finish_encoding(self) -> None:
+        if self._thread is not None and self._queue is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+
     def close(self) -> Path:
         """Finish the file and return its path."""
         if self.fmt == "gif":
             self._write_gif()
         elif self._cv is not None:
+            self._finish_encoding()
             self._cv.release()
+            if self._error is not None:
+                raise VideoError(f"{self.path}: encoding failed: {self._error}")
             self._cv = None
             assert self._tmp is not None
             os.replace(self._tmp, self.path)
@@ -368,6 +435,7 @@ class VideoWriter:
         if exc[0] is None:
             self.close()
         elif self._cv is not None:
+            self._finish_encoding()
             self._cv.release()
             if self._tmp is not None:
                 self._tmp.unlink(missing_ok=True)

@@ -8,7 +8,6 @@ import subprocess
 import sys
 import time
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,8 +41,13 @@ def test_small_budget_really_learns(map_name, tmp_path):
     train(config, run, progress=False)
     game_map = load_map(map_name)
     tables = load_qtables(run)
-    results = evaluate(config, game_map, tables, EvalConfig(episodes=200, seed=3),
-                       pairings=[("learned", "random"), ("random", "random")])
+    results = evaluate(
+        config,
+        game_map,
+        tables,
+        EvalConfig(episodes=200, seed=3),
+        pairings=[("learned", "random"), ("random", "random")],
+    )
     learned, baseline = (r["median_steps"] for r in results)
     assert learned <= baseline / 2, results
 
@@ -74,9 +78,29 @@ def test_run_folder_contents(tmp_path):
 
 
 def _train_cmd(out):
-    return [sys.executable, "-m", "pursuit_physics.cli", "train", "--map", "small", "--episodes", "240",
-            "--envs", "4", "--checkpoint-every", "30", "--max-steps", "200", "--lr", "0.1", "--seed", "5",
-            "--quiet", "--out", str(out)]
+    return [
+        sys.executable,
+        "-m",
+        "pursuit_physics.cli",
+        "train",
+        "--map",
+        "small",
+        "--episodes",
+        "240",
+        "--envs",
+        "4",
+        "--checkpoint-every",
+        "30",
+        "--max-steps",
+        "200",
+        "--lr",
+        "0.1",
+        "--seed",
+        "5",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
 
 
 def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
@@ -100,7 +124,8 @@ def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
             read_checkpoint(run, (10, 10, 4, 2))
         proc = subprocess.Popen(
             [sys.executable, "-m", "pursuit_physics.cli", "train", "--resume", str(run), "--quiet"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )
         if kills >= 4:
             break
@@ -137,8 +162,20 @@ def test_corrupt_truncated_and_foreign_files(tmp_path, capsys):
 
 def test_cli_train_eval_plot(tmp_path, capsys):
     run = tmp_path / "run"
-    args = ["train", "--map", "small", "--episodes", "40", "--envs", "8", "--max-steps", "100", "--quiet",
-            "--out", str(run)]
+    args = [
+        "train",
+        "--map",
+        "small",
+        "--episodes",
+        "40",
+        "--envs",
+        "8",
+        "--max-steps",
+        "100",
+        "--quiet",
+        "--out",
+        str(run),
+    ]
     assert main(args) == 0
     assert main(args) == 2  # refuses an existing run folder
     assert "--resume" in capsys.readouterr().err
@@ -149,8 +186,16 @@ def test_cli_train_eval_plot(tmp_path, capsys):
     data = json.loads((run / "eval.json").read_text())
     assert len(data["results"]) == 9
     first = data["results"][0]
-    assert set(first) == {"pursuer", "evader", "episodes", "capture_rate", "median_steps", "median_steps_ci",
-                          "pursuer_return_mean", "evader_return_mean"}
+    assert set(first) == {
+        "pursuer",
+        "evader",
+        "episodes",
+        "capture_rate",
+        "median_steps",
+        "median_steps_ci",
+        "pursuer_return_mean",
+        "evader_return_mean",
+    }
     assert first["median_steps_ci"][0] <= first["median_steps"] <= first["median_steps_ci"][1]
     assert (run / "eval.csv").read_text().count("\n") == 10
     assert main(["plot", str(run)]) == 0

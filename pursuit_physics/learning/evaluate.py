@@ -19,7 +19,15 @@ from ..env.core import Game, StepResult
 from ..env.parallel import resolve_map
 from ..maps import Map
 from . import runs
-from .baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy, chase_policy, flee_policy, greedy_policy, random_policy
+from .baselines import (
+    EVADER_POLICIES,
+    PURSUER_POLICIES,
+    Policy,
+    chase_policy,
+    flee_policy,
+    greedy_policy,
+    random_policy,
+)
 from .config import EvalConfig, TrainConfig
 
 __all__ = ["Episodes", "evaluate_run", "make_game", "make_policies", "play_episodes", "summarize"]
@@ -97,7 +105,7 @@ def play_episodes(
         if len(done):
             returns[done] = 0.0
             restart = done[: max(0, episodes - started)]
-            active[done[len(restart):]] = False
+            active[done[len(restart) :]] = False
             if len(restart):
                 started += len(restart)
                 obs = obs.copy()
@@ -141,7 +149,10 @@ def evaluate(
         # The same seed for every pairing: each plays from the same start states.
         seed = np.random.SeedSequence(eval_config.seed)
         episodes = play_episodes(
-            game, policies["pursuer"][p_name], policies["evader"][e_name], eval_config.episodes,
+            game,
+            policies["pursuer"][p_name],
+            policies["evader"][e_name],
+            eval_config.episodes,
             np.random.Generator(np.random.PCG64(seed)),
         )
         summary = summarize(episodes, np.random.default_rng(eval_config.seed), eval_config.bootstrap)
@@ -170,19 +181,42 @@ def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]
 def results_csv(results: list[dict[str, Any]]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["pursuer", "evader", "episodes", "capture_rate", "median_steps", "median_steps_ci_low",
-                     "median_steps_ci_high", "pursuer_return_mean", "evader_return_mean"])
+    writer.writerow(
+        [
+            "pursuer",
+            "evader",
+            "episodes",
+            "capture_rate",
+            "median_steps",
+            "median_steps_ci_low",
+            "median_steps_ci_high",
+            "pursuer_return_mean",
+            "evader_return_mean",
+        ]
+    )
     for r in results:
-        writer.writerow([r["pursuer"], r["evader"], r["episodes"], f"{r['capture_rate']:.4f}", r["median_steps"],
-                         r["median_steps_ci"][0], r["median_steps_ci"][1], f"{r['pursuer_return_mean']:.2f}",
-                         f"{r['evader_return_mean']:.2f}"])
+        writer.writerow(
+            [
+                r["pursuer"],
+                r["evader"],
+                r["episodes"],
+                f"{r['capture_rate']:.4f}",
+                r["median_steps"],
+                r["median_steps_ci"][0],
+                r["median_steps_ci"][1],
+                f"{r['pursuer_return_mean']:.2f}",
+                f"{r['evader_return_mean']:.2f}",
+            ]
+        )
     return buffer.getvalue()
 
 
 def results_table(results: list[dict[str, Any]]) -> str:
     """A plain-text (Markdown) table of eval results."""
-    lines = ["| pursuer | evader | episodes | capture rate | median steps (95% CI) | pursuer return | evader return |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| pursuer | evader | episodes | capture rate | median steps (95% CI) | pursuer return | evader return |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
     for r in results:
         lo, hi = r["median_steps_ci"]
         lines.append(

@@ -16,7 +16,6 @@ import io
 import json
 import os
 import platform
-import tempfile
 import time
 import zipfile
 from dataclasses import dataclass
@@ -27,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..constants import AGENTS, Action
+from ..files import atomic_write
 from ..maps import Map
 from .config import TrainConfig
 
@@ -52,35 +52,6 @@ _MARKER = "pursuit_physics run"
 
 class RunError(ValueError):
     """A run folder or one of its files is missing, corrupt or foreign; the message names the file."""
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file, fsync and rename: never half-written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
 
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:

@@ -138,10 +138,16 @@ class Trainer:
             actions[idx, EVADER] = evader.act(obs[idx, EVADER], epsilon)
             result = game.step(actions)
             terminal = result.captured[idx]
-            pursuer.update(obs[idx, PURSUER], actions[idx, PURSUER], result.rewards[idx, PURSUER],
-                           result.obs[idx, PURSUER], terminal)
-            evader.update(obs[idx, EVADER], actions[idx, EVADER], result.rewards[idx, EVADER],
-                          result.obs[idx, EVADER], terminal)
+            pursuer.update(
+                obs[idx, PURSUER],
+                actions[idx, PURSUER],
+                result.rewards[idx, PURSUER],
+                result.obs[idx, PURSUER],
+                terminal,
+            )
+            evader.update(
+                obs[idx, EVADER], actions[idx, EVADER], result.rewards[idx, EVADER], result.obs[idx, EVADER], terminal
+            )
             returns[idx] += result.rewards[idx]
             self.env_steps += len(idx)
             obs = result.obs
@@ -161,7 +167,7 @@ class Trainer:
                     on_episodes(rows[finished - len(done) : finished])
                 returns[done] = 0.0
                 restart = done[: max(0, first + n_episodes - next_episode)]
-                active[done[len(restart):]] = False
+                active[done[len(restart) :]] = False
                 if len(restart):
                     episode_of[restart] = next_episode + np.arange(len(restart))
                     next_episode += len(restart)
@@ -177,7 +183,9 @@ def _start_run(run_dir: Path, config: TrainConfig, game_map: Map, force: bool) -
         raise runs.RunError(f"{run_dir}: exists and is not a folder")
     if run_dir.is_dir() and any(run_dir.iterdir()):
         if not force:
-            raise runs.RunError(f"{run_dir}: folder exists and is not empty (use --resume to continue it, --force to replace it)")
+            raise runs.RunError(
+                f"{run_dir}: folder exists and is not empty (use --resume to continue it, --force to replace it)"
+            )
         if not runs.is_run(run_dir):
             raise runs.RunError(f"{run_dir}: --force replaces only run folders, and this is not one")
         shutil.rmtree(run_dir)
@@ -217,8 +225,13 @@ def train(
         log.info("resuming %s at episode %d of %d", run_dir, trainer.episodes_done, config.episodes)
     else:
         _start_run(run_dir, config, trainer.map, force)
-        log.info("training %s on %s: %d episodes, %d game(s) at once", run_dir, trainer.map.name,
-                 config.episodes, config.envs)
+        log.info(
+            "training %s on %s: %d episodes, %d game(s) at once",
+            run_dir,
+            trainer.map.name,
+            config.episodes,
+            config.envs,
+        )
     bar = _progress(config.episodes, trainer.episodes_done, progress)
     recent_steps: deque[float] = deque(maxlen=500)
     recent_capture: deque[float] = deque(maxlen=500)
@@ -230,29 +243,44 @@ def train(
         recent_capture.extend(rows[:, 4].tolist())
         if bar is not None:
             bar.update(len(rows))
-            bar.set_postfix(capture=f"{np.mean(recent_capture):.0%}", median_steps=f"{np.median(recent_steps):.0f}",
-                            refresh=False)
+            bar.set_postfix(
+                capture=f"{np.mean(recent_capture):.0%}", median_steps=f"{np.median(recent_steps):.0f}", refresh=False
+            )
 
     try:
         while trainer.episodes_done < config.episodes:
             rows = trainer.run_round(min(config.checkpoint_every, config.episodes - trainer.episodes_done), show)
             runs.append_metrics(run_dir, rows)
             runs.write_checkpoint(run_dir, trainer.checkpoint())
-            log.debug("checkpoint at episode %d: capture %.0f%%, median steps %.0f", trainer.episodes_done,
-                      100 * np.mean(recent_capture), np.median(recent_steps))
+            log.debug(
+                "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
+                trainer.episodes_done,
+                100 * np.mean(recent_capture),
+                np.median(recent_steps),
+            )
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
-        log.warning("interrupted: checkpoint at episode %d is saved; continue with: pursuit-physics train --resume %s",
-                    trainer.episodes_done, run_dir)
+        log.warning(
+            "interrupted: checkpoint at episode %d is saved; continue with: pursuit-physics train --resume %s",
+            trainer.episodes_done,
+            run_dir,
+        )
         raise
     if bar is not None:
         bar.close()
-    runs.write_qtables(run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash)
+    runs.write_qtables(
+        run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash
+    )
     seconds = time.perf_counter() - start
     steps = trainer.env_steps - start_steps
-    log.info("done: %d episodes in %.1f s (%.0f env-steps/s); tables in %s", trainer.episodes_done, seconds,
-             steps / max(seconds, 1e-9), run_dir / runs.QTABLES)
+    log.info(
+        "done: %d episodes in %.1f s (%.0f env-steps/s); tables in %s",
+        trainer.episodes_done,
+        seconds,
+        steps / max(seconds, 1e-9),
+        run_dir / runs.QTABLES,
+    )
     return TrainResult(run_dir, trainer.episodes_done, seconds, steps)
 
 

@@ -28,4 +28,9 @@ __all__ = [
 for _role in ("Pursuer", "Evader"):
     _id = f"pursuit_physics/{_role}-v0"
     if _id not in _gym.registry:
-        _gym.register(id=_id, entry_point="pursuit_physics.env.single:SingleAgentEnv", kwargs={"role": _role.lower()})
+        _gym.register(
+            id=_id,
+            entry_point="pursuit_physics.env.single:SingleAgentEnv",
+            vector_entry_point="pursuit_physics.env.vector:PursuitEvasionVectorEnv",
+            kwargs={"role": _role.lower()},
+        )

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 import pymunk.batch as pmb
+from pymunk._chipmunk_cffi import lib as _lib
 
 from .constants import ACTION_COMPONENTS, N_ACTIONS, QUARTER_TURN, ROBOT_RADIUS, SUBSTEPS, WALL_RADIUS
 from .maps import Map
@@ -119,6 +120,10 @@ class World:
         robot_radius: robot radius in cells.
         substeps: physics steps per action (one action lasts one time unit).
         drive: the robots' drive parameters.
+        offsets: ``(K, 2)`` world-space origin of each game (default: tiled on a square grid,
+            far enough apart that games never touch). Floating-point rounding depends on
+            where a game lies, so a lone game reproduces game g of a batch bit for bit only
+            at the same origin.
     """
 
     def __init__(
@@ -128,6 +133,7 @@ class World:
         robot_radius: float = ROBOT_RADIUS,
         substeps: int = SUBSTEPS,
         drive: Drive | None = None,
+        offsets: np.ndarray | None = None,
     ) -> None:
         if n_games < 1:
             raise ValueError(f"n_games must be at least 1, got {n_games}")
@@ -148,12 +154,18 @@ class World:
             self._action_radius = np.where(np.abs(ang) > 1e-12, lin / ang, np.nan)
 
         self.space = pymunk.Space()
+        # Enough solver iterations to converge: then a game's result does not depend on the order in
+        # which the solver meets its contacts, which differs between a lone game and one among K.
         self.space.iterations = 20
         self.space.collision_slop = 0.005  # the default (0.1) is a third of a robot at our scale
-        cols = math.ceil(math.sqrt(n_games))
-        pitch = np.array([game_map.width + _GAP, game_map.height + _GAP])
-        index = np.arange(n_games)
-        self.offsets = np.stack([index % cols, index // cols], axis=1) * pitch
+        self._space_ptr = self.space._space
+        self._native_step = _lib.cpSpaceStep
+        if offsets is None:
+            cols = math.ceil(math.sqrt(n_games))
+            pitch = np.array([game_map.width + _GAP, game_map.height + _GAP])
+            index = np.arange(n_games)
+            offsets = np.stack([index % cols, index // cols], axis=1) * pitch
+        self.offsets = np.asarray(offsets, dtype=np.float64).reshape(n_games, 2)
         """``(K, 2)`` world-space origin of each game."""
 
         static = self.space.static_body
@@ -175,6 +187,8 @@ class World:
         self.pivots: list[list[pymunk.PivotJoint]] = [[] for _ in range(n_games)]
         self._parts: list[list[object]] = [[] for _ in range(n_games)]
         self._anchor_radius = np.zeros((n_games, 2))
+        self._robot_ids = np.zeros((n_games, 2), dtype=np.uintp)
+        self._control_ids = np.zeros((n_games, 2), dtype=np.uintp)
         self._buffer = pmb.Buffer()
         self._state = np.zeros((0, _BODY_LAYOUT.float_stride))
         self.steps = np.zeros(n_games, dtype=np.int64)
@@ -214,23 +228,21 @@ class World:
             pivots.append(pivot)
         self.space.add(*parts)
         self.robots[g], self.controls[g], self.pivots[g], self._parts[g] = robots, controls, pivots, parts
+        self._robot_ids[g] = [b.id for b in robots]
+        self._control_ids[g] = [b.id for b in controls]
         self._anchor_radius[g] = 0.0
 
     def _index_rows(self) -> None:
-        """Rows of the batch buffer for every body, in pymunk's body iteration order."""
+        """Rows of the batch buffer for every robot and control body, in pymunk's body iteration order."""
         ids = pmb.Buffer()
         pmb.get_space_bodies(self.space, pmb.BodyFields.BODY_ID, ids)
         body_ids = np.frombuffer(ids.int_buf(), dtype=np.uintp)
         order = np.argsort(body_ids)
         sorted_ids = body_ids[order]
-
-        def rows(bodies: list[list[pymunk.Body]]) -> np.ndarray:
-            wanted = np.array([[b.id for b in pair] for pair in bodies], dtype=np.uintp)
-            return order[np.searchsorted(sorted_ids, wanted)]
-
-        self._robot_rows = rows(self.robots)
-        self._control_rows = rows(self.controls)
-        self._state = np.zeros((len(body_ids), _BODY_LAYOUT.float_stride))
+        self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids)]
+        self._control_rows = order[np.searchsorted(sorted_ids, self._control_ids)]
+        if len(self._state) != len(body_ids):
+            self._state = np.zeros((len(body_ids), _BODY_LAYOUT.float_stride))
 
     # ------------------------------------------------------------------ state
 
@@ -281,7 +293,7 @@ class World:
         for gi, agent in changed:
             g = games[gi]
             r = float(radius[gi, agent])
-            self.pivots[g][agent].anchor_a = (0.0, -r)
+            _lib.cpPivotJointSetAnchorA(self.pivots[g][agent]._constraint, (0.0, -r))
             self._anchor_radius[g, agent] = r
 
     # ------------------------------------------------------------------ dynamics
@@ -315,8 +327,11 @@ class World:
         self._state[self._control_rows] = control
         self._write()
         self._set_anchor(np.arange(self.n_games), r)
+        # pymunk's Space.step wraps the native step with bookkeeping for callbacks and deferred
+        # removals, which this world never uses; the native call is the same physics, a third cheaper.
+        native, dt = self._native_step, self.dt
         for _ in range(self.substeps):
-            self.space.step(self.dt)
+            native(self._space_ptr, dt)
         self._read()
         self.steps += 1
         return self.poses

@@ -152,7 +152,7 @@ def test_batched_game_matches_single_envs():
     game_map = load_map("paper")
     k = 4
     batched = Game(game_map, n_games=k)
-    singles = [Game(game_map) for _ in range(k)]
+    singles = [Game(game_map, offsets=batched.world.offsets[g]) for g in range(k)]
     rng = np.random.default_rng(5)
     start = batched.spawn_poses(rng, k)
     batched.world.set_poses(start)

@@ -137,13 +137,13 @@ def test_batched_games_are_independent():
     rng = np.random.default_rng(3)
     game = Game(game_map)
     start = game.spawn_poses(rng, 3)
-    actions = rng.integers(6, size=(60, 3, 2))
+    actions = rng.integers(6, size=(200, 3, 2))
     batched = World(game_map, 3)
     batched.set_poses(start)
-    singles = [World(game_map, 1) for _ in range(3)]
+    singles = [World(game_map, 1, offsets=batched.offsets[g]) for g in range(3)]
     for g, w in enumerate(singles):
         w.set_poses(start[g : g + 1])
-    for t in range(60):
+    for t in range(200):
         together = batched.step(actions[t])
         for g, w in enumerate(singles):
             alone = w.step(actions[t, g : g + 1])
@@ -178,3 +178,30 @@ def test_wheel_speed_limit_slows_arcs():
     assert v[Action.MOVE_TURN_LEFT, 0] / v[Action.MOVE_TURN_LEFT, 1] == pytest.approx(
         default[Action.MOVE_TURN_LEFT, 0] / default[Action.MOVE_TURN_LEFT, 1]
     )
+
+
+def test_batched_equals_separate_games_through_wall_and_robot_contacts():
+    game_map = load_map("small")
+    k = 4
+    game = Game(game_map)
+    rng = np.random.default_rng(21)
+    start = game.spawn_poses(rng, k)
+    start[0] = [[4.5, 7.5, 0.0], [5.5, 7.5, math.pi]]  # face to face: they collide at once
+    batched = Game(game_map, n_games=k)
+    # each lone game at the origin its twin has in the batch: the same floating-point rounding
+    singles = [Game(game_map, offsets=batched.world.offsets[g]) for g in range(k)]
+    batched.world.set_poses(start)
+    for g, s in enumerate(singles):
+        s.world.set_poses(start[g : g + 1])
+    touched_robot = touched_wall = False
+    for _ in range(200):
+        actions = _wall_seeker(rng, k)
+        res = batched.step(actions)
+        for g, s in enumerate(singles):
+            one = s.step(actions[g : g + 1])
+            assert np.allclose(batched.poses[g], s.poses[0], atol=1e-6, rtol=0)
+            assert np.array_equal(res.obs[g], one.obs[0])
+        xy = batched.poses[..., :2]
+        touched_robot |= bool((np.linalg.norm(xy[:, 0] - xy[:, 1], axis=1) < 2 * R + 0.02).any())
+        touched_wall |= bool((wall_distance(xy, game_map.walls) < R + WALL_RADIUS + 0.01).any())
+    assert touched_robot and touched_wall

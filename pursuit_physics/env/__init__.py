@@ -3,5 +3,15 @@
 from .core import Game, StepResult, step_rewards
 from .parallel import PursuitEvasionEnv, resolve_map
 from .single import SingleAgentEnv, random_policy
+from .vector import PursuitEvasionVectorEnv
 
-__all__ = ["Game", "PursuitEvasionEnv", "SingleAgentEnv", "StepResult", "random_policy", "resolve_map", "step_rewards"]
+__all__ = [
+    "Game",
+    "PursuitEvasionEnv",
+    "PursuitEvasionVectorEnv",
+    "SingleAgentEnv",
+    "StepResult",
+    "random_policy",
+    "resolve_map",
+    "step_rewards",
+]

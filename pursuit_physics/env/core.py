@@ -73,6 +73,7 @@ class Game:
         capture_distance: capture when the centres are at most this far apart.
         sensor: the sensor model (see :class:`~pursuit_physics.discrete.Sensor`).
         drive: drive parameters of the robots.
+        offsets: world-space origin of each game (see :class:`~pursuit_physics.world.World`).
     """
 
     def __init__(
@@ -85,6 +86,7 @@ class Game:
         capture_distance: float = CAPTURE_DISTANCE,
         sensor: Sensor | None = None,
         drive: Drive | None = None,
+        offsets: np.ndarray | None = None,
     ) -> None:
         if not isinstance(max_steps, int | np.integer) or max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
@@ -93,7 +95,7 @@ class Game:
                 f"capture_distance must exceed the robots' diameter {2 * robot_radius:g}, got {capture_distance!r}"
             )
         self.map = game_map.with_clearance(robot_radius)
-        self.world = World(self.map, n_games, robot_radius, substeps, drive)
+        self.world = World(self.map, n_games, robot_radius, substeps, drive, offsets)
         self.sensor = sensor or Sensor()
         self.n_games = n_games
         self.max_steps = int(max_steps)

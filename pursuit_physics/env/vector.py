@@ -1,0 +1,162 @@
+"""A Gymnasium vector env over the batched world: K games in one pymunk space, one learner role."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..constants import AGENTS, CAPTURE_DISTANCE, DEFAULT_MAP, MAX_STEPS, N_ACTIONS, ROBOT_RADIUS, SUBSTEPS
+from ..discrete import Sensor
+from ..maps import Map
+from .core import Game
+from .parallel import RENDER_FPS, resolve_map
+
+__all__ = ["BatchedOpponent", "PursuitEvasionVectorEnv"]
+
+BatchedOpponent = Callable[[np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
+"""``policy(observations (K, 4), poses (K, 2, 3), rng) -> actions (K,)`` for the other robot of every game."""
+
+
+def _random_opponent(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    return rng.integers(N_ACTIONS, size=len(obs))
+
+
+class PursuitEvasionVectorEnv(VectorEnv):
+    """K pursuit-evasion games stepped together, seen by one role, as a Gymnasium ``VectorEnv``.
+
+    ## Description
+
+    The batched form of :class:`~pursuit_physics.env.single.SingleAgentEnv`: all K
+    games live in one pymunk space, and one ``step`` advances them all with one
+    batched physics update. The learner controls ``role`` in every game; a
+    batched ``opponent`` policy drives the other robot (uniformly random by default).
+
+    ## Action Space
+
+    ``MultiDiscrete([6] * K)``: one action per game (stop, forward, turn left,
+    turn right, move and turn left, move and turn right).
+
+    ## Observation Space
+
+    ``(K, 4)`` integers, each row the learner's ``(x cell, y cell, heading bin, sensor z)``;
+    ``single_observation_space`` is ``MultiDiscrete([W, H, 4, n_z])``.
+
+    ## Rewards
+
+    The learner's per-step reward of the two-player game (see
+    :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`).
+
+    ## Starting State
+
+    Every game starts as the two-player env does, from this env's generator.
+
+    ## Episode End and autoreset
+
+    Termination at capture, truncation at ``max_steps``, per game.
+    ``metadata["autoreset_mode"]`` is ``NEXT_STEP`` (Gymnasium's default): the
+    step *after* a game ends resets that game, returns its first observation
+    with reward 0 and ``False`` flags, and ignores the action given for it.
+
+    ## Arguments
+
+    * ``num_envs``: K.
+    * ``role``: ``"pursuer"`` or ``"evader"``.
+    * ``opponent``: batched policy of the other robot.
+    * ``map``, ``robot_radius``, ``substeps``, ``max_steps``, ``capture_distance``,
+      ``sensor``, ``occlusion``: as the two-player env.
+
+    ``infos`` hold ``pose`` ``(K, 3)`` (the learner's continuous pose), ``captured``
+    and ``step`` ``(K,)``.
+    """
+
+    metadata = {"render_modes": [], "render_fps": RENDER_FPS, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 16,
+        role: str = "pursuer",
+        opponent: BatchedOpponent | None = None,
+        map: str | Path | Map = DEFAULT_MAP,  # noqa: A002 - the documented argument name
+        robot_radius: float = ROBOT_RADIUS,
+        substeps: int = SUBSTEPS,
+        max_steps: int = MAX_STEPS,
+        capture_distance: float = CAPTURE_DISTANCE,
+        sensor: str = "binary",
+        occlusion: bool = False,
+    ) -> None:
+        if role not in AGENTS:
+            raise ValueError(f"role must be one of {AGENTS}, got {role!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.role = role
+        self.me = AGENTS.index(role)
+        self.opponent = opponent or _random_opponent
+        self.game = Game(
+            resolve_map(map, robot_radius),
+            n_games=self.num_envs,
+            robot_radius=robot_radius,
+            substeps=substeps,
+            max_steps=max_steps,
+            capture_distance=capture_distance,
+            sensor=Sensor(sensor, bool(occlusion)),
+        )
+        self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
+        self.single_action_space = spaces.Discrete(N_ACTIONS)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.np_random = np.random.default_rng()
+        self._obs = np.zeros((self.num_envs, 2, 4), dtype=np.int64)
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._captured = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None:
+            # One generator for all K games (they share one world); a list of seeds seeds it jointly.
+            self.np_random = np.random.default_rng(seed)
+        self._obs = self.game.reset(self.np_random)
+        self._needs_reset[:] = False
+        self._captured[:] = False
+        return self._obs[:, self.me].copy(), self._infos()
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
+            raise ValueError(f"actions must be {self.num_envs} integers, got {actions!r}")
+        if actions.min() < 0 or actions.max() >= N_ACTIONS:
+            raise ValueError(f"actions must be in [0, {N_ACTIONS}), got {actions!r}")
+        both = np.empty((self.num_envs, 2), dtype=np.int64)
+        both[:, self.me] = actions
+        both[:, 1 - self.me] = self.opponent(self._obs[:, 1 - self.me], self.game.poses, self.np_random)
+        restart = np.flatnonzero(self._needs_reset)
+        both[restart] = 0  # their actions are ignored: these games start anew after this step
+        result = self.game.step(both)
+        rewards = result.rewards[:, self.me].copy()
+        terminated = result.captured.copy()
+        truncated = result.truncated.copy()
+        obs = result.obs
+        if len(restart):
+            obs = obs.copy()
+            obs[restart] = self.game.reset(self.np_random, restart)[restart]
+            rewards[restart] = 0.0
+            terminated[restart] = False
+            truncated[restart] = False
+        self._obs = obs
+        self._captured = terminated
+        self._needs_reset = terminated | truncated
+        return obs[:, self.me].copy(), rewards, terminated, truncated, self._infos()
+
+    def _infos(self) -> dict[str, Any]:
+        return {
+            "pose": self.game.poses[:, self.me].copy(),
+            "captured": self._captured.copy(),
+            "step": self.game.steps.copy(),
+        }

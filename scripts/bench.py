@@ -1,0 +1,185 @@
+"""Benchmark of the simulator and the trainer against the physical floor and a plain grid reference.
+
+Everything is measured in this one process, one after the other, so the ratios hold
+on a shared, noisy machine:
+
+(a) the bare pymunk loop: the same world and substeps, nothing but the native steps;
+(b) one env through the PettingZoo API (random actions);
+(c) the batched trainer at K in {1, 64, 256, 1024} games;
+(d) a plain Python grid implementation of the paper's game, with no physics (the reference);
+
+plus the peak memory (RSS) of a training process at K = 256.
+
+    python scripts/bench.py [--map paper] [--seconds 4] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from pursuit_physics import PursuitEvasionEnv
+from pursuit_physics.learning import TrainConfig, Trainer
+from pursuit_physics.maps import load_map
+from pursuit_physics.world import World
+
+
+def bare_pymunk(map_name: str, k: int, seconds: float) -> float:
+    """Microseconds per game-action of the native physics steps alone (robots driving forward)."""
+    world = World(load_map(map_name), k)
+    world.step(np.ones((k, 2), dtype=np.int64))  # set the control bodies moving
+    native, space, dt = world._native_step, world._space_ptr, world.dt
+    actions = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(world.substeps):
+            native(space, dt)
+        actions += 1
+    return (time.perf_counter() - start) / (actions * k) * 1e6
+
+
+def pettingzoo_env(map_name: str, seconds: float) -> float:
+    """Microseconds per step of one env through the PettingZoo parallel API."""
+    env = PursuitEvasionEnv(map=map_name)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    steps = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        if not env.agents:
+            env.reset()
+        env.step({"pursuer": int(rng.integers(6)), "evader": int(rng.integers(6))})
+        steps += 1
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def trainer(map_name: str, k: int, seconds: float) -> float:
+    """Env-steps per second of the batched trainer (both agents learning) with K games."""
+    config = TrainConfig(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9)
+    t = Trainer(config)
+    start = time.perf_counter()
+    steps = 0
+    episodes = max(k, 4)
+    while time.perf_counter() - start < seconds:
+        t.run_round(episodes)
+        steps = t.env_steps
+    return steps / (time.perf_counter() - start)
+
+
+def grid_reference(seconds: float) -> float:
+    """Env-steps per second of the paper's game on a plain Python grid (no physics), both agents learning."""
+    rnd = random.Random(0)
+    size = 20
+    blocked = [[(x < 5 or 10 <= x < 15) and (y < 5 or 10 <= y < 15) for y in range(size)] for x in range(size)]
+    moves = ((1, 0), (0, 1), (-1, 0), (0, -1))
+    q = [[0.0] * (size * size * 4 * 2 * 6) for _ in range(2)]
+    free = [(x, y) for x in range(size) for y in range(size) if not blocked[x][y]]
+
+    def sensed(a, b):
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        hx, hy = moves[a[2]]
+        return dx * dx + dy * dy <= 25 and dx * hx + dy * hy >= 0
+
+    def state(a, z):
+        return (((a[0] * size + a[1]) * 4 + a[2]) * 2 + z) * 6
+
+    def act(table, s, eps):
+        if rnd.random() < eps:
+            return rnd.randrange(6)
+        row = table[s : s + 6]
+        return row.index(max(row))
+
+    def move(a, action):
+        x, y, h = a
+        lin = action in (1, 4, 5)
+        turn = {2: 1, 3: -1, 4: 1, 5: -1}.get(action, 0)
+        if lin:
+            nx, ny = x + moves[h][0], y + moves[h][1]
+            if 0 <= nx < size and 0 <= ny < size and not blocked[nx][ny]:
+                x, y = nx, ny
+        return (x, y, (h + turn) % 4)
+
+    steps = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        p = (*rnd.choice(free), rnd.randrange(4))
+        e = (*rnd.choice(free), rnd.randrange(4))
+        for _ in range(999):
+            zp, ze = (0 if sensed(p, e) else 1), (0 if sensed(e, p) else 1)
+            sp, se = state(p, zp), state(e, ze)
+            ap, ae = act(q[0], sp, 0.3), act(q[1], se, 0.3)
+            p, e = move(p, ap), move(e, ae)
+            captured = (p[0] - e[0]) ** 2 + (p[1] - e[1]) ** 2 <= 2.25
+            zp2, ze2 = (0 if sensed(p, e) else 1), (0 if sensed(e, p) else 1)
+            rp = 100.0 if captured else -1.0 + (2.0 if zp2 == 0 else 0.0)
+            re = -100.0 if captured else 1.0 - (2.0 if ze2 == 0 else 0.0)
+            for table, s, a, r, s2 in ((q[0], sp, ap, rp, state(p, zp2)), (q[1], se, ae, re, state(e, ze2))):
+                target = r if captured else r + 0.9 * max(table[s2 : s2 + 6])
+                table[s + a] += 0.01 * (target - table[s + a])
+            steps += 1
+            if captured:
+                break
+    return steps / (time.perf_counter() - start)
+
+
+def training_peak_rss_mb(map_name: str, k: int, episodes: int) -> float:
+    """Peak resident memory of a separate process that trains ``episodes`` episodes at K games."""
+    code = (
+        "import resource, tempfile, pathlib\n"
+        "from pursuit_physics.learning import TrainConfig, train\n"
+        f"c = TrainConfig(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes})\n"
+        "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return int(out.split()[-1]) / 1024.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default="paper")
+    parser.add_argument("--seconds", type=float, default=4.0, help="measuring time per figure")
+    parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024])
+    parser.add_argument("--json", action="store_true", help="print machine-readable figures")
+    args = parser.parse_args()
+
+    floor_1 = bare_pymunk(args.map, 1, args.seconds)
+    floor_256 = bare_pymunk(args.map, 256, args.seconds)
+    pz = pettingzoo_env(args.map, args.seconds)
+    grid = grid_reference(args.seconds)
+    batched = {k: trainer(args.map, k, args.seconds) for k in args.envs}
+    rss = training_peak_rss_mb(args.map, 256, 512)
+    figures = {
+        "bare_pymunk_us_per_action_k1": round(floor_1, 2),
+        "bare_pymunk_us_per_game_action_k256": round(floor_256, 2),
+        "pettingzoo_us_per_step": round(pz, 2),
+        "pettingzoo_over_bare_pymunk": round(pz / floor_1, 2),
+        "grid_reference_steps_per_s": round(grid),
+        "trainer_steps_per_s": {str(k): round(v) for k, v in batched.items()},
+        "trainer_over_grid": {str(k): round(v / grid, 2) for k, v in batched.items()},
+        "training_peak_rss_mb_k256": round(rss, 1),
+        "this_process_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+    }
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    print(f"map {args.map}, {args.seconds:g} s per figure, all in one process\n")
+    print("| what | figure | ratio |\n|---|---:|---:|")
+    print(f"| (a) bare pymunk loop, K=1 | {floor_1:.1f} us/action | 1.00 |")
+    print(f"| (a) bare pymunk loop, K=256 | {floor_256:.1f} us/game-action | {floor_256 / floor_1:.2f} |")
+    print(f"| (b) PettingZoo env step, K=1 | {pz:.1f} us/step | {pz / floor_1:.2f} x (a) |")
+    print(f"| (d) plain Python grid game, no physics | {grid:,.0f} steps/s | 1.00 |")
+    for k, v in batched.items():
+        print(f"| (c) batched trainer, K={k} | {v:,.0f} steps/s | {v / grid:.2f} x (d) |")
+    print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
+
+
+if __name__ == "__main__":
+    main()

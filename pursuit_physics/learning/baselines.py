@@ -110,43 +110,41 @@ def greedy_policy(table: np.ndarray) -> Policy:
     return policy
 
 
-def chase_policy(game_map: Map) -> Policy:
-    """A pursuer that knows where the evader is and follows the shortest grid path to it
-    (the Greedy policy of Kim et al., cited by the paper)."""
+def _path_policy(game_map: Map, me: int, goal: Callable[[GridPaths, tuple, tuple], np.ndarray]) -> Policy:
+    """A scripted policy for robot ``me`` that follows the shortest grid path to a goal.
+
+    ``goal(paths, my_cell, other_cell)`` gives the path lengths to the goal from every cell.
+    """
     paths = GridPaths(game_map)
 
     def policy(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        here = cells(poses[:, PURSUER, :2], game_map.width, game_map.height)
-        there = cells(poses[:, EVADER, :2], game_map.width, game_map.height)
-        headings = heading_bins(poses[:, PURSUER, 2])
+        mine = cells(poses[:, me, :2], game_map.width, game_map.height)
+        other = cells(poses[:, 1 - me, :2], game_map.width, game_map.height)
+        headings = heading_bins(poses[:, me, 2])
         out = np.empty(len(poses), dtype=np.int64)
         for g in range(len(poses)):
-            dist = paths.distances(tuple(there[g]))
-            wanted = paths.step_towards(tuple(here[g]), dist)
-            if wanted is None and dist[tuple(here[g])] == 0:
-                wanted = int(headings[g])  # same cell: drive at it
+            here = tuple(mine[g])
+            dist = goal(paths, here, tuple(other[g]))
+            wanted = paths.step_towards(here, dist)
+            if wanted is None and dist[here] == 0 and me == PURSUER:
+                wanted = int(headings[g])  # in the evader's cell: drive at it
             out[g] = _drive(headings[g], wanted)
         return out
 
     return policy
+
+
+def chase_policy(game_map: Map) -> Policy:
+    """A pursuer that knows where the evader is and follows the shortest grid path to it
+    (the Greedy policy of Kim et al., cited by the paper)."""
+    return _path_policy(game_map, PURSUER, lambda paths, here, evader: paths.distances(evader))
 
 
 def flee_policy(game_map: Map) -> Policy:
     """An evader that heads for the reachable cell farthest by path from the pursuer."""
-    paths = GridPaths(game_map)
 
-    def policy(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        here = cells(poses[:, EVADER, :2], game_map.width, game_map.height)
-        hunter = cells(poses[:, PURSUER, :2], game_map.width, game_map.height)
-        headings = heading_bins(poses[:, EVADER, 2])
-        out = np.empty(len(poses), dtype=np.int64)
-        for g in range(len(poses)):
-            from_pursuer = paths.distances(tuple(hunter[g]))
-            reachable = paths.distances(tuple(here[g])) >= 0
-            score = np.where(reachable, from_pursuer, -1)
-            goal = np.unravel_index(int(np.argmax(score)), score.shape)
-            wanted = paths.step_towards(tuple(here[g]), paths.distances(goal))
-            out[g] = _drive(headings[g], wanted)
-        return out
+    def farthest(paths: GridPaths, here: tuple, pursuer: tuple) -> np.ndarray:
+        score = np.where(paths.distances(here) >= 0, paths.distances(pursuer), -1)
+        return paths.distances(np.unravel_index(int(np.argmax(score)), score.shape))
 
-    return policy
+    return _path_policy(game_map, EVADER, farthest)

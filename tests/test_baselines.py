@@ -1,0 +1,60 @@
+import numpy as np
+
+from pursuit_physics.constants import Action
+from pursuit_physics.learning import EvalConfig, TrainConfig
+from pursuit_physics.learning.baselines import GridPaths, chase_policy, flee_policy, greedy_policy
+from pursuit_physics.learning.evaluate import Episodes, evaluate, summarize
+from pursuit_physics.maps import load_map
+
+
+def test_grid_paths_go_around_walls():
+    paths = GridPaths(load_map("paper"))
+    dist = paths.distances((7, 2))
+    assert dist[7, 2] == 0 and dist[7, 3] == 1
+    assert dist[2, 7] == 5 + 5  # around the block [0:5, 0:5]
+    assert dist[0, 0] == -1  # inside a block
+
+
+def test_chase_turns_towards_and_drives_at_the_evader():
+    policy = chase_policy(load_map("open"))
+    rng = np.random.default_rng(0)
+    facing = np.array([[[5.5, 5.5, 0.0], [9.5, 5.5, 0.0]]])
+    assert policy(None, facing, rng)[0] == Action.FORWARD
+    behind = np.array([[[5.5, 5.5, np.pi / 2], [9.5, 5.5, 0.0]]])
+    assert policy(None, behind, rng)[0] == Action.TURN_RIGHT
+
+
+def test_flee_moves_away():
+    policy = flee_policy(load_map("open"))
+    rng = np.random.default_rng(0)
+    # evader at (10.5, 10.5) facing +x with the pursuer at its left: the far corner is (19, 0) or (19, 19) side
+    poses = np.array([[[2.5, 10.5, 0.0], [10.5, 10.5, 0.0]]])
+    assert policy(None, poses, rng)[0] == Action.FORWARD
+
+
+def test_baselines_ranking_on_open_field():
+    config = TrainConfig(map="open", max_steps=400)
+    results = evaluate(
+        config,
+        load_map("open"),
+        None,
+        EvalConfig(episodes=40, seed=1),
+        pairings=[("chase", "random"), ("random", "random"), ("random", "flee")],
+    )
+    chase, rand, flee = results
+    assert chase["capture_rate"] == 1.0 and chase["median_steps"] < rand["median_steps"] / 3
+    assert flee["capture_rate"] < rand["capture_rate"]
+
+
+def test_greedy_policy_follows_table():
+    table = np.zeros((3, 3, 4, 2, 6))
+    table[1, 2, 3, 0, 5] = 1.0
+    policy = greedy_policy(table)
+    assert policy(np.array([[1, 2, 3, 0]]), None, np.random.default_rng(0)).tolist() == [5]
+
+
+def test_summary_counts_uncaptured_as_max_steps():
+    ep = Episodes(np.array([10, 20, 999, 999, 30]), np.array([1, 1, 0, 0, 1], bool), np.zeros((5, 2)))
+    s = summarize(ep, np.random.default_rng(0), bootstrap=200)
+    assert s["median_steps"] == 30 and s["capture_rate"] == 0.6
+    assert s["median_steps_ci"][0] <= 30 <= s["median_steps_ci"][1]

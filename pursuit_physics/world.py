@@ -250,6 +250,12 @@ class World:
         self._buffer.clear()
         pmb.get_space_bodies(self.space, _BODY_FIELDS, self._buffer)
         self._state = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(self._state.shape).copy()
+        rows = self._state[self._robot_rows]  # (K, 2, 6): angle, x, y, vx, vy, w
+        poses = np.empty(rows.shape[:2] + (3,))
+        poses[..., :2] = rows[..., 1:3] - self.offsets[:, None, :]
+        poses[..., 2] = wrap_angle(rows[..., 0])
+        poses.flags.writeable = False  # shared by every reader until the next step
+        self._poses = poses
 
     def _write(self) -> None:
         out = pmb.Buffer()
@@ -258,12 +264,8 @@ class World:
 
     @property
     def poses(self) -> np.ndarray:
-        """``(K, 2, 3)`` robot poses ``(x, y, theta)`` in map coordinates."""
-        rows = self._state[self._robot_rows]  # (K, 2, 6): angle, x, y, vx, vy, w
-        out = np.empty(rows.shape[:2] + (3,))
-        out[..., :2] = rows[..., 1:3] - self.offsets[:, None, :]
-        out[..., 2] = wrap_angle(rows[..., 0])
-        return out
+        """``(K, 2, 3)`` robot poses ``(x, y, theta)`` in map coordinates (read-only; copy to change)."""
+        return self._poses
 
     @property
     def velocities(self) -> np.ndarray:

@@ -189,7 +189,10 @@ class World:
         self._anchor_radius = np.zeros((n_games, 2))
         self._robot_ids = np.zeros((n_games, 2), dtype=np.uintp)
         self._control_ids = np.zeros((n_games, 2), dtype=np.uintp)
+        # pymunk.batch.Buffer never frees its native arrays: keep one of each for the world's lifetime.
         self._buffer = pmb.Buffer()
+        self._id_buffer = pmb.Buffer()
+        self._write_buffer = pmb.Buffer()
         self._state = np.zeros((0, _BODY_LAYOUT.float_stride))
         self.steps = np.zeros(n_games, dtype=np.int64)
         """``(K,)`` actions applied since each game's last reset."""
@@ -227,6 +230,9 @@ class World:
             controls.append(control)
             pivots.append(pivot)
         self.space.add(*parts)
+        # Space.step would check these bodies' masses and forget them; the native step does neither,
+        # so forget them here (the masses are ours and valid), or every rebuilt robot stays referenced.
+        self.space._bodies_to_check.clear()
         self.robots[g], self.controls[g], self.pivots[g], self._parts[g] = robots, controls, pivots, parts
         self._robot_ids[g] = [b.id for b in robots]
         self._control_ids[g] = [b.id for b in controls]
@@ -234,9 +240,10 @@ class World:
 
     def _index_rows(self) -> None:
         """Rows of the batch buffer for every robot and control body, in pymunk's body iteration order."""
-        ids = pmb.Buffer()
+        ids = self._id_buffer
+        ids.clear()
         pmb.get_space_bodies(self.space, pmb.BodyFields.BODY_ID, ids)
-        body_ids = np.frombuffer(ids.int_buf(), dtype=np.uintp)
+        body_ids = np.frombuffer(ids.int_buf(), dtype=np.uintp).copy()
         order = np.argsort(body_ids)
         sorted_ids = body_ids[order]
         self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids)]
@@ -258,9 +265,8 @@ class World:
         self._poses = poses
 
     def _write(self) -> None:
-        out = pmb.Buffer()
-        out.set_float_buf(self._state.ravel())
-        pmb.set_space_bodies(self.space, _BODY_FIELDS, out)
+        self._write_buffer.set_float_buf(self._state.ravel())  # points at our array: nothing is copied
+        pmb.set_space_bodies(self.space, _BODY_FIELDS, self._write_buffer)
 
     @property
     def poses(self) -> np.ndarray:

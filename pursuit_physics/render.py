@@ -236,18 +236,24 @@ class Renderer:
         parts += [f"step {step}", f"pursuer {returns[0]:+.0f}", f"evader {returns[1]:+.0f}"]
         if captured:
             parts.append("CAPTURED")
-        font_scale = self.margin_top / 48
+        self.header(img, "  ".join(parts))
+        return img
+
+    def header(self, img: np.ndarray, text: str) -> None:
+        """Write ``text`` into the strip above the map, shrunk to fit the frame's width."""
+        scale = self.margin_top / 48
+        width = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0]
+        scale *= min(1.0, (img.shape[1] - 16) / max(width, 1))
         cv2.putText(
             img,
-            "   ".join(parts),
+            text,
             (8, int(self.margin_top * 0.72)),
             cv2.FONT_HERSHEY_SIMPLEX,
-            font_scale,
+            scale,
             self.colours["text"],
             1,
             cv2.LINE_AA,
         )
-        return img
 
 
 def map_image(game_map: Map, size: int = 640) -> np.ndarray:
@@ -260,17 +266,7 @@ def map_image(game_map: Map, size: int = 640) -> np.ndarray:
             a, b = renderer._px(np.array([[x + 0.15, y + 0.15], [x + 0.85, y + 0.85]]))
             cv2.rectangle(overlay, tuple(a), tuple(b), COLOURS[agent], -1, cv2.LINE_8, 4)
     img = cv2.addWeighted(overlay, 0.35, img, 0.65, 0)
-    text = f"{game_map.name}  {game_map.width}x{game_map.height}  spawn: pursuer red, evader blue"
-    cv2.putText(
-        img,
-        text,
-        (8, int(renderer.margin_top * 0.72)),
-        cv2.FONT_HERSHEY_SIMPLEX,
-        renderer.margin_top / 48,
-        COLOURS["text"],
-        1,
-        cv2.LINE_AA,
-    )
+    renderer.header(img, f"{game_map.name}  {game_map.width}x{game_map.height}  spawn: pursuer red, evader blue")
     return img
 
 

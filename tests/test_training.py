@@ -136,6 +136,25 @@ def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
     assert np.array_equal(a["pursuer"], b["pursuer"]) and np.array_equal(a["evader"], b["evader"])
 
 
+def test_ctrl_c_exits_cleanly_and_resumes_identically(tmp_path):
+    reference = tmp_path / "reference"
+    assert subprocess.run(_train_cmd(reference), capture_output=True, check=False).returncode == 0
+    run = tmp_path / "interrupted"
+    proc = subprocess.Popen(_train_cmd(run), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (run / "checkpoint.npz").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:  # it finished before the signal landed: nothing to resume
+        pytest.skip("training finished before SIGINT")
+    assert proc.returncode == 130
+    assert "Traceback" not in err and "--resume" in err
+    read_checkpoint(run, (10, 10, 4, 2))
+    assert main(["train", "--resume", str(run), "--quiet"]) == 0
+    assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
+
+
 def test_corrupt_truncated_and_foreign_files(tmp_path, capsys):
     run = tmp_path / "run"
     train(quick("small", episodes=20, checkpoint_every=10, envs=2), run, progress=False)

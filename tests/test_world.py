@@ -112,7 +112,15 @@ def _wall_seeker(rng, k):
 @pytest.mark.parametrize("map_name", BUNDLED)
 @pytest.mark.parametrize("policy", ["random", "wall_seeker"])
 def test_invariants_over_thousands_of_steps(map_name, policy):
-    k, steps = 8, 400
+    check_invariants(map_name, policy, k=8, steps=400)
+
+
+@pytest.mark.parametrize(("map_name", "k", "steps"), [("maze", 1, 1500), ("paper", 64, 120), ("rooms", 256, 30)])
+def test_invariants_hold_at_every_k(map_name, k, steps):
+    check_invariants(map_name, "wall_seeker", k=k, steps=steps)
+
+
+def check_invariants(map_name, policy, k, steps):
     game_map = load_map(map_name)
     world = World(game_map, k, robot_radius=R)
     game = Game(game_map, n_games=1)  # only for its spawner

@@ -89,6 +89,16 @@ def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
     return {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)}
 
 
+def _job_config(args: argparse.Namespace, cls: type) -> Any:
+    """The job's dataclass from the flags given, validated; a bad value is a usage error naming its flag."""
+    config = cls(**_given(args, cls))
+    try:
+        config.validate()
+    except ConfigError as exc:
+        raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+    return config
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .env.parallel import resolve_map
     from .learning import RunError, TrainConfig, train
@@ -106,12 +116,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         except RunError as exc:
             raise UsageError(str(exc)) from None
     else:
-        config = TrainConfig(**given)
+        config = _job_config(args, TrainConfig)
         try:
-            config.validate()
             game_map = resolve_map(config.map, config.robot_radius)
-        except ConfigError as exc:
-            raise UsageError(f"--{str(exc).replace('_', '-')}") from None
         except MapError as exc:
             raise UsageError(f"--map: {exc}") from None
         run_dir = Path(args.out) if args.out else Path("runs") / f"{game_map.name}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -129,11 +136,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from .learning import EvalConfig, RunError
     from .learning.evaluate import evaluate_run, results_table
 
-    config = EvalConfig(**_given(args, EvalConfig))
-    try:
-        config.validate()
-    except ConfigError as exc:
-        raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+    config = _job_config(args, EvalConfig)
     try:
         results = evaluate_run(Path(args.run), config)
     except (RunError, MapError) as exc:
@@ -163,11 +166,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from .record import RenderConfig, record_run
     from .render import VideoError
 
-    config = RenderConfig(**_given(args, RenderConfig))
-    try:
-        config.validate()
-    except ConfigError as exc:
-        raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+    config = _job_config(args, RenderConfig)
     run_dir = Path(args.run)
     out = Path(args.out) if args.out else Path("videos") / run_dir.resolve().name
     try:

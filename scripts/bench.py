@@ -61,16 +61,20 @@ def pettingzoo_env(map_name: str, seconds: float) -> float:
 
 
 def trainer(map_name: str, k: int, seconds: float) -> float:
-    """Env-steps per second of the batched trainer (both agents learning) with K games."""
+    """Env-steps per second of the batched trainer (both agents learning) with K games.
+
+    Each round plays 4 K episodes (at least 64), so the round's tail, where finished games
+    wait for the longest episode, weighs as in a real run of 1000-episode rounds at K = 64-256.
+    Early training (epsilon near 1) is the costly phase: robots bump into walls the most.
+    """
     config = TrainConfig(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9)
     t = Trainer(config)
     start = time.perf_counter()
-    steps = 0
-    episodes = max(k, 4)
-    while time.perf_counter() - start < seconds:
-        t.run_round(episodes)
-        steps = t.env_steps
-    return steps / (time.perf_counter() - start)
+    while True:
+        t.run_round(max(4 * k, 64))
+        if time.perf_counter() - start >= seconds:
+            break
+    return t.env_steps / (time.perf_counter() - start)
 
 
 def grid_reference(seconds: float) -> float:

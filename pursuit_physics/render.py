@@ -294,7 +294,6 @@ def contact_sheet(
 def write_png(path: str | Path, image: np.ndarray) -> Path:
     """Write an RGB image as PNG atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     if not ok:
         raise VideoError(f"{path}: PNG encoding failed")
@@ -342,7 +341,6 @@ class VideoWriter:
         self._queue: queue.Queue[np.ndarray | None] | None = None
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
-        self.path.parent.mkdir(parents=True, exist_ok=True)
 
     def write(self, frame: np.ndarray, bgr: bool = False) -> None:
         """Append one ``uint8`` frame, RGB (or BGR when ``bgr``)."""
@@ -364,6 +362,7 @@ class VideoWriter:
         self.frames += 1
 
     def _open(self, width: int, height: int) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # on the first frame, not on construction
         self._tmp = self.path.with_name(f".{self.path.stem}.part{self.path.suffix}")
         with _quiet_stderr():  # probing codecs: FFmpeg reports the ones it lacks on stderr
             for code in _FOURCC[self.fmt]:
@@ -418,6 +417,7 @@ class VideoWriter:
         if not self._gif:
             raise VideoError(f"{self.path}: no frames to write")
         images = [Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in self._gif]
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(f".{self.path.stem}.part.gif")
         images[0].save(
             tmp, save_all=True, append_images=images[1:], duration=int(1000 / self.fps), loop=0, optimize=False

@@ -178,3 +178,12 @@ def test_map_show(tmp_path):
     out = tmp_path / "m.png"
     assert main(["map", "show", "maze", "--out", str(out)]) == 0
     assert cv2.imread(str(out)) is not None
+
+
+def test_writer_creates_nothing_until_it_writes(tmp_path):
+    target = tmp_path / "not" / "yet" / "v.mp4"
+    writer = VideoWriter(target, "mp4")
+    assert not (tmp_path / "not").exists()
+    writer.write(_frames(1)[0])
+    writer.close()
+    assert target.is_file()

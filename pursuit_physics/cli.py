@@ -189,7 +189,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pursuit-physics", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="pursuit-physics",
+        description="2D robot pursuit-evasion with rigid-body physics and tabular Q-learning.",
+        epilog="Each command has its own --help. Bad input prints one line and exits non-zero.",
+    )
     parser.add_argument("--version", action="version", version=f"pursuit-physics {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -149,8 +149,9 @@ def test_ctrl_c_exits_cleanly_and_resumes_identically(tmp_path):
     if proc.returncode == 0:  # it finished before the signal landed: nothing to resume
         pytest.skip("training finished before SIGINT")
     assert proc.returncode == 130
-    assert "Traceback" not in err and "--resume" in err
-    read_checkpoint(run, (10, 10, 4, 2))
+    assert "Traceback" not in err and "--resume" in err and "stopping after this round" in err
+    saved = read_checkpoint(run, (10, 10, 4, 2))
+    assert saved.episodes_done % 30 == 0 and saved.episodes_done >= 30  # a round boundary, saved on the way out
     assert main(["train", "--resume", str(run), "--quiet"]) == 0
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
 

@@ -15,11 +15,14 @@ import hashlib
 import json
 import logging
 import shutil
+import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -247,17 +250,21 @@ def train(
                 capture=f"{np.mean(recent_capture):.0%}", median_steps=f"{np.median(recent_steps):.0f}", refresh=False
             )
 
+    stop = _GracefulStop()
     try:
-        while trainer.episodes_done < config.episodes:
-            rows = trainer.run_round(min(config.checkpoint_every, config.episodes - trainer.episodes_done), show)
-            runs.append_metrics(run_dir, rows)
-            runs.write_checkpoint(run_dir, trainer.checkpoint())
-            log.debug(
-                "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
-                trainer.episodes_done,
-                100 * np.mean(recent_capture),
-                np.median(recent_steps),
-            )
+        with stop:
+            while trainer.episodes_done < config.episodes:
+                rows = trainer.run_round(min(config.checkpoint_every, config.episodes - trainer.episodes_done), show)
+                runs.append_metrics(run_dir, rows)
+                runs.write_checkpoint(run_dir, trainer.checkpoint())
+                log.debug(
+                    "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
+                    trainer.episodes_done,
+                    100 * np.mean(recent_capture),
+                    np.median(recent_steps),
+                )
+                if stop.requested:
+                    raise KeyboardInterrupt
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
@@ -282,6 +289,30 @@ def train(
         run_dir / runs.QTABLES,
     )
     return TrainResult(run_dir, trainer.episodes_done, seconds, steps)
+
+
+class _GracefulStop:
+    """The first Ctrl-C asks training to stop after the current round, once its checkpoint is saved
+    (a checkpoint inside a round could not resume exactly); a second Ctrl-C stops at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        log.warning("stopping after this round, once its checkpoint is saved (Ctrl-C again to stop now)")
+
+    def __enter__(self) -> _GracefulStop:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 def _progress(total: int, done: int, enabled: bool):  # noqa: ANN202

@@ -13,7 +13,7 @@ import numpy as np
 from .config import ConfigError
 from .constants import AGENTS, EVADER, PURSUER
 from .env.core import Game
-from .env.parallel import RENDER_FPS, resolve_map
+from .env.parallel import RENDER_FPS
 from .learning import runs
 from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy
 from .learning.evaluate import make_game, make_policies
@@ -78,7 +78,7 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     config.validate()
     saved = runs.read_config(run_dir)
     train_config = saved["config"]
-    game_map = resolve_map(train_config.map, train_config.robot_radius)
+    game_map = runs.run_map(run_dir, saved)
     needs_tables = "learned" in (config.pursuer, config.evader)
     tables = None
     if needs_tables:

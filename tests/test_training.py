@@ -254,3 +254,36 @@ def test_eval_is_reproducible(tmp_path):
     a = evaluate_run(run, EvalConfig(episodes=12, seed=4))
     b = evaluate_run(run, EvalConfig(episodes=12, seed=4))
     assert a == b
+
+
+def test_run_with_relative_map_path_works_from_elsewhere(tmp_path, monkeypatch):
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "tiny.yaml").write_text("size: [8, 6]\n")
+    monkeypatch.chdir(tmp_path)
+    assert (
+        main(
+            [
+                "train",
+                "--map",
+                "maps/tiny.yaml",
+                "--episodes",
+                "20",
+                "--envs",
+                "4",
+                "--max-steps",
+                "50",
+                "--checkpoint-every",
+                "10",
+                "--quiet",
+                "--out",
+                "run",
+            ]
+        )
+        == 0
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["eval", "../run", "--episodes", "4"]) == 0
+    (tmp_path / "maps" / "tiny.yaml").write_text("size: [8, 7]\n")  # the map changed: refuse, do not mix
+    assert main(["eval", "../run", "--episodes", "4"]) == 2

@@ -16,7 +16,6 @@ import numpy as np
 from ..constants import AGENTS, EVADER, PURSUER
 from ..discrete import Sensor
 from ..env.core import Game, StepResult
-from ..env.parallel import resolve_map
 from ..maps import Map
 from . import runs
 from .baselines import (
@@ -166,7 +165,7 @@ def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]
     saved = runs.read_config(run_dir)
     config: TrainConfig = saved["config"]
     tables = runs.load_qtables(run_dir)
-    game_map = resolve_map(config.map, config.robot_radius)
+    game_map = runs.run_map(run_dir, saved)
     if tables["grid"] != (game_map.width, game_map.height) or (
         tables["map_sha256"] and tables["map_sha256"] != game_map.content_hash()
     ):

@@ -117,6 +117,25 @@ def read_config(folder: Path) -> dict[str, Any]:
     return data
 
 
+def run_map(folder: Path, saved: dict[str, Any]) -> Map:
+    """The map a run was trained on: its ``map`` setting, or the absolute path recorded when that
+    setting was a relative path from elsewhere; either way it must still hash as it did."""
+    from ..env.parallel import resolve_map
+    from ..maps import MapError
+
+    config: TrainConfig = saved["config"]
+    recorded = saved.get("map", {})
+    try:
+        game_map = resolve_map(config.map, config.robot_radius)
+    except MapError:
+        if not recorded.get("path") or not Path(recorded["path"]).is_file():
+            raise
+        game_map = resolve_map(recorded["path"], config.robot_radius)
+    if recorded.get("sha256") and recorded["sha256"] != game_map.content_hash():
+        raise RunError(f"{folder / CONFIG}: the map {config.map!r} changed since the run started")
+    return game_map
+
+
 # --------------------------------------------------------------------------- metrics
 
 

@@ -211,11 +211,9 @@ def train(
         ConfigError: a bad setting.
     """
     config.validate()
-    trainer = Trainer(config)
+    saved = runs.read_config(run_dir) if resume else None
+    trainer = Trainer(config, runs.run_map(run_dir, saved) if saved else None)
     if resume:
-        saved = runs.read_config(run_dir)
-        if saved["map"]["sha256"] != trainer.map.content_hash():
-            raise runs.RunError(f"{run_dir / runs.CONFIG}: the map {config.map!r} changed since the run started")
         if (run_dir / runs.CHECKPOINT).exists():
             checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape)
             if checkpoint.config_hash != trainer.hash:

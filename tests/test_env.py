@@ -182,3 +182,23 @@ def test_single_agent_opponent_policy():
     env.step(1)
     assert np.allclose(env.game.state()[0], start, atol=1e-6)  # the pursuer stood still
     assert len(seen) == 1
+
+
+def test_episode_slots_deal_out_episodes():
+    from pursuit_physics.env.core import EpisodeSlots, StepResult
+
+    slots = EpisodeSlots(n_games=3, n_episodes=4, first=10)
+    assert slots.episode_of.tolist() == [10, 11, 12]
+
+    def result(ended):
+        ended = np.array(ended)
+        return StepResult(None, np.ones((3, 2)), ended, np.zeros(3, bool), None, None)
+
+    done = slots.record(result([False, True, True]))
+    assert done.tolist() == [1, 2] and slots.returns[1].tolist() == [1.0, 1.0]
+    restart = slots.release(done)
+    assert restart.tolist() == [1]  # only one episode (13) was left to start
+    assert slots.episode_of[1] == 13 and slots.active.tolist() == [True, True, False]
+    assert slots.returns[1].tolist() == [0.0, 0.0] and not slots.all_finished
+    restart = slots.release(slots.record(result([True, True, True])))  # the idle game does not count again
+    assert restart.tolist() == [] and slots.finished == 4 and slots.all_finished

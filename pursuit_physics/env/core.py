@@ -25,7 +25,7 @@ from ..discrete import Sensor, observe
 from ..maps import Map
 from ..world import Drive, World
 
-__all__ = ["Game", "StepResult", "step_rewards"]
+__all__ = ["EpisodeSlots", "Game", "StepResult", "step_rewards"]
 
 _REWARD_STEP = np.array(REWARD_STEP)
 _REWARD_SENSED = np.array(REWARD_SENSED)
@@ -164,3 +164,43 @@ class Game:
     def steps(self) -> np.ndarray:
         """``(K,)`` steps taken in each game's current episode."""
         return self.world.steps
+
+
+class EpisodeSlots:
+    """Deals ``n_episodes`` episodes out to K games, one at a time each.
+
+    A game that finishes starts the next episode while some are left, then idles.
+    Tracks which episode each game plays and the returns so far; numbering starts at ``first``.
+    """
+
+    def __init__(self, n_games: int, n_episodes: int, first: int = 0) -> None:
+        self.episode_of = first + np.arange(n_games)
+        """``(K,)`` the episode each game is playing (or last played, when idle)."""
+        self.active = np.ones(n_games, dtype=bool)
+        """``(K,)`` the game is playing an episode."""
+        self.returns = np.zeros((n_games, 2))
+        """``(K, 2)`` returns of the current episodes."""
+        self.finished = 0
+        self._next = first + n_games
+        self._end = first + n_episodes
+        self.n_episodes = n_episodes
+
+    @property
+    def all_finished(self) -> bool:
+        return self.finished >= self.n_episodes
+
+    def record(self, result: StepResult) -> np.ndarray:
+        """Add a step's rewards to the active games' returns; return the active games that just ended,
+        in game order (the order their episodes are reported in)."""
+        self.returns[self.active] += result.rewards[self.active]
+        return np.flatnonzero(self.active & (result.captured | result.truncated))
+
+    def release(self, done: np.ndarray) -> np.ndarray:
+        """Close the episodes of the ``done`` games; return those that start a new one (reset them)."""
+        self.finished += len(done)
+        self.returns[done] = 0.0
+        restart = done[: max(0, self._end - self._next)]
+        self.active[done[len(restart) :]] = False
+        self.episode_of[restart] = self._next + np.arange(len(restart))
+        self._next += len(restart)
+        return restart

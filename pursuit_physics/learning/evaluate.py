@@ -15,7 +15,7 @@ import numpy as np
 
 from ..constants import AGENTS, EVADER, PURSUER
 from ..discrete import Sensor
-from ..env.core import Game, StepResult
+from ..env.core import EpisodeSlots, Game, StepResult
 from ..maps import Map
 from . import runs
 from .baselines import (
@@ -76,41 +76,32 @@ def play_episodes(
 ) -> Episodes:
     """Play ``episodes`` episodes over the game's K games; ``on_step(game, result, returns)`` sees every step
     (``result`` is None right after a reset of all games)."""
-    k = game.n_games
     env_rng, pursuer_rng, evader_rng = (np.random.default_rng(s) for s in rng.bit_generator.seed_seq.spawn(3))
     obs = game.reset(env_rng)
-    active = np.ones(k, dtype=bool)
-    started = k
-    returns = np.zeros((k, 2))
+    slots = EpisodeSlots(game.n_games, episodes)
     out_steps, out_captured, out_returns = [], [], []
-    actions = np.zeros((k, 2), dtype=np.int64)
+    actions = np.zeros((game.n_games, 2), dtype=np.int64)
     if on_step is not None:
-        on_step(game, None, returns)
-    while len(out_steps) < episodes:
+        on_step(game, None, slots.returns)
+    while not slots.all_finished:
         poses = game.poses
         actions[:, PURSUER] = pursuer(obs[:, PURSUER], poses, pursuer_rng)
         actions[:, EVADER] = evader(obs[:, EVADER], poses, evader_rng)
-        actions[~active] = 0
+        actions[~slots.active] = 0
         result = game.step(actions)
-        returns[active] += result.rewards[active]
+        done = slots.record(result)
         if on_step is not None:
-            on_step(game, result, returns)
+            on_step(game, result, slots.returns)
         obs = result.obs
-        done = np.flatnonzero(active & (result.captured | result.truncated))
         for g in done.tolist():
             out_steps.append(int(game.steps[g]))
             out_captured.append(bool(result.captured[g]))
-            out_returns.append(returns[g].copy())
-        if len(done):
-            returns[done] = 0.0
-            restart = done[: max(0, episodes - started)]
-            active[done[len(restart) :]] = False
-            if len(restart):
-                started += len(restart)
-                obs = obs.copy()
-                obs[restart] = game.reset(env_rng, restart)[restart]
-    n = episodes
-    return Episodes(np.array(out_steps[:n]), np.array(out_captured[:n]), np.array(out_returns[:n]).reshape(-1, 2))
+            out_returns.append(slots.returns[g].copy())
+        restart = slots.release(done)
+        if len(restart):
+            obs = obs.copy()
+            obs[restart] = game.reset(env_rng, restart)[restart]
+    return Episodes(np.array(out_steps), np.array(out_captured), np.array(out_returns).reshape(-1, 2))
 
 
 def summarize(ep: Episodes, rng: np.random.Generator, bootstrap: int = 2000) -> dict[str, Any]:

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..constants import AGENTS, EVADER, PURSUER, Action
 from ..discrete import Sensor
-from ..env.core import Game
+from ..env.core import EpisodeSlots, Game
 from ..env.parallel import resolve_map
 from ..maps import Map
 from . import runs
@@ -123,60 +123,44 @@ class Trainer:
         """
         k = min(self.config.envs, n_episodes)
         game = self._game(k)
-        first = self.episodes_done
-        episode_of = first + np.arange(k)  # which episode each game is playing
-        next_episode = first + k
-        active = np.ones(k, dtype=bool)
+        slots = EpisodeSlots(k, n_episodes, first=self.episodes_done)
         obs = game.reset(self.env_rng)
-        returns = np.zeros((k, 2))
         rows = np.zeros((n_episodes, len(runs.METRICS_FIELDS)))
-        finished = 0
         pursuer, evader = self.learners["pursuer"], self.learners["evader"]
         actions = np.zeros((k, 2), dtype=np.int64)
-        while finished < n_episodes:
-            idx = np.flatnonzero(active)
-            epsilon = self.schedule(episode_of[idx])
+        while not slots.all_finished:
+            idx = np.flatnonzero(slots.active)
+            epsilon = self.schedule(slots.episode_of[idx])
             actions[:] = Action.STOP
             actions[idx, PURSUER] = pursuer.act(obs[idx, PURSUER], epsilon)
             actions[idx, EVADER] = evader.act(obs[idx, EVADER], epsilon)
             result = game.step(actions)
             terminal = result.captured[idx]
-            pursuer.update(
-                obs[idx, PURSUER],
-                actions[idx, PURSUER],
-                result.rewards[idx, PURSUER],
-                result.obs[idx, PURSUER],
-                terminal,
-            )
-            evader.update(
-                obs[idx, EVADER], actions[idx, EVADER], result.rewards[idx, EVADER], result.obs[idx, EVADER], terminal
-            )
-            returns[idx] += result.rewards[idx]
+            for agent, learner in ((PURSUER, pursuer), (EVADER, evader)):
+                learner.update(
+                    obs[idx, agent], actions[idx, agent], result.rewards[idx, agent], result.obs[idx, agent], terminal
+                )
             self.env_steps += len(idx)
             obs = result.obs
-            done = idx[(result.captured | result.truncated)[idx]]
+            done = slots.record(result)
             if len(done):
-                for g in done.tolist():  # in game order: the metrics' order is deterministic
-                    rows[finished] = (
-                        self.episodes_done + finished,
-                        returns[g, PURSUER],
-                        returns[g, EVADER],
+                first_row = slots.finished
+                for i, g in enumerate(done.tolist()):
+                    row = first_row + i
+                    rows[row] = (
+                        self.episodes_done + row,
+                        slots.returns[g, PURSUER],
+                        slots.returns[g, EVADER],
                         game.steps[g],
                         result.captured[g],
-                        self.schedule(episode_of[g]),
+                        self.schedule(slots.episode_of[g]),
                     )
-                    finished += 1
                 if on_episodes is not None:
-                    on_episodes(rows[finished - len(done) : finished])
-                returns[done] = 0.0
-                restart = done[: max(0, first + n_episodes - next_episode)]
-                active[done[len(restart) :]] = False
+                    on_episodes(rows[first_row : first_row + len(done)])
+                restart = slots.release(done)
                 if len(restart):
-                    episode_of[restart] = next_episode + np.arange(len(restart))
-                    next_episode += len(restart)
                     obs = obs.copy()
-                    fresh = game.reset(self.env_rng, restart)
-                    obs[restart] = fresh[restart]
+                    obs[restart] = game.reset(self.env_rng, restart)[restart]
         self.episodes_done += n_episodes
         return rows
 

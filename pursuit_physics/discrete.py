@@ -28,10 +28,9 @@ SENSOR_MODELS = ("binary", "range")
 
 def cells(xy: np.ndarray, width: int, height: int) -> np.ndarray:
     """Grid cell ``(i, j)`` of each position: the floor, clipped into the grid."""
-    xy = np.asarray(xy, dtype=np.float64)
-    out = np.floor(xy).astype(np.int64)
-    out[..., 0] = np.clip(out[..., 0], 0, width - 1)
-    out[..., 1] = np.clip(out[..., 1], 0, height - 1)
+    out = np.floor(np.asarray(xy, dtype=np.float64)).astype(np.int64)
+    np.maximum(out, 0, out=out)
+    np.minimum(out, (width - 1, height - 1), out=out)
     return out
 
 

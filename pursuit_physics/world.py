@@ -152,6 +152,9 @@ class World:
         lin, ang = self._action_velocity[:, 0], self._action_velocity[:, 1]
         with np.errstate(divide="ignore", invalid="ignore"):
             self._action_radius = np.where(np.abs(ang) > 1e-12, lin / ang, np.nan)
+        straight = np.isnan(self._action_radius)
+        # Per action: linear speed, angular speed, turning radius (0 when straight), straight or not.
+        self._action_table = (lin, ang, np.where(straight, 0.0, self._action_radius), straight)
 
         self.space = pymunk.Space()
         # Enough solver iterations to converge: then a game's result does not depend on the order in
@@ -295,12 +298,11 @@ class World:
         self._read()
         self.steps[games] = 0
 
-    def _set_anchor(self, games: np.ndarray, radius: np.ndarray) -> None:
+    def _set_anchor(self, radius: np.ndarray) -> None:
         """Put each pivot's control-side anchor at the robot's offset from its turning centre."""
-        changed = np.argwhere(self._anchor_radius[games] != radius)
-        for gi, agent in changed:
-            g = games[gi]
-            r = float(radius[gi, agent])
+        games, agents = np.nonzero(self._anchor_radius != radius)
+        for g, agent in zip(games.tolist(), agents.tolist(), strict=True):
+            r = float(radius[g, agent])
             _lib.cpPivotJointSetAnchorA(self.pivots[g][agent]._constraint, (0.0, -r))
             self._anchor_radius[g, agent] = r
 
@@ -317,24 +319,20 @@ class World:
             raise ValueError(f"actions must have shape ({self.n_games}, 2), got {actions.shape}")
         if actions.dtype.kind not in "iu" or actions.min() < 0 or actions.max() >= N_ACTIONS:
             raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
-        robot = self._state[self._robot_rows]  # (K, 2, 6)
+        robot = self._state[self._robot_rows]  # (K, 2, 6): angle, x, y, vx, vy, w
         theta = robot[..., 0]
-        pos = robot[..., 1:3]
-        lin = self._action_velocity[actions, 0]
-        ang = self._action_velocity[actions, 1]
-        radius = self._action_radius[actions]
-        straight = np.isnan(radius)
-        r = np.where(straight, 0.0, radius)
-        heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-        normal = np.stack([-heading[..., 1], heading[..., 0]], axis=-1)
-        control = np.zeros_like(robot)
-        control[..., 0] = theta
-        control[..., 1:3] = pos + r[..., None] * normal  # the turning centre (the robot itself if straight)
-        control[..., 3:5] = np.where(straight[..., None], lin[..., None] * heading, 0.0)
+        lin, ang, r, straight = (self._action_table[i][actions] for i in range(4))
+        cos, sin = np.cos(theta), np.sin(theta)
+        control = robot  # a fresh copy (fancy indexing): fill it in place
+        # The turning centre, r to the left of the robot (the robot itself when r = 0).
+        control[..., 1] += r * -sin
+        control[..., 2] += r * cos
+        control[..., 3] = np.where(straight, lin * cos, 0.0)
+        control[..., 4] = np.where(straight, lin * sin, 0.0)
         control[..., 5] = np.where(straight, 0.0, ang)
         self._state[self._control_rows] = control
         self._write()
-        self._set_anchor(np.arange(self.n_games), r)
+        self._set_anchor(r)
         # pymunk's Space.step wraps the native step with bookkeeping for callbacks and deferred
         # removals, which this world never uses; the native call is the same physics, a third cheaper.
         native, dt = self._native_step, self.dt

@@ -100,7 +100,7 @@ def _job_config(args: argparse.Namespace, cls: type) -> Any:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .env.parallel import resolve_map
+    from .env.core import resolve_map
     from .learning import RunError, TrainConfig, train
 
     given = _given(args, TrainConfig)

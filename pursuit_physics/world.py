@@ -147,14 +147,13 @@ class World:
         self.substeps = int(substeps)
         self.dt = 1.0 / self.substeps
         self.drive = drive or Drive()
-        self._action_velocity = self.drive.body_velocities()
-        # Signed turning radius per action (0 for turns on the spot, nan for straight lines).
-        lin, ang = self._action_velocity[:, 0], self._action_velocity[:, 1]
+        velocity = self.drive.body_velocities()
+        lin, ang = velocity[:, 0], velocity[:, 1]
+        straight = np.abs(ang) <= 1e-12
         with np.errstate(divide="ignore", invalid="ignore"):
-            self._action_radius = np.where(np.abs(ang) > 1e-12, lin / ang, np.nan)
-        straight = np.isnan(self._action_radius)
-        # Per action: linear speed, angular speed, turning radius (0 when straight), straight or not.
-        self._action_table = (lin, ang, np.where(straight, 0.0, self._action_radius), straight)
+            radius = np.where(straight, 0.0, lin / ang)  # signed turning radius; 0 on the spot or straight
+        # Per action: linear speed, angular speed, turning radius, straight or not.
+        self._action_table = (lin, ang, radius, straight)
 
         self.space = pymunk.Space()
         # Enough solver iterations to converge: then a game's result does not depend on the order in

@@ -1,7 +1,7 @@
 """Environments: the PettingZoo ParallelEnv, single-agent Gymnasium wrappers and the batched game core."""
 
-from .core import Game, StepResult, step_rewards
-from .parallel import PursuitEvasionEnv, resolve_map
+from .core import Game, StepResult, resolve_map, step_rewards
+from .parallel import PursuitEvasionEnv
 from .single import SingleAgentEnv, random_policy
 from .vector import PursuitEvasionVectorEnv
 

@@ -7,6 +7,7 @@ the Gymnasium wrappers, the vector env and the trainers all step a :class:`Game`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -22,14 +23,23 @@ from ..constants import (
     SUBSTEPS,
 )
 from ..discrete import Sensor, observe
-from ..maps import Map
+from ..maps import Map, load_map
 from ..world import Drive, World
 
-__all__ = ["EpisodeSlots", "Game", "StepResult", "step_rewards"]
+__all__ = ["EpisodeSlots", "Game", "StepResult", "resolve_map", "step_rewards"]
 
 _REWARD_STEP = np.array(REWARD_STEP)
 _REWARD_SENSED = np.array(REWARD_SENSED)
 _REWARD_CAPTURE = np.array(REWARD_CAPTURE)
+
+
+def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) -> Map:
+    """A :class:`Map` from a bundled name, a path or a Map."""
+    if isinstance(game_map, Map):
+        return game_map.with_clearance(robot_radius)
+    if isinstance(game_map, str | Path):
+        return load_map(game_map, robot_radius=robot_radius)
+    raise ValueError(f"map must be a name, a path or a Map, got {type(game_map).__name__}")
 
 
 def step_rewards(sensed: np.ndarray, captured: np.ndarray) -> np.ndarray:
@@ -106,6 +116,37 @@ class Game:
                 f"map {self.map.name}: no pursuer and evader spawn cells are more than "
                 f"capture_distance={capture_distance:g} apart"
             )
+
+    @classmethod
+    def from_settings(
+        cls,
+        game_map: str | Path | Map,
+        n_games: int = 1,
+        robot_radius: float = ROBOT_RADIUS,
+        substeps: int = SUBSTEPS,
+        max_steps: int = MAX_STEPS,
+        capture_distance: float = CAPTURE_DISTANCE,
+        sensor: str = "binary",
+        occlusion: bool = False,
+        drive: Drive | None = None,
+    ) -> Game:
+        """A game from plain settings, as the envs and jobs take them: a map name, path or Map,
+        and the sensor model by name. Bad values raise a clear ValueError."""
+        for name, value in (("robot_radius", robot_radius), ("capture_distance", capture_distance)):
+            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer):
+            raise ValueError(f"substeps must be an integer, got {substeps!r}")
+        return cls(
+            resolve_map(game_map, robot_radius),
+            n_games=n_games,
+            robot_radius=robot_radius,
+            substeps=int(substeps),
+            max_steps=max_steps,
+            capture_distance=capture_distance,
+            sensor=Sensor(model=sensor, occlusion=bool(occlusion)),
+            drive=drive,
+        )
 
     @property
     def shape(self) -> tuple[int, int, int, int]:

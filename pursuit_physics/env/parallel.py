@@ -10,23 +10,13 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..constants import AGENTS, CAPTURE_DISTANCE, DEFAULT_MAP, MAX_STEPS, N_ACTIONS, ROBOT_RADIUS, SUBSTEPS
-from ..discrete import Sensor
-from ..maps import Map, load_map
+from ..maps import Map
 from ..world import Drive
-from .core import Game
+from .core import Game, resolve_map
 
 __all__ = ["PursuitEvasionEnv", "RENDER_FPS", "resolve_map"]
 
 RENDER_FPS = 10
-
-
-def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) -> Map:
-    """A :class:`Map` from a bundled name, a path or a Map."""
-    if isinstance(game_map, Map):
-        return game_map.with_clearance(robot_radius)
-    if isinstance(game_map, str | Path):
-        return load_map(game_map, robot_radius=robot_radius)
-    raise ValueError(f"map must be a name, a path or a Map, got {type(game_map).__name__}")
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -135,20 +125,8 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        for name, value in (("robot_radius", robot_radius), ("capture_distance", capture_distance)):
-            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer):
-            raise ValueError(f"substeps must be an integer, got {substeps!r}")
-        self.game = Game(
-            resolve_map(map, robot_radius),
-            n_games=1,
-            robot_radius=robot_radius,
-            substeps=int(substeps),
-            max_steps=max_steps,
-            capture_distance=capture_distance,
-            sensor=Sensor(model=sensor, occlusion=bool(occlusion)),
-            drive=drive,
+        self.game = Game.from_settings(
+            map, 1, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion, drive
         )
         self.map = self.game.map
         self.render_mode = render_mode

@@ -12,10 +12,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..constants import AGENTS, CAPTURE_DISTANCE, DEFAULT_MAP, MAX_STEPS, N_ACTIONS, ROBOT_RADIUS, SUBSTEPS
-from ..discrete import Sensor
 from ..maps import Map
 from .core import Game
-from .parallel import RENDER_FPS, resolve_map
+from .parallel import RENDER_FPS
 
 __all__ = ["BatchedOpponent", "PursuitEvasionVectorEnv"]
 
@@ -98,14 +97,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self.role = role
         self.me = AGENTS.index(role)
         self.opponent = opponent or _random_opponent
-        self.game = Game(
-            resolve_map(map, robot_radius),
-            n_games=self.num_envs,
-            robot_radius=robot_radius,
-            substeps=substeps,
-            max_steps=max_steps,
-            capture_distance=capture_distance,
-            sensor=Sensor(sensor, bool(occlusion)),
+        self.game = Game.from_settings(
+            map, self.num_envs, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion
         )
         self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
         self.single_action_space = spaces.Discrete(N_ACTIONS)

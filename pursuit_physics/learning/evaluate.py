@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 
 from ..constants import AGENTS, EVADER, PURSUER
-from ..discrete import Sensor
 from ..env.core import EpisodeSlots, Game, StepResult
 from ..maps import Map
 from . import runs
@@ -45,14 +44,9 @@ class Episodes:
 
 def make_game(config: TrainConfig, game_map: Map, n_games: int) -> Game:
     """A batched game with a run's physical and sensor settings."""
-    return Game(
-        game_map,
-        n_games=n_games,
-        robot_radius=config.robot_radius,
-        substeps=config.substeps,
-        max_steps=config.max_steps,
-        capture_distance=config.capture_distance,
-        sensor=Sensor(config.sensor, config.occlusion),
+    c = config
+    return Game.from_settings(
+        game_map, n_games, c.robot_radius, c.substeps, c.max_steps, c.capture_distance, c.sensor, c.occlusion
     )
 
 

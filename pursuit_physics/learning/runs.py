@@ -120,7 +120,7 @@ def read_config(folder: Path) -> dict[str, Any]:
 def run_map(folder: Path, saved: dict[str, Any]) -> Map:
     """The map a run was trained on: its ``map`` setting, or the absolute path recorded when that
     setting was a relative path from elsewhere; either way it must still hash as it did."""
-    from ..env.parallel import resolve_map
+    from ..env.core import resolve_map
     from ..maps import MapError
 
     config: TrainConfig = saved["config"]

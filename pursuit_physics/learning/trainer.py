@@ -28,11 +28,11 @@ import numpy as np
 
 from ..constants import AGENTS, EVADER, PURSUER, Action
 from ..discrete import Sensor
-from ..env.core import EpisodeSlots, Game
-from ..env.parallel import resolve_map
+from ..env.core import EpisodeSlots, resolve_map
 from ..maps import Map
 from . import runs
 from .config import TrainConfig
+from .evaluate import make_game
 from .qlearning import EpsilonSchedule, QLearner
 
 __all__ = ["TrainResult", "Trainer", "config_hash", "train"]
@@ -104,25 +104,13 @@ class Trainer:
 
     # ------------------------------------------------------------------ training
 
-    def _game(self, n_games: int) -> Game:
-        c = self.config
-        return Game(
-            self.map,
-            n_games=n_games,
-            robot_radius=c.robot_radius,
-            substeps=c.substeps,
-            max_steps=c.max_steps,
-            capture_distance=c.capture_distance,
-            sensor=self.sensor,
-        )
-
     def run_round(self, n_episodes: int, on_episodes: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
         """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows.
 
         ``on_episodes(rows)`` is called with the rows of the episodes that finish at each step.
         """
         k = min(self.config.envs, n_episodes)
-        game = self._game(k)
+        game = make_game(self.config, self.map, k)
         slots = EpisodeSlots(k, n_episodes, first=self.episodes_done)
         obs = game.reset(self.env_rng)
         rows = np.zeros((n_episodes, len(runs.METRICS_FIELDS)))

@@ -39,6 +39,7 @@ COLOURS = {
 """RGB colours of the drawing."""
 
 FORMATS = ("mp4", "webm", "gif", "png")
+_TRAIL_BANDS = 6  # a trail fades in this many steps of colour
 _FOURCC = {"mp4": ("mp4v",), "webm": ("VP90", "VP80")}
 
 
@@ -114,6 +115,7 @@ class Renderer:
         self.width = int(round(game_map.width * self.scale))
         self.height = int(round(game_map.height * self.scale)) + self.margin_top
         self._trails = [deque(maxlen=trail) for _ in AGENTS]
+        self._shades = {agent: self._trail_shades(self.colours[agent]) for agent in AGENTS}
         self._background = self._draw_background()
 
     @property
@@ -168,21 +170,27 @@ class Renderer:
             cv2.fillPoly(overlay, [poly - offset], self.colours[agent], cv2.LINE_AA, 4)
         cv2.addWeighted(overlay, 0.18, roi, 0.82, 0, dst=roi)
 
-    def _draw_trail(self, img: np.ndarray, points: np.ndarray, colour: tuple[int, int, int]) -> None:
+    def _trail_shades(self, colour: tuple[int, int, int]) -> list[tuple[int, ...]]:
+        """The colours of a trail's bands, oldest first: from near the background to ``colour``."""
+        background = np.array(self.colours["background"])
+        return [
+            tuple(
+                int(v)
+                for v in np.array(colour) * ((band + 1) / _TRAIL_BANDS) + background * (1 - (band + 1) / _TRAIL_BANDS)
+            )
+            for band in range(_TRAIL_BANDS)
+        ]
+
+    def _draw_trail(self, img: np.ndarray, points: np.ndarray, shades: list[tuple[int, ...]]) -> None:
         """Recent positions as a line that fades into the background with age, in a few bands."""
         if len(points) < 2:
             return
         px = self._px(points)
-        bands = 6
-        edges = np.linspace(0, len(px) - 1, bands + 1).round().astype(int)
-        background = np.array(self.colours["background"])
-        for band in range(bands):
+        edges = np.linspace(0, len(px) - 1, _TRAIL_BANDS + 1).round().astype(int)
+        for band, shade in enumerate(shades):
             lo, hi = edges[band], edges[band + 1]
-            if hi <= lo:
-                continue
-            fade = (band + 1) / bands
-            shade = tuple(int(v) for v in np.array(colour) * fade + background * (1 - fade))
-            cv2.polylines(img, [px[lo : hi + 1]], False, shade, 2, cv2.LINE_AA, 4)
+            if hi > lo:
+                cv2.polylines(img, [px[lo : hi + 1]], False, shade, 2, cv2.LINE_AA, 4)
 
     def reset(self) -> None:
         """Forget the trails (a new episode)."""
@@ -209,7 +217,7 @@ class Renderer:
         self._blend_fields(img, polygons)
         for i, agent in enumerate(AGENTS):
             self._trails[i].append(poses[i, :2].copy())
-            self._draw_trail(img, np.array(self._trails[i]), self.colours[agent])
+            self._draw_trail(img, np.array(self._trails[i]), self._shades[agent])
         r_px = int(round(self.robot_radius * self.scale * 16))
         for i, agent in enumerate(AGENTS):
             centre = tuple(self._px(poses[i, :2]))

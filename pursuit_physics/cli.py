@@ -102,9 +102,12 @@ def _job_config(args: argparse.Namespace, cls: type) -> Any:
 def cmd_train(args: argparse.Namespace) -> int:
     from .env.core import resolve_map
     from .learning import RunError, TrainConfig, train
+    from .learning.trainer import EXECUTION_SETTINGS
 
     given = _given(args, TrainConfig)
     if args.resume:
+        execution = {k: v for k, v in given.items() if k in EXECUTION_SETTINGS}
+        given = {k: v for k, v in given.items() if k not in EXECUTION_SETTINGS}
         if given or args.out or args.force:
             names = ", ".join("--" + k.replace("_", "-") for k in given) or ("--out" if args.out else "--force")
             raise UsageError(f"--resume takes every setting from RUN/config.json; drop {names}")
@@ -112,9 +115,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         try:
             from .learning.runs import read_config
 
-            config = read_config(run_dir)["config"]
+            config = dataclasses.replace(read_config(run_dir)["config"], **execution)
+            config.validate()
         except RunError as exc:
             raise UsageError(str(exc)) from None
+        except ConfigError as exc:
+            raise UsageError(f"--{str(exc).replace('_', '-')}") from None
     else:
         config = _job_config(args, TrainConfig)
         try:

@@ -89,4 +89,6 @@ ROBOT_RADIUS = 0.3
 WALL_RADIUS = 0.1
 """Half-thickness of the walls' collision shapes around their segments, in cells."""
 SUBSTEPS = 10
+GAMES_PER_SPACE = 32
+"""Games tiled in one pymunk space; a world of more games holds several spaces (see world.World)."""
 DEFAULT_MAP = "paper"

@@ -32,22 +32,46 @@ has a constant velocity during an action, so a true arc cannot be driven by
 its velocity alone. Instead the control body is placed at the arc's
 instantaneous centre of rotation and spun; the pivot's anchor on it is the
 robot's offset from that centre, which then traces the arc exactly.
+
+Why a world of many games holds several spaces (``games_per_space``, default
+32): a game's floating-point result depends on everything in its space (the
+order in which the solver meets contacts follows the space's spatial index),
+so games are grouped into spaces of a fixed size, and a game's trajectory
+depends only on its own space. The spaces can then be stepped in this process
+or split between worker processes (``workers``) with the same results, and
+small spaces keep the broad phase cheap (one space of 1024 games costs 2-3x
+more per game than 32 spaces of 32).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import signal
+import socket
+import subprocess
+import sys
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from typing import Any
 
 import numpy as np
 import pymunk
 import pymunk.batch as pmb
 from pymunk._chipmunk_cffi import lib as _lib
 
-from .constants import ACTION_COMPONENTS, N_ACTIONS, QUARTER_TURN, ROBOT_RADIUS, SUBSTEPS, WALL_RADIUS
+from .constants import (
+    ACTION_COMPONENTS,
+    GAMES_PER_SPACE,
+    N_ACTIONS,
+    QUARTER_TURN,
+    ROBOT_RADIUS,
+    SUBSTEPS,
+    WALL_RADIUS,
+)
 from .maps import Map
 
-__all__ = ["Drive", "World", "wrap_angle"]
+__all__ = ["Drive", "PhysicsWorkers", "World", "tile_offsets", "wrap_angle"]
 
 WALL_CATEGORY = 0b01
 ROBOT_CATEGORY = 0b10
@@ -107,71 +131,47 @@ class Drive:
         return np.stack([(left + right) / 2, (right - left) / self.wheel_base], axis=1)
 
 
-class World:
-    """K independent pursuit-evasion games in one pymunk space.
+def tile_offsets(game_map: Map, n_games: int) -> np.ndarray:
+    """``(n_games, 2)`` world-space origins of games tiled on a square grid, far enough apart never to touch."""
+    cols = math.ceil(math.sqrt(n_games))
+    pitch = np.array([game_map.width + _GAP, game_map.height + _GAP])
+    index = np.arange(n_games)
+    return np.stack([index % cols, index // cols], axis=1) * pitch
 
-    Poses are ``(K, 2, 3)`` arrays of ``(x, y, theta)`` in each game's own map
-    coordinates (cells), agent axis ordered pursuer, evader; theta in radians,
-    wrapped into ``[-pi, pi)``.
 
-    Args:
-        game_map: the map every game is played on.
-        n_games: K, the number of games.
-        robot_radius: robot radius in cells.
-        substeps: physics steps per action (one action lasts one time unit).
-        drive: the robots' drive parameters.
-        offsets: ``(K, 2)`` world-space origin of each game (default: tiled on a square grid,
-            far enough apart that games never touch). Floating-point rounding depends on
-            where a game lies, so a lone game reproduces game g of a batch bit for bit only
-            at the same origin.
-    """
+def _action_table(drive: Drive) -> np.ndarray:
+    """``(N_ACTIONS, 3)`` per action: signed turning radius (0 on the spot or straight), the control
+    body's linear speed (straight moves only) and its angular speed (turns and arcs only)."""
+    velocity = drive.body_velocities()
+    lin, ang = velocity[:, 0], velocity[:, 1]
+    straight = np.abs(ang) <= 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        radius = np.where(straight, 0.0, lin / ang)
+    return np.stack([radius, np.where(straight, lin, 0.0), np.where(straight, 0.0, ang)], axis=1)
 
-    def __init__(
-        self,
-        game_map: Map,
-        n_games: int = 1,
-        robot_radius: float = ROBOT_RADIUS,
-        substeps: int = SUBSTEPS,
-        drive: Drive | None = None,
-        offsets: np.ndarray | None = None,
-    ) -> None:
-        if n_games < 1:
-            raise ValueError(f"n_games must be at least 1, got {n_games}")
-        if substeps < 2:
-            raise ValueError(f"substeps must be at least 2, got {substeps}")
-        if not 0.05 <= robot_radius < 0.5:
-            raise ValueError(f"robot_radius must be in [0.05, 0.5) cells, got {robot_radius}")
-        self.map = game_map
-        self.n_games = n_games
-        self.robot_radius = float(robot_radius)
-        self.substeps = int(substeps)
-        self.dt = 1.0 / self.substeps
-        self.drive = drive or Drive()
-        velocity = self.drive.body_velocities()
-        lin, ang = velocity[:, 0], velocity[:, 1]
-        straight = np.abs(ang) <= 1e-12
-        with np.errstate(divide="ignore", invalid="ignore"):
-            radius = np.where(straight, 0.0, lin / ang)  # signed turning radius; 0 on the spot or straight
-        # Per action: linear speed, angular speed, turning radius, straight or not.
-        self._action_table = (lin, ang, radius, straight)
+
+class _Space:
+    """Some games tiled in one pymunk space: the physics itself (see :class:`World` for the public face)."""
+
+    def __init__(self, game_map: Map, offsets: np.ndarray, robot_radius: float, substeps: int, drive: Drive) -> None:
+        self.n_games = len(offsets)
+        self.offsets = offsets
+        self.robot_radius = robot_radius
+        self.substeps = substeps
+        self.dt = 1.0 / substeps
+        self.drive = drive
+        self._action_table = _action_table(drive)
 
         self.space = pymunk.Space()
         # Enough solver iterations to converge: then a game's result does not depend on the order in
-        # which the solver meets its contacts, which differs between a lone game and one among K.
+        # which the solver meets its contacts, which differs between a lone game and one among others.
         self.space.iterations = 20
         self.space.collision_slop = 0.005  # the default (0.1) is a third of a robot at our scale
         self._space_ptr = self.space._space
         self._native_step = _lib.cpSpaceStep
-        if offsets is None:
-            cols = math.ceil(math.sqrt(n_games))
-            pitch = np.array([game_map.width + _GAP, game_map.height + _GAP])
-            index = np.arange(n_games)
-            offsets = np.stack([index % cols, index // cols], axis=1) * pitch
-        self.offsets = np.asarray(offsets, dtype=np.float64).reshape(n_games, 2)
-        """``(K, 2)`` world-space origin of each game."""
 
         static = self.space.static_body
-        for offset in self.offsets:
+        for offset in offsets:
             for (ax, ay), (bx, by) in game_map.walls:
                 seg = pymunk.Segment(
                     static, (ax + offset[0], ay + offset[1]), (bx + offset[0], by + offset[1]), WALL_RADIUS
@@ -181,33 +181,30 @@ class World:
                 seg.filter = WALL_FILTER
                 self.space.add(seg)
 
-        self._moment = pymunk.moment_for_circle(self.drive.mass, 0, self.robot_radius)
-        self.robots: list[list[pymunk.Body]] = [[] for _ in range(n_games)]
-        """Per game, the pursuer's and the evader's dynamic bodies."""
-        self.controls: list[list[pymunk.Body]] = [[] for _ in range(n_games)]
-        """Per game, the kinematic control bodies that drive the robots."""
-        self.pivots: list[list[pymunk.PivotJoint]] = [[] for _ in range(n_games)]
-        self._parts: list[list[object]] = [[] for _ in range(n_games)]
-        self._anchor_radius = np.zeros((n_games, 2))
-        self._robot_ids = np.zeros((n_games, 2), dtype=np.uintp)
-        self._control_ids = np.zeros((n_games, 2), dtype=np.uintp)
-        # pymunk.batch.Buffer never frees its native arrays: keep one of each for the world's lifetime.
+        n = self.n_games
+        self._moment = pymunk.moment_for_circle(drive.mass, 0, robot_radius)
+        self.robots: list[list[pymunk.Body]] = [[] for _ in range(n)]
+        self.pivots: list[list[pymunk.PivotJoint]] = [[] for _ in range(n)]
+        self._parts: list[list[object]] = [[] for _ in range(n)]
+        self._anchor_radius = np.zeros((n, 2))
+        self._robot_ids = np.zeros((n, 2), dtype=np.uintp)
+        self._control_ids = np.zeros((n, 2), dtype=np.uintp)
+        # pymunk.batch.Buffer never frees its native arrays: keep one of each for the space's lifetime.
         self._buffer = pmb.Buffer()
         self._id_buffer = pmb.Buffer()
         self._write_buffer = pmb.Buffer()
         self._state = np.zeros((0, _BODY_LAYOUT.float_stride))
-        self.steps = np.zeros(n_games, dtype=np.int64)
-        """``(K,)`` actions applied since each game's last reset."""
-        # Placeholder poses, apart; Game.reset() places the robots.
-        start = np.zeros((n_games, 2, 3))
+        # Placeholder poses, apart; the world's owner places the robots.
+        start = np.zeros((n, 2, 3))
         start[:, :, :2] = [[0.5, 0.5], [1.5, 0.5]]
-        self.set_poses(start)
+        self.set_poses(start, np.arange(n))
 
     def _build_robots(self, g: int, poses: np.ndarray) -> None:
         """Create game ``g``'s two robots at rest at ``poses`` ``(2, 3)`` (map coordinates)."""
         if self._parts[g]:
             self.space.remove(*self._parts[g])
-        robots, controls, pivots, parts = [], [], [], []
+        robots, pivots, parts = [], [], []
+        controls = []
         for agent in range(2):
             x, y, theta = poses[agent]
             position = (x + self.offsets[g, 0], y + self.offsets[g, 1])
@@ -235,7 +232,7 @@ class World:
         # Space.step would check these bodies' masses and forget them; the native step does neither,
         # so forget them here (the masses are ours and valid), or every rebuilt robot stays referenced.
         self.space._bodies_to_check.clear()
-        self.robots[g], self.controls[g], self.pivots[g], self._parts[g] = robots, controls, pivots, parts
+        self.robots[g], self.pivots[g], self._parts[g] = robots, pivots, parts
         self._robot_ids[g] = [b.id for b in robots]
         self._control_ids[g] = [b.id for b in controls]
         self._anchor_radius[g] = 0.0
@@ -253,22 +250,192 @@ class World:
         if len(self._state) != len(body_ids):
             self._state = np.zeros((len(body_ids), _BODY_LAYOUT.float_stride))
 
-    # ------------------------------------------------------------------ state
-
     def _read(self) -> None:
         self._buffer.clear()
         pmb.get_space_bodies(self.space, _BODY_FIELDS, self._buffer)
         self._state = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(self._state.shape).copy()
-        rows = self._state[self._robot_rows]  # (K, 2, 6): angle, x, y, vx, vy, w
+        rows = self._state[self._robot_rows]  # (n, 2, 6): angle, x, y, vx, vy, w
         poses = np.empty(rows.shape[:2] + (3,))
         poses[..., :2] = rows[..., 1:3] - self.offsets[:, None, :]
         poses[..., 2] = wrap_angle(rows[..., 0])
-        poses.flags.writeable = False  # shared by every reader until the next step
-        self._poses = poses
+        self.poses = poses
 
     def _write(self) -> None:
         self._write_buffer.set_float_buf(self._state.ravel())  # points at our array: nothing is copied
         pmb.set_space_bodies(self.space, _BODY_FIELDS, self._write_buffer)
+
+    def velocities(self) -> np.ndarray:
+        return self._state[self._robot_rows][..., 3:6].copy()
+
+    def set_poses(self, poses: np.ndarray, games: np.ndarray) -> None:
+        for g, pose in zip(games.tolist(), poses, strict=True):
+            self._build_robots(g, pose)
+        self._index_rows()
+        self._read()
+
+    def _set_anchor(self, radius: np.ndarray) -> None:
+        """Put each pivot's control-side anchor at the robot's offset from its turning centre."""
+        games, agents = np.nonzero(self._anchor_radius != radius)
+        for g, agent in zip(games.tolist(), agents.tolist(), strict=True):
+            r = float(radius[g, agent])
+            _lib.cpPivotJointSetAnchorA(self.pivots[g][agent]._constraint, (0.0, -r))
+            self._anchor_radius[g, agent] = r
+
+    def step(self, actions: np.ndarray) -> None:
+        robot = self._state[self._robot_rows]  # (n, 2, 6): angle, x, y, vx, vy, w
+        theta = robot[..., 0]
+        row = self._action_table[actions]  # (n, 2, 3): turning radius, linear speed, angular speed
+        r, lin = row[..., 0], row[..., 1]
+        cos, sin = np.cos(theta), np.sin(theta)
+        control = robot  # a fresh copy (fancy indexing): fill it in place
+        # The turning centre, r to the left of the robot (the robot itself when r = 0); a straight
+        # move slides the control body, a turn or an arc spins it about the turning centre.
+        control[..., 1] += r * -sin
+        control[..., 2] += r * cos
+        control[..., 3] = lin * cos
+        control[..., 4] = lin * sin
+        control[..., 5] = row[..., 2]
+        self._state[self._control_rows] = control
+        self._write()
+        self._set_anchor(r)
+        # pymunk's Space.step wraps the native step with bookkeeping for callbacks and deferred
+        # removals, which this world never uses; the native call is the same physics, a third cheaper.
+        native, space, dt = self._native_step, self._space_ptr, self.dt
+        for _ in range(self.substeps):
+            native(space, dt)
+        self._read()
+
+    def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
+        rows = self._state[self._robot_rows]
+        clear = np.ones(len(games), dtype=bool)
+        for i, (g, a) in enumerate(zip(games.tolist(), agents.tolist(), strict=True)):
+            start = rows[g, a, 1:3]
+            end = rows[g, 1 - a, 1:3]
+            hit = self.space.segment_query_first(tuple(start), tuple(end), 0.0, WALL_QUERY)
+            clear[i] = hit is None
+        return clear
+
+
+class _Spaces:
+    """The spaces of a contiguous range of games, stepped one after the other.
+
+    The in-process world holds one of these for all its games; each worker process one for its share.
+    """
+
+    def __init__(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> None:
+        self.spaces = [_Space(*spec) for spec in specs]
+        sizes = [s.n_games for s in self.spaces]
+        self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.n_games = int(self.starts[-1])
+        self._gather()
+
+    def _gather(self) -> None:
+        # Each space makes a new poses array at every read, so one space's array can be handed on as is.
+        if len(self.spaces) == 1:
+            self.poses = self.spaces[0].poses
+        else:
+            self.poses = np.concatenate([s.poses for s in self.spaces])
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        for s, a, b in zip(self.spaces, self.starts[:-1], self.starts[1:], strict=True):
+            s.step(actions[a:b])
+        self._gather()
+        return self.poses
+
+    def set_poses(self, poses: np.ndarray, games: np.ndarray) -> np.ndarray:
+        for i, s in enumerate(self.spaces):
+            mine = (games >= self.starts[i]) & (games < self.starts[i + 1])
+            if mine.any():
+                s.set_poses(poses[mine], games[mine] - self.starts[i])
+        self._gather()
+        return self.poses
+
+    def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
+        clear = np.ones(len(games), dtype=bool)
+        for i, s in enumerate(self.spaces):
+            mine = (games >= self.starts[i]) & (games < self.starts[i + 1])
+            if mine.any():
+                clear[mine] = s.line_of_sight(games[mine] - self.starts[i], agents[mine])
+        return clear
+
+    def velocities(self) -> np.ndarray:
+        return np.concatenate([s.velocities() for s in self.spaces])
+
+
+class World:
+    """K independent pursuit-evasion games, in pymunk spaces of ``games_per_space`` games each.
+
+    Poses are ``(K, 2, 3)`` arrays of ``(x, y, theta)`` in each game's own map
+    coordinates (cells), agent axis ordered pursuer, evader; theta in radians,
+    wrapped into ``[-pi, pi)``.
+
+    Args:
+        game_map: the map every game is played on.
+        n_games: K, the number of games.
+        robot_radius: robot radius in cells.
+        substeps: physics steps per action (one action lasts one time unit).
+        drive: the robots' drive parameters.
+        offsets: ``(K, 2)`` world-space origin of each game in its space (default: each
+            space's games tiled on a square grid, far enough apart that games never touch).
+            Floating-point rounding depends on where a game lies, so a lone game reproduces
+            game g of a batch bit for bit only at the same origin.
+        games_per_space: games tiled in one pymunk space. A game's result depends on the
+            other games of its space (to about 1e-12), never on the other spaces.
+        workers: ``1`` steps every space in this process; ``n > 1`` starts n worker processes
+            that step a share of the spaces each (closed by :meth:`close`); a
+            :class:`PhysicsWorkers` shares already started ones. The results are the same
+            either way.
+    """
+
+    def __init__(
+        self,
+        game_map: Map,
+        n_games: int = 1,
+        robot_radius: float = ROBOT_RADIUS,
+        substeps: int = SUBSTEPS,
+        drive: Drive | None = None,
+        offsets: np.ndarray | None = None,
+        games_per_space: int = GAMES_PER_SPACE,
+        workers: int | PhysicsWorkers = 1,
+    ) -> None:
+        if n_games < 1:
+            raise ValueError(f"n_games must be at least 1, got {n_games}")
+        if substeps < 2:
+            raise ValueError(f"substeps must be at least 2, got {substeps}")
+        if not 0.05 <= robot_radius < 0.5:
+            raise ValueError(f"robot_radius must be in [0.05, 0.5) cells, got {robot_radius}")
+        if games_per_space < 1:
+            raise ValueError(f"games_per_space must be at least 1, got {games_per_space}")
+        self.map = game_map
+        self.n_games = n_games
+        self.robot_radius = float(robot_radius)
+        self.substeps = int(substeps)
+        self.dt = 1.0 / self.substeps
+        self.drive = drive or Drive()
+        ranges = [(a, min(a + games_per_space, n_games)) for a in range(0, n_games, games_per_space)]
+        if offsets is None:
+            offsets = np.concatenate([tile_offsets(game_map, b - a) for a, b in ranges])
+        self.offsets = np.asarray(offsets, dtype=np.float64).reshape(n_games, 2)
+        """``(K, 2)`` world-space origin of each game in its space."""
+        specs = [(game_map, self.offsets[a:b], self.robot_radius, self.substeps, self.drive) for a, b in ranges]
+        self.steps = np.zeros(n_games, dtype=np.int64)
+        """``(K,)`` actions applied since each game's last reset."""
+        self._own_workers = isinstance(workers, int) and not isinstance(workers, bool) and workers > 1
+        if isinstance(workers, PhysicsWorkers):
+            self._workers: PhysicsWorkers | None = workers
+        elif self._own_workers:
+            self._workers = PhysicsWorkers(int(workers))
+        elif workers == 1:
+            self._workers = None
+        else:
+            raise ValueError(f"workers must be a positive integer or PhysicsWorkers, got {workers!r}")
+        self._local: _Spaces | None = _Spaces(specs) if self._workers is None else None
+        if self._workers is not None:
+            self._host = self._workers._host(specs)
+        # Placeholder poses, apart; Game.reset() places the robots.
+        start = np.zeros((n_games, 2, 3))
+        start[:, :, :2] = [[0.5, 0.5], [1.5, 0.5]]
+        self.set_poses(start)
 
     @property
     def poses(self) -> np.ndarray:
@@ -278,7 +445,14 @@ class World:
     @property
     def velocities(self) -> np.ndarray:
         """``(K, 2, 3)`` robot velocities ``(vx, vy, omega)``."""
-        return self._state[self._robot_rows][..., 3:6].copy()
+        if self._local is not None:
+            return self._local.velocities()
+        return np.concatenate(self._host.call_all("velocities", [()] * len(self._host.slots)))
+
+    def _publish(self, poses: np.ndarray) -> np.ndarray:
+        poses.flags.writeable = False  # shared by every reader until the next step
+        self._poses = poses
+        return poses
 
     def set_poses(self, poses: np.ndarray, games: np.ndarray | None = None) -> None:
         """Place robots at ``poses`` (``(n, 2, 3)``, map coordinates) at rest, for ``games`` (default all).
@@ -291,21 +465,13 @@ class World:
         poses = np.asarray(poses, dtype=np.float64).reshape(len(games), 2, 3)
         if not np.isfinite(poses).all():
             raise ValueError("poses must be finite")
-        for g, pose in zip(games.tolist(), poses, strict=True):
-            self._build_robots(g, pose)
-        self._index_rows()
-        self._read()
+        if len(games) and (games.min() < 0 or games.max() >= self.n_games):
+            raise ValueError(f"games must be in [0, {self.n_games}), got {games!r}")
+        if self._local is not None:
+            self._publish(self._local.set_poses(poses, games))
+        else:
+            self._publish(self._host.set_poses(poses, games))
         self.steps[games] = 0
-
-    def _set_anchor(self, radius: np.ndarray) -> None:
-        """Put each pivot's control-side anchor at the robot's offset from its turning centre."""
-        games, agents = np.nonzero(self._anchor_radius != radius)
-        for g, agent in zip(games.tolist(), agents.tolist(), strict=True):
-            r = float(radius[g, agent])
-            _lib.cpPivotJointSetAnchorA(self.pivots[g][agent]._constraint, (0.0, -r))
-            self._anchor_radius[g, agent] = r
-
-    # ------------------------------------------------------------------ dynamics
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply one action per robot for one time unit; return the new ``(K, 2, 3)`` poses.
@@ -318,30 +484,9 @@ class World:
             raise ValueError(f"actions must have shape ({self.n_games}, 2), got {actions.shape}")
         if actions.dtype.kind not in "iu" or actions.min() < 0 or actions.max() >= N_ACTIONS:
             raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
-        robot = self._state[self._robot_rows]  # (K, 2, 6): angle, x, y, vx, vy, w
-        theta = robot[..., 0]
-        lin, ang, r, straight = (self._action_table[i][actions] for i in range(4))
-        cos, sin = np.cos(theta), np.sin(theta)
-        control = robot  # a fresh copy (fancy indexing): fill it in place
-        # The turning centre, r to the left of the robot (the robot itself when r = 0).
-        control[..., 1] += r * -sin
-        control[..., 2] += r * cos
-        control[..., 3] = np.where(straight, lin * cos, 0.0)
-        control[..., 4] = np.where(straight, lin * sin, 0.0)
-        control[..., 5] = np.where(straight, 0.0, ang)
-        self._state[self._control_rows] = control
-        self._write()
-        self._set_anchor(r)
-        # pymunk's Space.step wraps the native step with bookkeeping for callbacks and deferred
-        # removals, which this world never uses; the native call is the same physics, a third cheaper.
-        native, dt = self._native_step, self.dt
-        for _ in range(self.substeps):
-            native(self._space_ptr, dt)
-        self._read()
+        poses = self._local.step(actions) if self._local is not None else self._host.step(actions)
         self.steps += 1
-        return self.poses
-
-    # ------------------------------------------------------------------ queries
+        return self._publish(poses)
 
     def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
         """Whether the segment from robot ``agents[i]`` to the other robot of game ``games[i]`` is free of walls.
@@ -350,11 +495,198 @@ class World:
         """
         games = np.asarray(games, dtype=np.int64)
         agents = np.asarray(agents, dtype=np.int64)
-        rows = self._state[self._robot_rows]
+        if self._local is not None:
+            return self._local.line_of_sight(games, agents)
+        return self._host.line_of_sight(games, agents)
+
+    def close(self) -> None:
+        """Stop the worker processes this world started (a no-op otherwise)."""
+        if self._own_workers and self._workers is not None:
+            self._workers.close()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# --------------------------------------------------------------------------- worker processes
+
+
+class WorkerError(RuntimeError):
+    """A physics worker process died or cannot be reached."""
+
+
+def _serve_socket(fd: int, cpu: int | None = None) -> None:
+    """Entry point of a worker process: serve the main process over the socket ``fd``, on core ``cpu``."""
+    if cpu is not None:
+        # Pinned, one worker a core: the scheduler otherwise wakes the workers on the core of the
+        # main process that woke them, and they take turns there until it rebalances.
+        os.sched_setaffinity(0, {cpu})
+    _serve(Connection(fd))
+
+
+def _serve(conn: Connection) -> None:
+    """A worker process: host some spaces of a world and answer the main process's calls."""
+    # Ctrl-C reaches the whole process group; the main process decides when to stop.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    spaces: _Spaces | None = None
+    while True:
+        try:
+            command, args = conn.recv()
+        except (EOFError, OSError):
+            return  # the main process is gone
+        try:
+            if command == "build":
+                spaces = _Spaces(args)
+                reply: Any = None
+            elif command == "close":
+                return
+            elif spaces is None:
+                raise WorkerError("no world is hosted yet")
+            elif command == "step":
+                reply = spaces.step(args)
+            elif command == "set_poses":
+                reply = spaces.set_poses(*args)
+            elif command == "line_of_sight":
+                reply = spaces.line_of_sight(*args)
+            elif command == "velocities":
+                reply = spaces.velocities()
+            else:
+                raise WorkerError(f"unknown command {command!r}")
+            conn.send((True, reply))
+        except Exception as exc:  # noqa: BLE001 - sent back and raised in the main process
+            conn.send((False, exc))
+
+
+class _Hosted:
+    """A world's spaces as hosted by the workers: which worker holds which contiguous range of games."""
+
+    def __init__(self, workers: PhysicsWorkers, generation: int, slots: list[tuple[int, int, int]]) -> None:
+        self.workers = workers
+        self.generation = generation
+        self.slots = slots  # (worker index, first game, end game)
+
+    def call_all(self, command: str, args: list[Any]) -> list[Any]:
+        if self.workers._generation != self.generation:
+            raise WorkerError("these physics workers now host another world")
+        for (w, _, _), arg in zip(self.slots, args, strict=True):
+            self.workers._send(w, command, arg)
+        return [self.workers._receive(w) for w, _, _ in self.slots]
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        return np.concatenate(self.call_all("step", [actions[a:b] for _, a, b in self.slots]))
+
+    def set_poses(self, poses: np.ndarray, games: np.ndarray) -> np.ndarray:
+        masks = [(games >= a) & (games < b) for _, a, b in self.slots]
+        args = [(poses[m], games[m] - a) for m, (_, a, _) in zip(masks, self.slots, strict=True)]
+        return np.concatenate(self.call_all("set_poses", args))
+
+    def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
+        masks = [(games >= a) & (games < b) for _, a, b in self.slots]
+        args = [(games[m] - a, agents[m]) for m, (_, a, _) in zip(masks, self.slots, strict=True)]
         clear = np.ones(len(games), dtype=bool)
-        for i, (g, a) in enumerate(zip(games.tolist(), agents.tolist(), strict=True)):
-            start = rows[g, a, 1:3]
-            end = rows[g, 1 - a, 1:3]
-            hit = self.space.segment_query_first(tuple(start), tuple(end), 0.0, WALL_QUERY)
-            clear[i] = hit is None
+        for m, part in zip(masks, self.call_all("line_of_sight", args), strict=True):
+            clear[m] = part
         return clear
+
+
+class PhysicsWorkers:
+    """Worker processes that step a world's pymunk spaces in parallel.
+
+    Start them once and pass them to every :class:`World` (or ``Game``) that should
+    use them; they host one world at a time (building a new world on them retires
+    the previous one). Close them with :meth:`close` or a ``with`` block. Workers ignore
+    Ctrl-C (the main process decides when to stop) and exit when the main process dies.
+
+    Args:
+        n: number of processes.
+    """
+
+    def __init__(self, n: int) -> None:
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"workers must be a positive integer, got {n!r}")
+        # Plain subprocesses, not multiprocessing: spawn would re-run the user's main script in every
+        # worker (a script without a __main__ guard would recurse), and fork can deadlock a process
+        # that has threads (progress bars, video encoders).
+        # One BLAS thread: idle BLAS threads of numpy spin on the cores the other workers need.
+        env = dict(
+            os.environ,
+            PYTHONPATH=os.pathsep.join(p for p in sys.path if p),
+            OPENBLAS_NUM_THREADS="1",
+            OMP_NUM_THREADS="1",
+            MKL_NUM_THREADS="1",
+        )
+        self._connections: list[Connection] = []
+        self._processes: list[subprocess.Popen] = []
+        self._generation = 0
+        cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        for i in range(n):
+            ours, theirs = socket.socketpair()
+            cpu = cpus[i % len(cpus)] if n <= len(cpus) else None
+            code = f"from pursuit_physics.world import _serve_socket; _serve_socket({theirs.fileno()}, {cpu})"
+            process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env)
+            theirs.close()
+            self._connections.append(Connection(ours.detach()))
+            self._processes.append(process)
+
+    @property
+    def n(self) -> int:
+        return len(self._processes)
+
+    def _send(self, w: int, command: str, args: Any) -> None:
+        try:
+            self._connections[w].send((command, args))
+        except (BrokenPipeError, OSError, ValueError) as exc:
+            raise self._dead(w) from exc
+
+    def _receive(self, w: int) -> Any:
+        try:
+            ok, reply = self._connections[w].recv()
+        except (EOFError, OSError, ValueError) as exc:
+            raise self._dead(w) from exc
+        if not ok:
+            raise reply
+        return reply
+
+    def _dead(self, w: int) -> WorkerError:
+        process = self._processes[w]
+        try:
+            code = process.wait(timeout=0.5)
+        except subprocess.TimeoutExpired:
+            code = None
+        return WorkerError(f"physics worker {w} (pid {process.pid}) exited unexpectedly (exit code {code})")
+
+    def _host(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> _Hosted:
+        """Spread the spaces ``specs`` over the workers in contiguous blocks and build them there."""
+        self._generation += 1
+        blocks = [b for b in np.array_split(np.arange(len(specs)), self.n) if len(b)]
+        sizes = np.array([len(spec[1]) for spec in specs])
+        starts = np.concatenate([[0], np.cumsum(sizes)])
+        slots = [(w, int(starts[b[0]]), int(starts[b[-1] + 1])) for w, b in enumerate(blocks)]
+        hosted = _Hosted(self, self._generation, slots)
+        hosted.call_all("build", [[specs[i] for i in b] for b in blocks])
+        return hosted
+
+    def close(self) -> None:
+        """Stop the processes (waiting briefly for each to exit)."""
+        for connection in self._connections:
+            try:
+                connection.send(("close", None))
+            except (BrokenPipeError, OSError, ValueError):
+                pass
+        for process, connection in zip(self._processes, self._connections, strict=True):
+            try:
+                process.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(timeout=1.0)
+            connection.close()
+        self._connections, self._processes = [], []
+
+    def __enter__(self) -> PhysicsWorkers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

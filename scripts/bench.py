@@ -24,6 +24,7 @@ import sys
 import time
 
 import numpy as np
+from pymunk._chipmunk_cffi import lib as _lib
 
 from pursuit_physics import PursuitEvasionEnv
 from pursuit_physics.learning import TrainConfig, Trainer
@@ -35,12 +36,14 @@ def bare_pymunk(map_name: str, k: int, seconds: float) -> float:
     """Microseconds per game-action of the native physics steps alone (robots driving forward)."""
     world = World(load_map(map_name), k)
     world.step(np.ones((k, 2), dtype=np.int64))  # set the control bodies moving
-    native, space, dt = world._native_step, world._space_ptr, world.dt
+    spaces = [s._space_ptr for s in world._local.spaces]
+    native, dt = _lib.cpSpaceStep, world.dt
     actions = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
-        for _ in range(world.substeps):
-            native(space, dt)
+        for space in spaces:
+            for _ in range(world.substeps):
+                native(space, dt)
         actions += 1
     return (time.perf_counter() - start) / (actions * k) * 1e6
 

@@ -16,6 +16,7 @@ from pursuit_physics.cli import main
 from pursuit_physics.learning import EvalConfig, RunError, TrainConfig, load_qtables, train
 from pursuit_physics.learning.evaluate import evaluate, evaluate_run
 from pursuit_physics.learning.runs import read_checkpoint, read_metrics
+from pursuit_physics.learning.trainer import config_hash
 from pursuit_physics.maps import load_map
 
 SMALL_MAPS = {
@@ -232,6 +233,7 @@ def test_cli_train_eval_plot(tmp_path, capsys):
         (["train", "--map", "nowhere"], "--map"),
         (["train", "--sensor", "sonar"], "--sensor"),
         (["train", "--envs", "0"], "--envs"),
+        (["train", "--workers", "0"], "--workers"),
         (["train", "--resume", "/nonexistent/run"], "no such run folder"),
         (["eval", "/"], "not a run folder"),
         (["plot", "/"], "metrics"),
@@ -287,3 +289,22 @@ def test_run_with_relative_map_path_works_from_elsewhere(tmp_path, monkeypatch):
     assert main(["eval", "../run", "--episodes", "4"]) == 0
     (tmp_path / "maps" / "tiny.yaml").write_text("size: [8, 7]\n")  # the map changed: refuse, do not mix
     assert main(["eval", "../run", "--episodes", "4"]) == 2
+
+
+def test_physics_workers_change_speed_not_results(tmp_path):
+    # 40 games are two spaces (32 + 8), one per worker: the run is byte for byte the in-process one
+    reference = train(quick("small", episodes=120, envs=40, checkpoint_every=60), tmp_path / "ref", progress=False)
+    split = tmp_path / "split"
+    flags = ["--map", "small", "--episodes", "120", "--envs", "40", "--lr", "0.1", "--max-steps", "300"]
+    flags += ["--checkpoint-every", "60", "--seed", "1", "--quiet"]
+    assert main(["train", *flags, "--workers", "2", "--out", str(split)]) == 0
+    assert json.loads((split / "config.json").read_text())["config"]["workers"] == 2
+    assert (split / "metrics.csv").read_bytes() == (reference.run_dir / "metrics.csv").read_bytes()
+    a, b = load_qtables(split), load_qtables(reference.run_dir)
+    assert np.array_equal(a["pursuer"], b["pursuer"]) and np.array_equal(a["evader"], b["evader"])
+    # the worker count is not a result-shaping setting: a run resumes with another one
+    (split / "qtables.npz").unlink()
+    assert main(["train", "--resume", str(split), "--workers", "1", "--quiet"]) == 0
+    assert np.array_equal(load_qtables(split)["pursuer"], b["pursuer"])
+    assert config_hash(quick("small", workers=3)) == config_hash(quick("small"))
+    assert config_hash(quick("small", envs=3)) != config_hash(quick("small"))

@@ -213,3 +213,82 @@ def test_batched_equals_separate_games_through_wall_and_robot_contacts():
         touched_robot |= bool((np.linalg.norm(xy[:, 0] - xy[:, 1], axis=1) < 2 * R + 0.02).any())
         touched_wall |= bool((wall_distance(xy, game_map.walls) < R + WALL_RADIUS + 0.01).any())
     assert touched_robot and touched_wall
+
+
+def _contact_heavy_run(world, start, actions, reset_at=60):
+    """Poses after every step, with a reset of some games midway and occlusion queries along the way."""
+    world.set_poses(start)
+    out, sight = [], []
+    for t, a in enumerate(actions):
+        if t == reset_at:
+            world.set_poses(start[::2][::-1], np.arange(0, world.n_games, 2))
+        out.append(world.step(a).copy())
+        sight.append(world.line_of_sight(np.arange(world.n_games), np.arange(world.n_games) % 2))
+    return np.array(out), np.array(sight)
+
+
+def test_games_are_spread_over_spaces_of_fixed_size():
+    game_map = load_map("small")
+    world = World(game_map, 7, games_per_space=3)
+    assert [s.n_games for s in world._local.spaces] == [3, 3, 1]
+    # each space tiles its own games from the origin, so game 3 lies where game 0 does
+    assert np.array_equal(world.offsets[3], world.offsets[0]) and np.array_equal(world.offsets[6], [0, 0])
+    with pytest.raises(ValueError, match="games_per_space"):
+        World(game_map, 2, games_per_space=0)
+
+
+def test_a_game_depends_only_on_its_own_space():
+    # Game g of a world of several spaces evolves bit for bit as the same space alone does.
+    game_map = load_map("small")
+    rng = np.random.default_rng(5)
+    start = Game(game_map).spawn_poses(rng, 6)
+    actions = _wall_seeker(rng, 6 * 150).reshape(150, 6, 2)
+    together, _ = _contact_heavy_run(World(game_map, 6, games_per_space=3), start, actions, reset_at=10**9)
+    second, _ = _contact_heavy_run(World(game_map, 3, games_per_space=3), start[3:], actions[:, 3:], reset_at=10**9)
+    assert np.array_equal(together[:, 3:], second)
+
+
+def test_worker_processes_give_the_same_physics_bit_for_bit():
+    game_map = load_map("small")
+    rng = np.random.default_rng(9)
+    k = 7
+    start = Game(game_map).spawn_poses(rng, k)
+    start[0] = [[4.5, 7.5, 0.0], [5.5, 7.5, math.pi]]  # a robot-robot contact at once
+    actions = _wall_seeker(rng, k * 120).reshape(120, k, 2)
+    here = World(game_map, k, games_per_space=2)
+    expected, expected_sight = _contact_heavy_run(here, start, actions)
+    with World(game_map, k, games_per_space=2, workers=2) as remote:
+        got, sight = _contact_heavy_run(remote, start, actions)
+        assert np.array_equal(remote.velocities, here.velocities)
+        assert np.array_equal(remote.steps, here.steps)
+    assert np.array_equal(got, expected) and np.array_equal(sight, expected_sight)
+    with World(game_map, 2, workers=2) as remote:  # the published poses are read-only, bad input is refused
+        with pytest.raises(ValueError):
+            remote.poses[0, 0, 0] = 1.0
+        with pytest.raises(ValueError, match="finite"):
+            remote.set_poses(np.full((2, 2, 3), np.nan))
+
+
+def test_a_dead_worker_is_a_clear_error_not_a_hang():
+    from pursuit_physics.world import PhysicsWorkers, WorkerError
+
+    with PhysicsWorkers(2) as workers:
+        world = World(load_map("small"), 4, games_per_space=2, workers=workers)
+        world.step(np.ones((4, 2), dtype=np.int64))
+        workers._processes[1].kill()
+        workers._processes[1].wait()
+        with pytest.raises(WorkerError, match="physics worker 1 .* exited unexpectedly"):
+            world.step(np.ones((4, 2), dtype=np.int64))
+
+
+def test_workers_host_one_world_at_a_time():
+    from pursuit_physics.world import PhysicsWorkers, WorkerError
+
+    with PhysicsWorkers(2) as workers:
+        old = World(load_map("small"), 2, workers=workers)
+        new = World(load_map("small"), 3, workers=workers)
+        new.step(np.zeros((3, 2), dtype=np.int64))
+        with pytest.raises(WorkerError, match="another world"):
+            old.step(np.zeros((2, 2), dtype=np.int64))
+    with pytest.raises(ValueError, match="workers"):
+        World(load_map("small"), 2, workers=0)

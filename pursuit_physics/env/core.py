@@ -24,7 +24,7 @@ from ..constants import (
 )
 from ..discrete import Sensor, observe
 from ..maps import Map, load_map
-from ..world import Drive, World
+from ..world import Drive, PhysicsWorkers, World
 
 __all__ = ["EpisodeSlots", "Game", "StepResult", "resolve_map", "step_rewards"]
 
@@ -84,6 +84,8 @@ class Game:
         sensor: the sensor model (see :class:`~pursuit_physics.discrete.Sensor`).
         drive: drive parameters of the robots.
         offsets: world-space origin of each game (see :class:`~pursuit_physics.world.World`).
+        workers: processes that step the physics (see :class:`~pursuit_physics.world.World`);
+            the results do not depend on it. Call :meth:`close` when done.
     """
 
     def __init__(
@@ -97,6 +99,7 @@ class Game:
         sensor: Sensor | None = None,
         drive: Drive | None = None,
         offsets: np.ndarray | None = None,
+        workers: int | PhysicsWorkers = 1,
     ) -> None:
         if not isinstance(max_steps, int | np.integer) or max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
@@ -105,7 +108,7 @@ class Game:
                 f"capture_distance must exceed the robots' diameter {2 * robot_radius:g}, got {capture_distance!r}"
             )
         self.map = game_map.with_clearance(robot_radius)
-        self.world = World(self.map, n_games, robot_radius, substeps, drive, offsets)
+        self.world = World(self.map, n_games, robot_radius, substeps, drive, offsets, workers=workers)
         self.sensor = sensor or Sensor()
         self.n_games = n_games
         self.max_steps = int(max_steps)
@@ -129,6 +132,7 @@ class Game:
         sensor: str = "binary",
         occlusion: bool = False,
         drive: Drive | None = None,
+        workers: int | PhysicsWorkers = 1,
     ) -> Game:
         """A game from plain settings, as the envs and jobs take them: a map name, path or Map,
         and the sensor model by name. Bad values raise a clear ValueError."""
@@ -146,6 +150,7 @@ class Game:
             capture_distance=capture_distance,
             sensor=Sensor(model=sensor, occlusion=bool(occlusion)),
             drive=drive,
+            workers=workers,
         )
 
     @property
@@ -205,6 +210,10 @@ class Game:
     def steps(self) -> np.ndarray:
         """``(K,)`` steps taken in each game's current episode."""
         return self.world.steps
+
+    def close(self) -> None:
+        """Stop the physics worker processes the game started, if any."""
+        self.world.close()
 
 
 class EpisodeSlots:

@@ -31,10 +31,11 @@ class PursuitEvasionVectorEnv(VectorEnv):
 
     ## Description
 
-    The batched form of :class:`~pursuit_physics.env.single.SingleAgentEnv`: all K
-    games live in one pymunk space, and one ``step`` advances them all with one
-    batched physics update. The learner controls ``role`` in every game; a
-    batched ``opponent`` policy drives the other robot (uniformly random by default).
+    The batched form of :class:`~pursuit_physics.env.single.SingleAgentEnv`: the K
+    games live in pymunk spaces of 32 games each, and one ``step`` advances them all
+    with one batched physics update per space (in ``workers`` processes if asked).
+    The learner controls ``role`` in every game; a batched ``opponent`` policy drives
+    the other robot (uniformly random by default).
 
     ## Action Space
 
@@ -69,6 +70,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
     * ``opponent``: batched policy of the other robot.
     * ``map``, ``robot_radius``, ``substeps``, ``max_steps``, ``capture_distance``,
       ``sensor``, ``occlusion``: as the two-player env.
+    * ``workers``: processes that step the physics (the results do not depend on it);
+      ``close()`` stops them.
 
     ``infos`` hold ``pose`` ``(K, 3)`` (the learner's continuous pose), ``captured``
     and ``step`` ``(K,)``.
@@ -88,6 +91,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         capture_distance: float = CAPTURE_DISTANCE,
         sensor: str = "binary",
         occlusion: bool = False,
+        workers: int = 1,
     ) -> None:
         if role not in AGENTS:
             raise ValueError(f"role must be one of {AGENTS}, got {role!r}")
@@ -98,7 +102,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self.me = AGENTS.index(role)
         self.opponent = opponent or _random_opponent
         self.game = Game.from_settings(
-            map, self.num_envs, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion
+            map, self.num_envs, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion, workers=workers
         )
         self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
         self.single_action_space = spaces.Discrete(N_ACTIONS)
@@ -153,3 +157,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
             "captured": self._captured.copy(),
             "step": self.game.steps.copy(),
         }
+
+    def close(self, **kwargs: Any) -> None:
+        self.game.close()
+        super().close(**kwargs)

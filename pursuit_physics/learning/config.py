@@ -40,6 +40,8 @@ class TrainConfig:
     """walls block the sensor (the paper: they do not)"""
     envs: int = 1
     """games played at once in one physics world; 1 keeps the paper's sequential updates"""
+    workers: int = 1
+    """processes that step the physics, sharing the games out (results do not depend on it; try 2 with --envs 64)"""
     max_steps: int = MAX_STEPS
     """steps after which an episode is truncated (the paper: 999)"""
     capture_distance: float = CAPTURE_DISTANCE
@@ -62,6 +64,7 @@ class TrainConfig:
         _int(self, "episodes", 1)
         _int(self, "seed", 0)
         _int(self, "envs", 1, 4096)
+        _int(self, "workers", 1, 256)
         _int(self, "max_steps", 1)
         _int(self, "substeps", 2, 1000)
         _int(self, "checkpoint_every", 1)
@@ -90,6 +93,8 @@ class EvalConfig:
     """seed of the evaluation's generators"""
     envs: int = 32
     """games played at once"""
+    workers: int = 1
+    """processes that step the physics (results do not depend on it)"""
     bootstrap: int = 2000
     """bootstrap resamples for the 95% interval of the median steps"""
 
@@ -97,6 +102,7 @@ class EvalConfig:
         _int(self, "episodes", 1)
         _int(self, "seed", 0)
         _int(self, "envs", 1, 4096)
+        _int(self, "workers", 1, 256)
         _int(self, "bootstrap", 100)
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from ..constants import AGENTS, EVADER, PURSUER
 from ..env.core import EpisodeSlots, Game, StepResult
 from ..maps import Map
+from ..world import PhysicsWorkers
 from . import runs
 from .baselines import (
     EVADER_POLICIES,
@@ -42,11 +43,19 @@ class Episodes:
     returns: np.ndarray  # (n, 2)
 
 
-def make_game(config: TrainConfig, game_map: Map, n_games: int) -> Game:
-    """A batched game with a run's physical and sensor settings."""
+def make_game(config: TrainConfig, game_map: Map, n_games: int, workers: int | PhysicsWorkers = 1) -> Game:
+    """A batched game with a run's physical and sensor settings (see :class:`Game` for ``workers``)."""
     c = config
     return Game.from_settings(
-        game_map, n_games, c.robot_radius, c.substeps, c.max_steps, c.capture_distance, c.sensor, c.occlusion
+        game_map,
+        n_games,
+        c.robot_radius,
+        c.substeps,
+        c.max_steps,
+        c.capture_distance,
+        c.sensor,
+        c.occlusion,
+        workers=workers,
     )
 
 
@@ -128,7 +137,18 @@ def evaluate(
     if pairings is None:
         pairings = [(p, e) for p in PURSUER_POLICIES for e in EVADER_POLICIES]
     results = []
-    game = make_game(config, game_map, min(eval_config.envs, eval_config.episodes))
+    game = make_game(config, game_map, min(eval_config.envs, eval_config.episodes), eval_config.workers)
+    try:
+        results = _play_pairings(game, policies, pairings, eval_config)
+    finally:
+        game.close()
+    return results
+
+
+def _play_pairings(
+    game: Game, policies: dict[str, dict[str, Policy]], pairings: list[tuple[str, str]], eval_config: EvalConfig
+) -> list[dict[str, Any]]:
+    results = []
     for p_name, e_name in pairings:
         # The same seed for every pairing: each plays from the same start states.
         seed = np.random.SeedSequence(eval_config.seed)

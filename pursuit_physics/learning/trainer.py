@@ -30,6 +30,7 @@ from ..constants import AGENTS, EVADER, PURSUER, Action
 from ..discrete import Sensor
 from ..env.core import EpisodeSlots, resolve_map
 from ..maps import Map
+from ..world import PhysicsWorkers
 from . import runs
 from .config import TrainConfig
 from .evaluate import make_game
@@ -40,9 +41,14 @@ __all__ = ["TrainResult", "Trainer", "config_hash", "train"]
 log = logging.getLogger(__name__)
 
 
+EXECUTION_SETTINGS = ("workers",)
+"""Settings that change how fast a run goes, never its results: a run may resume with other values."""
+
+
 def config_hash(config: TrainConfig) -> str:
-    """A short hash of every setting; a checkpoint only resumes the run it came from."""
-    blob = json.dumps(dataclasses.asdict(config), sort_keys=True).encode()
+    """A short hash of every setting that shapes the results; a checkpoint only resumes the run it came from."""
+    settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in EXECUTION_SETTINGS}
+    blob = json.dumps(settings, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
@@ -81,6 +87,19 @@ class Trainer:
         self.episodes_done = 0
         self.env_steps = 0
         self.hash = config_hash(config)
+        self._workers: PhysicsWorkers | None = None  # started by the first round that needs them
+
+    def close(self) -> None:
+        """Stop the physics worker processes, if any were started."""
+        if self._workers is not None:
+            self._workers.close()
+            self._workers = None
+
+    def __enter__(self) -> Trainer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     # ------------------------------------------------------------------ state
 
@@ -110,7 +129,9 @@ class Trainer:
         ``on_episodes(rows)`` is called with the rows of the episodes that finish at each step.
         """
         k = min(self.config.envs, n_episodes)
-        game = make_game(self.config, self.map, k)
+        if self.config.workers > 1 and self._workers is None:
+            self._workers = PhysicsWorkers(self.config.workers)
+        game = make_game(self.config, self.map, k, self._workers or 1)
         slots = EpisodeSlots(k, n_episodes, first=self.episodes_done)
         obs = game.reset(self.env_rng)
         rows = np.zeros((n_episodes, len(runs.METRICS_FIELDS)))
@@ -185,80 +206,85 @@ def train(
     config.validate()
     saved = runs.read_config(run_dir) if resume else None
     trainer = Trainer(config, runs.run_map(run_dir, saved) if saved else None)
-    if resume:
-        if (run_dir / runs.CHECKPOINT).exists():
-            checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape)
-            if checkpoint.config_hash != trainer.hash:
-                raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
-            trainer.restore(checkpoint)
-        runs.truncate_metrics(run_dir, trainer.episodes_done)
-        if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
-            log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
-            return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
-        log.info("resuming %s at episode %d of %d", run_dir, trainer.episodes_done, config.episodes)
-    else:
-        _start_run(run_dir, config, trainer.map, force)
-        log.info(
-            "training %s on %s: %d episodes, %d game(s) at once",
-            run_dir,
-            trainer.map.name,
-            config.episodes,
-            config.envs,
-        )
-    bar = _progress(config.episodes, trainer.episodes_done, progress)
-    recent_steps: deque[float] = deque(maxlen=500)
-    recent_capture: deque[float] = deque(maxlen=500)
-    start = time.perf_counter()
-    start_steps = trainer.env_steps
-
-    def show(rows: np.ndarray) -> None:
-        recent_steps.extend(rows[:, 3].tolist())
-        recent_capture.extend(rows[:, 4].tolist())
-        if bar is not None:
-            bar.update(len(rows))
-            bar.set_postfix(
-                capture=f"{np.mean(recent_capture):.0%}", median_steps=f"{np.median(recent_steps):.0f}", refresh=False
+    with trainer:  # stops the physics workers however training ends
+        if resume:
+            if (run_dir / runs.CHECKPOINT).exists():
+                checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape)
+                if checkpoint.config_hash != trainer.hash:
+                    raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
+                trainer.restore(checkpoint)
+            runs.truncate_metrics(run_dir, trainer.episodes_done)
+            if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
+                log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
+                return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
+            log.info("resuming %s at episode %d of %d", run_dir, trainer.episodes_done, config.episodes)
+        else:
+            _start_run(run_dir, config, trainer.map, force)
+            log.info(
+                "training %s on %s: %d episodes, %d game(s) at once",
+                run_dir,
+                trainer.map.name,
+                config.episodes,
+                config.envs,
             )
+        bar = _progress(config.episodes, trainer.episodes_done, progress)
+        recent_steps: deque[float] = deque(maxlen=500)
+        recent_capture: deque[float] = deque(maxlen=500)
+        start = time.perf_counter()
+        start_steps = trainer.env_steps
 
-    stop = _GracefulStop()
-    try:
-        with stop:
-            while trainer.episodes_done < config.episodes:
-                rows = trainer.run_round(min(config.checkpoint_every, config.episodes - trainer.episodes_done), show)
-                runs.append_metrics(run_dir, rows)
-                runs.write_checkpoint(run_dir, trainer.checkpoint())
-                log.debug(
-                    "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
-                    trainer.episodes_done,
-                    100 * np.mean(recent_capture),
-                    np.median(recent_steps),
+        def show(rows: np.ndarray) -> None:
+            recent_steps.extend(rows[:, 3].tolist())
+            recent_capture.extend(rows[:, 4].tolist())
+            if bar is not None:
+                bar.update(len(rows))
+                bar.set_postfix(
+                    capture=f"{np.mean(recent_capture):.0%}",
+                    median_steps=f"{np.median(recent_steps):.0f}",
+                    refresh=False,
                 )
-                if stop.requested:
-                    raise KeyboardInterrupt
-    except KeyboardInterrupt:
+
+        stop = _GracefulStop()
+        try:
+            with stop:
+                while trainer.episodes_done < config.episodes:
+                    rows = trainer.run_round(
+                        min(config.checkpoint_every, config.episodes - trainer.episodes_done), show
+                    )
+                    runs.append_metrics(run_dir, rows)
+                    runs.write_checkpoint(run_dir, trainer.checkpoint())
+                    log.debug(
+                        "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
+                        trainer.episodes_done,
+                        100 * np.mean(recent_capture),
+                        np.median(recent_steps),
+                    )
+                    if stop.requested:
+                        raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            if bar is not None:
+                bar.close()
+            log.warning(
+                "interrupted: checkpoint at episode %d is saved; continue with: pursuit-physics train --resume %s",
+                trainer.episodes_done,
+                run_dir,
+            )
+            raise
         if bar is not None:
             bar.close()
-        log.warning(
-            "interrupted: checkpoint at episode %d is saved; continue with: pursuit-physics train --resume %s",
-            trainer.episodes_done,
-            run_dir,
+        runs.write_qtables(
+            run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash
         )
-        raise
-    if bar is not None:
-        bar.close()
-    runs.write_qtables(
-        run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash
-    )
-    seconds = time.perf_counter() - start
-    steps = trainer.env_steps - start_steps
-    log.info(
-        "done: %d episodes in %.1f s (%.0f env-steps/s); tables in %s",
-        trainer.episodes_done,
-        seconds,
-        steps / max(seconds, 1e-9),
-        run_dir / runs.QTABLES,
-    )
-    return TrainResult(run_dir, trainer.episodes_done, seconds, steps)
+        seconds = time.perf_counter() - start
+        steps = trainer.env_steps - start_steps
+        log.info(
+            "done: %d episodes in %.1f s (%.0f env-steps/s); tables in %s",
+            trainer.episodes_done,
+            seconds,
+            steps / max(seconds, 1e-9),
+            run_dir / runs.QTABLES,
+        )
+        return TrainResult(run_dir, trainer.episodes_done, seconds, steps)
 
 
 class _GracefulStop:

@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 import pymunk
 import pymunk.batch as pmb
+from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _lib
 
 from .constants import (
@@ -84,6 +85,7 @@ _BODY_FIELDS = (
     pmb.BodyFields.ANGLE | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
 )
 _BODY_LAYOUT = pmb.get_body_layout(_BODY_FIELDS)
+_max = np.maximum.reduce  # ndarray.max() goes through a Python wrapper first
 
 
 def wrap_angle(theta: np.ndarray | float) -> np.ndarray:
@@ -184,6 +186,7 @@ class _Space:
         n = self.n_games
         self._moment = pymunk.moment_for_circle(drive.mass, 0, robot_radius)
         self.robots: list[list[pymunk.Body]] = [[] for _ in range(n)]
+        self.controls: list[list[pymunk.Body]] = [[] for _ in range(n)]
         self.pivots: list[list[pymunk.PivotJoint]] = [[] for _ in range(n)]
         self._parts: list[list[object]] = [[] for _ in range(n)]
         self._anchor_radius = np.zeros((n, 2))
@@ -193,6 +196,12 @@ class _Space:
         self._buffer = pmb.Buffer()
         self._id_buffer = pmb.Buffer()
         self._write_buffer = pmb.Buffer()
+        # What pymunk.batch.get/set_space_bodies build at every call, built once: the same native calls.
+        self._read_data = self._batch_data(self._buffer)
+        self._write_data = self._batch_data(self._write_buffer)
+        self._each_body = _lib.cpSpaceEachBody
+        self._get_func = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
+        self._set_func = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
         self._state = np.zeros((0, _BODY_LAYOUT.float_stride))
         # Placeholder poses, apart; the world's owner places the robots.
         start = np.zeros((n, 2, 3))
@@ -203,8 +212,7 @@ class _Space:
         """Create game ``g``'s two robots at rest at ``poses`` ``(2, 3)`` (map coordinates)."""
         if self._parts[g]:
             self.space.remove(*self._parts[g])
-        robots, pivots, parts = [], [], []
-        controls = []
+        robots, controls, pivots, parts = [], [], [], []
         for agent in range(2):
             x, y, theta = poses[agent]
             position = (x + self.offsets[g, 0], y + self.offsets[g, 1])
@@ -232,7 +240,7 @@ class _Space:
         # Space.step would check these bodies' masses and forget them; the native step does neither,
         # so forget them here (the masses are ours and valid), or every rebuilt robot stays referenced.
         self.space._bodies_to_check.clear()
-        self.robots[g], self.pivots[g], self._parts[g] = robots, pivots, parts
+        self.robots[g], self.controls[g], self.pivots[g], self._parts[g] = robots, controls, pivots, parts
         self._robot_ids[g] = [b.id for b in robots]
         self._control_ids[g] = [b.id for b in controls]
         self._anchor_radius[g] = 0.0
@@ -247,22 +255,37 @@ class _Space:
         sorted_ids = body_ids[order]
         self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids)]
         self._control_rows = order[np.searchsorted(sorted_ids, self._control_ids)]
+        # (row, field) of every robot's x, y and angle in the state: one gather reads the poses
+        self._pose_index = (self._robot_rows[..., None], np.array([1, 2, 0]))
         if len(self._state) != len(body_ids):
             self._state = np.zeros((len(body_ids), _BODY_LAYOUT.float_stride))
 
+    @staticmethod
+    def _batch_data(buffer: pmb.Buffer) -> Any:
+        data = _ffi.new("pmBatchedData *")
+        data.fields = _BODY_FIELDS.value
+        data.floatArray = buffer._float_arr
+        data.intArray = buffer._int_arr
+        return data
+
     def _read(self) -> None:
         self._buffer.clear()
-        pmb.get_space_bodies(self.space, _BODY_FIELDS, self._buffer)
+        self._each_body(self._space_ptr, self._get_func, self._read_data)
         self._state = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(self._state.shape).copy()
-        rows = self._state[self._robot_rows]  # (n, 2, 6): angle, x, y, vx, vy, w
-        poses = np.empty(rows.shape[:2] + (3,))
-        poses[..., :2] = rows[..., 1:3] - self.offsets[:, None, :]
-        poses[..., 2] = wrap_angle(rows[..., 0])
+        poses = self._state[self._pose_index]  # (n, 2, 3): x, y, angle of each robot
+        poses[..., :2] -= self.offsets[:, None, :]
+        theta = poses[..., 2]
+        theta += math.pi  # wrapped into [-pi, pi) in place, as wrap_angle does
+        np.remainder(theta, 2 * math.pi, out=theta)
+        theta -= math.pi
         self.poses = poses
 
     def _write(self) -> None:
         self._write_buffer.set_float_buf(self._state.ravel())  # points at our array: nothing is copied
-        pmb.set_space_bodies(self.space, _BODY_FIELDS, self._write_buffer)
+        floats = self._write_buffer._float_arr
+        count, floats.num = floats.num, 0  # the setter walks the array from its start
+        self._each_body(self._space_ptr, self._set_func, self._write_data)
+        floats.num = count
 
     def velocities(self) -> np.ndarray:
         return self._state[self._robot_rows][..., 3:6].copy()
@@ -275,11 +298,12 @@ class _Space:
 
     def _set_anchor(self, radius: np.ndarray) -> None:
         """Put each pivot's control-side anchor at the robot's offset from its turning centre."""
-        games, agents = np.nonzero(self._anchor_radius != radius)
-        for g, agent in zip(games.tolist(), agents.tolist(), strict=True):
-            r = float(radius[g, agent])
-            _lib.cpPivotJointSetAnchorA(self.pivots[g][agent]._constraint, (0.0, -r))
-            self._anchor_radius[g, agent] = r
+        changed = np.flatnonzero(self._anchor_radius != radius)
+        if len(changed):
+            values = radius.ravel()[changed]
+            self._anchor_radius.ravel()[changed] = values
+            for i, r in zip(changed.tolist(), values.tolist(), strict=True):
+                _lib.cpPivotJointSetAnchorA(self.pivots[i // 2][i % 2]._constraint, (0.0, -r))
 
     def step(self, actions: np.ndarray) -> None:
         robot = self._state[self._robot_rows]  # (n, 2, 6): angle, x, y, vx, vy, w
@@ -337,7 +361,11 @@ class _Spaces:
             self.poses = np.concatenate([s.poses for s in self.spaces])
 
     def step(self, actions: np.ndarray) -> np.ndarray:
-        for s, a, b in zip(self.spaces, self.starts[:-1], self.starts[1:], strict=True):
+        if len(self.spaces) == 1:
+            self.spaces[0].step(actions)
+            self.poses = self.spaces[0].poses
+            return self.poses
+        for s, a, b in zip(self.spaces, self.starts[:-1].tolist(), self.starts[1:].tolist(), strict=True):
             s.step(actions[a:b])
         self._gather()
         return self.poses
@@ -482,7 +510,8 @@ class World:
         actions = np.asarray(actions)
         if actions.shape != (self.n_games, 2):
             raise ValueError(f"actions must have shape ({self.n_games}, 2), got {actions.shape}")
-        if actions.dtype.kind not in "iu" or actions.min() < 0 or actions.max() >= N_ACTIONS:
+        # One reduction checks both bounds: a negative action viewed as unsigned is huge.
+        if actions.dtype.kind not in "iu" or _max(actions.astype(np.int64).view(np.uint64), axis=None) >= N_ACTIONS:
             raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
         poses = self._local.step(actions) if self._local is not None else self._host.step(actions)
         self.steps += 1

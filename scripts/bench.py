@@ -1,11 +1,14 @@
 """Benchmark of the simulator and the trainer against the physical floor and a plain grid reference.
 
-Everything is measured in this one process, one after the other, so the ratios hold
-on a shared, noisy machine:
+Everything is measured in this one process (and its workers), one after the other,
+so the ratios hold on a shared, noisy machine:
 
-(a) the bare pymunk loop: the same world and substeps, nothing but the native steps;
+(a) the bare pymunk loop of the same world and substeps: the native steps alone;
+(a') the same world driven the way a pymunk program does it, body by body: set each
+     control body's pose and velocity, ``Space.step`` per substep, read each robot's pose;
 (b) one env through the PettingZoo API (random actions);
-(c) the batched trainer at K in {1, 64, 256, 1024} games;
+(c) the batched trainer at K in {1, 64, 256, 1024} games, in this process and with
+    2 physics worker processes;
 (d) a plain Python grid implementation of the paper's game, with no physics (the reference);
 
 plus the peak memory (RSS) of a training process at K = 256.
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import random
 import resource
 import subprocess
@@ -48,6 +52,36 @@ def bare_pymunk(map_name: str, k: int, seconds: float) -> float:
     return (time.perf_counter() - start) / (actions * k) * 1e6
 
 
+def pymunk_body_by_body(map_name: str, seconds: float) -> float:
+    """Microseconds per action of one game driven through pymunk's Python API, body by body."""
+    world = World(load_map(map_name), 1)
+    space = world._local.spaces[0]
+    robots, controls, pivots = space.robots[0], space.controls[0], space.pivots[0]
+    table = space._action_table
+    rng = np.random.default_rng(0)
+    anchor = [0.0, 0.0]
+    actions = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for agent, action in enumerate(rng.integers(6, size=2).tolist()):
+            body, control = robots[agent], controls[agent]
+            radius, lin, ang = table[action]
+            theta = body.angle
+            x, y = body.position
+            control.angle = theta
+            control.position = (x - radius * math.sin(theta), y + radius * math.cos(theta))
+            control.velocity = (lin * math.cos(theta), lin * math.sin(theta))
+            control.angular_velocity = ang
+            if radius != anchor[agent]:
+                pivots[agent].anchor_a = (0.0, -radius)
+                anchor[agent] = radius
+        for _ in range(world.substeps):
+            space.space.step(world.dt)
+        _poses = [(b.position.x, b.position.y, b.angle) for b in robots]
+        actions += 1
+    return (time.perf_counter() - start) / actions * 1e6
+
+
 def pettingzoo_env(map_name: str, seconds: float) -> float:
     """Microseconds per step of one env through the PettingZoo parallel API."""
     env = PursuitEvasionEnv(map=map_name)
@@ -63,21 +97,23 @@ def pettingzoo_env(map_name: str, seconds: float) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def trainer(map_name: str, k: int, seconds: float) -> float:
+def trainer(map_name: str, k: int, seconds: float, workers: int = 1) -> float:
     """Env-steps per second of the batched trainer (both agents learning) with K games.
 
     Each round plays 4 K episodes (at least 64), so the round's tail, where finished games
     wait for the longest episode, weighs as in a real run of 1000-episode rounds at K = 64-256.
     Early training (epsilon near 1) is the costly phase: robots bump into walls the most.
     """
-    config = TrainConfig(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9)
-    t = Trainer(config)
-    start = time.perf_counter()
-    while True:
-        t.run_round(max(4 * k, 64))
-        if time.perf_counter() - start >= seconds:
-            break
-    return t.env_steps / (time.perf_counter() - start)
+    config = TrainConfig(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9, workers=workers)
+    with Trainer(config) as t:
+        t.run_round(k)  # starts the workers, if any: not part of the steady state
+        steps = t.env_steps
+        start = time.perf_counter()
+        while True:
+            t.run_round(max(4 * k, 64))
+            if time.perf_counter() - start >= seconds:
+                break
+        return (t.env_steps - steps) / (time.perf_counter() - start)
 
 
 def grid_reference(seconds: float) -> float:
@@ -154,23 +190,30 @@ def main() -> None:
     parser.add_argument("--map", default="paper")
     parser.add_argument("--seconds", type=float, default=4.0, help="measuring time per figure")
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024])
+    parser.add_argument("--workers", type=int, default=2, help="worker processes of the (c) rows with workers")
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args()
 
     floor_1 = bare_pymunk(args.map, 1, args.seconds)
     floor_256 = bare_pymunk(args.map, 256, args.seconds)
+    by_body = pymunk_body_by_body(args.map, args.seconds)
     pz = pettingzoo_env(args.map, args.seconds)
     grid = grid_reference(args.seconds)
     batched = {k: trainer(args.map, k, args.seconds) for k in args.envs}
+    split = {k: trainer(args.map, k, args.seconds, args.workers) for k in args.envs if k >= 64}
     rss = training_peak_rss_mb(args.map, 256, 512)
     figures = {
         "bare_pymunk_us_per_action_k1": round(floor_1, 2),
         "bare_pymunk_us_per_game_action_k256": round(floor_256, 2),
+        "pymunk_body_by_body_us_per_action_k1": round(by_body, 2),
         "pettingzoo_us_per_step": round(pz, 2),
         "pettingzoo_over_bare_pymunk": round(pz / floor_1, 2),
+        "pettingzoo_over_body_by_body": round(pz / by_body, 2),
         "grid_reference_steps_per_s": round(grid),
         "trainer_steps_per_s": {str(k): round(v) for k, v in batched.items()},
         "trainer_over_grid": {str(k): round(v / grid, 2) for k, v in batched.items()},
+        f"trainer_{args.workers}_workers_steps_per_s": {str(k): round(v) for k, v in split.items()},
+        f"trainer_{args.workers}_workers_over_grid": {str(k): round(v / grid, 2) for k, v in split.items()},
         "training_peak_rss_mb_k256": round(rss, 1),
         "this_process_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
     }
@@ -181,10 +224,13 @@ def main() -> None:
     print("| what | figure | ratio |\n|---|---:|---:|")
     print(f"| (a) bare pymunk loop, K=1 | {floor_1:.1f} us/action | 1.00 |")
     print(f"| (a) bare pymunk loop, K=256 | {floor_256:.1f} us/game-action | {floor_256 / floor_1:.2f} |")
-    print(f"| (b) PettingZoo env step, K=1 | {pz:.1f} us/step | {pz / floor_1:.2f} x (a) |")
+    print(f"| (a') pymunk body by body, K=1 | {by_body:.1f} us/action | {by_body / floor_1:.2f} |")
+    print(f"| (b) PettingZoo env step, K=1 | {pz:.1f} us/step | {pz / floor_1:.2f} x (a), {pz / by_body:.2f} x (a') |")
     print(f"| (d) plain Python grid game, no physics | {grid:,.0f} steps/s | 1.00 |")
     for k, v in batched.items():
         print(f"| (c) batched trainer, K={k} | {v:,.0f} steps/s | {v / grid:.2f} x (d) |")
+    for k, v in split.items():
+        print(f"| (c) batched trainer, K={k}, {args.workers} workers | {v:,.0f} steps/s | {v / grid:.2f} x (d) |")
     print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
 
 

@@ -360,13 +360,17 @@ class _Spaces:
         else:
             self.poses = np.concatenate([s.poses for s in self.spaces])
 
-    def step(self, actions: np.ndarray) -> np.ndarray:
+    def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
+        """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
         if len(self.spaces) == 1:
-            self.spaces[0].step(actions)
+            if moving is None or moving[0]:
+                self.spaces[0].step(actions)
             self.poses = self.spaces[0].poses
             return self.poses
-        for s, a, b in zip(self.spaces, self.starts[:-1].tolist(), self.starts[1:].tolist(), strict=True):
-            s.step(actions[a:b])
+        bounds = self.starts.tolist()
+        for i, space in enumerate(self.spaces):
+            if moving is None or moving[i]:
+                space.step(actions[bounds[i] : bounds[i + 1]])
         self._gather()
         return self.poses
 
@@ -446,6 +450,8 @@ class World:
         self.offsets = np.asarray(offsets, dtype=np.float64).reshape(n_games, 2)
         """``(K, 2)`` world-space origin of each game in its space."""
         specs = [(game_map, self.offsets[a:b], self.robot_radius, self.substeps, self.drive) for a, b in ranges]
+        self._space_starts = np.array([a for a, _ in ranges])
+        self._space_sizes = np.array([b - a for a, b in ranges])
         self.steps = np.zeros(n_games, dtype=np.int64)
         """``(K,)`` actions applied since each game's last reset."""
         self._own_workers = isinstance(workers, int) and not isinstance(workers, bool) and workers > 1
@@ -501,11 +507,15 @@ class World:
             self._publish(self._host.set_poses(poses, games))
         self.steps[games] = 0
 
-    def step(self, actions: np.ndarray) -> np.ndarray:
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         """Apply one action per robot for one time unit; return the new ``(K, 2, 3)`` poses.
 
         Args:
             actions: ``(K, 2)`` integer actions (see :class:`~pursuit_physics.constants.Action`).
+            active: ``(K,)`` which games are in play (default all). A space whose games are all
+                out of play is not stepped: its games keep their poses and step counts. The
+                other games are unaffected (spaces are independent), so results do not change;
+                a trainer's last games of a round no longer pay for the idle ones.
         """
         actions = np.asarray(actions)
         if actions.shape != (self.n_games, 2):
@@ -513,8 +523,15 @@ class World:
         # One reduction checks both bounds: a negative action viewed as unsigned is huge.
         if actions.dtype.kind not in "iu" or _max(actions.astype(np.int64).view(np.uint64), axis=None) >= N_ACTIONS:
             raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
-        poses = self._local.step(actions) if self._local is not None else self._host.step(actions)
-        self.steps += 1
+        moving = None
+        if active is not None:
+            active = np.asarray(active, dtype=bool).reshape(self.n_games)
+            moving = np.logical_or.reduceat(active, self._space_starts)
+        poses = self._local.step(actions, moving) if self._local is not None else self._host.step(actions, moving)
+        if moving is None:
+            self.steps += 1
+        else:
+            self.steps += np.repeat(moving, self._space_sizes)
         return self._publish(poses)
 
     def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
@@ -575,7 +592,7 @@ def _serve(conn: Connection) -> None:
             elif spaces is None:
                 raise WorkerError("no world is hosted yet")
             elif command == "step":
-                reply = spaces.step(args)
+                reply = spaces.step(*args)
             elif command == "set_poses":
                 reply = spaces.set_poses(*args)
             elif command == "line_of_sight":
@@ -592,10 +609,13 @@ def _serve(conn: Connection) -> None:
 class _Hosted:
     """A world's spaces as hosted by the workers: which worker holds which contiguous range of games."""
 
-    def __init__(self, workers: PhysicsWorkers, generation: int, slots: list[tuple[int, int, int]]) -> None:
+    def __init__(
+        self, workers: PhysicsWorkers, generation: int, slots: list[tuple[int, int, int]], blocks: list[np.ndarray]
+    ) -> None:
         self.workers = workers
         self.generation = generation
         self.slots = slots  # (worker index, first game, end game)
+        self.blocks = blocks  # the spaces of each slot
 
     def call_all(self, command: str, args: list[Any]) -> list[Any]:
         if self.workers._generation != self.generation:
@@ -604,8 +624,12 @@ class _Hosted:
             self.workers._send(w, command, arg)
         return [self.workers._receive(w) for w, _, _ in self.slots]
 
-    def step(self, actions: np.ndarray) -> np.ndarray:
-        return np.concatenate(self.call_all("step", [actions[a:b] for _, a, b in self.slots]))
+    def step(self, actions: np.ndarray, moving: np.ndarray | None) -> np.ndarray:
+        args = [
+            (actions[a:b], None if moving is None else moving[block])
+            for (_, a, b), block in zip(self.slots, self.blocks, strict=True)
+        ]
+        return np.concatenate(self.call_all("step", args))
 
     def set_poses(self, poses: np.ndarray, games: np.ndarray) -> np.ndarray:
         masks = [(games >= a) & (games < b) for _, a, b in self.slots]
@@ -694,7 +718,7 @@ class PhysicsWorkers:
         sizes = np.array([len(spec[1]) for spec in specs])
         starts = np.concatenate([[0], np.cumsum(sizes)])
         slots = [(w, int(starts[b[0]]), int(starts[b[-1] + 1])) for w, b in enumerate(blocks)]
-        hosted = _Hosted(self, self._generation, slots)
+        hosted = _Hosted(self, self._generation, slots, blocks)
         hosted.call_all("build", [[specs[i] for i in b] for b in blocks])
         return hosted
 

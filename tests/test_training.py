@@ -308,3 +308,18 @@ def test_physics_workers_change_speed_not_results(tmp_path):
     assert np.array_equal(load_qtables(split)["pursuer"], b["pursuer"])
     assert config_hash(quick("small", workers=3)) == config_hash(quick("small"))
     assert config_hash(quick("small", envs=3)) != config_hash(quick("small"))
+
+
+def test_idle_spaces_are_skipped_without_changing_results(monkeypatch):
+    from pursuit_physics.learning import Trainer
+    from pursuit_physics.world import World
+
+    config = quick("small", episodes=10**6, envs=40)  # spaces of 32 and 8 games; the tail idles the small one
+    skipping = Trainer(config)
+    rows = skipping.run_round(100)
+    step = World.step
+    monkeypatch.setattr(World, "step", lambda self, actions, active=None: step(self, actions))
+    stepping_all = Trainer(config)
+    assert np.array_equal(stepping_all.run_round(100), rows)
+    for agent in ("pursuer", "evader"):
+        assert np.array_equal(stepping_all.learners[agent].table, skipping.learners[agent].table)

@@ -292,3 +292,20 @@ def test_workers_host_one_world_at_a_time():
             old.step(np.zeros((2, 2), dtype=np.int64))
     with pytest.raises(ValueError, match="workers"):
         World(load_map("small"), 2, workers=0)
+
+
+def test_spaces_out_of_play_are_frozen_and_the_rest_unaffected():
+    game_map = load_map("small")
+    rng = np.random.default_rng(2)
+    start = Game(game_map).spawn_poses(rng, 6)
+    full, part = World(game_map, 6, games_per_space=2), World(game_map, 6, games_per_space=2)
+    full.set_poses(start)
+    part.set_poses(start)
+    active = np.array([True, False, False, False, False, True])  # space 1 (games 2, 3) is out of play
+    frozen = part.poses[2:4].copy()
+    for _ in range(40):
+        actions = _wall_seeker(rng, 6)
+        a, b = full.step(actions), part.step(actions, active)
+        assert np.array_equal(a[[0, 1, 4, 5]], b[[0, 1, 4, 5]])
+        assert np.array_equal(b[2:4], frozen)
+    assert part.steps.tolist() == [40, 40, 0, 0, 40, 40]

@@ -193,9 +193,12 @@ class Game:
         z = self.sensor.readings(sensed, distance)
         return observe(poses, z, self.map.width, self.map.height), sensed, distance
 
-    def step(self, actions: np.ndarray) -> StepResult:
-        """Apply ``(K, 2)`` actions for one time unit in every game and score the result."""
-        self.world.step(actions)
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
+        """Apply ``(K, 2)`` actions for one time unit in every game and score the result.
+
+        ``active`` ``(K,)`` marks the games in play, when some are not (see :meth:`World.step`).
+        """
+        self.world.step(actions, active)
         obs, sensed, distance = self.observe()
         captured = distance <= self.capture_distance
         truncated = ~captured & (self.world.steps >= self.max_steps)

@@ -91,7 +91,7 @@ def play_episodes(
         actions[:, PURSUER] = pursuer(obs[:, PURSUER], poses, pursuer_rng)
         actions[:, EVADER] = evader(obs[:, EVADER], poses, evader_rng)
         actions[~slots.active] = 0
-        result = game.step(actions)
+        result = game.step(actions, slots.active)
         done = slots.record(result)
         if on_step is not None:
             on_step(game, result, slots.returns)

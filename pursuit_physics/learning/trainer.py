@@ -143,7 +143,7 @@ class Trainer:
             actions[:] = Action.STOP
             actions[idx, PURSUER] = pursuer.act(obs[idx, PURSUER], epsilon)
             actions[idx, EVADER] = evader.act(obs[idx, EVADER], epsilon)
-            result = game.step(actions)
+            result = game.step(actions, slots.active)
             terminal = result.captured[idx]
             for agent, learner in ((PURSUER, pursuer), (EVADER, evader)):
                 learner.update(

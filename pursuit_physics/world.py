@@ -466,6 +466,7 @@ class World:
         self._local: _Spaces | None = _Spaces(specs) if self._workers is None else None
         if self._workers is not None:
             self._host = self._workers._host(specs)
+        self._poses = np.zeros((n_games, 2, 3))  # until the placeholder poses below are read back
         # Placeholder poses, apart; Game.reset() places the robots.
         start = np.zeros((n_games, 2, 3))
         start[:, :, :2] = [[0.5, 0.5], [1.5, 0.5]]
@@ -504,7 +505,7 @@ class World:
         if self._local is not None:
             self._publish(self._local.set_poses(poses, games))
         else:
-            self._publish(self._host.set_poses(poses, games))
+            self._publish(self._host.set_poses(poses, games, self._poses))
         self.steps[games] = 0
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
@@ -617,12 +618,14 @@ class _Hosted:
         self.slots = slots  # (worker index, first game, end game)
         self.blocks = blocks  # the spaces of each slot
 
-    def call_all(self, command: str, args: list[Any]) -> list[Any]:
+    def call_all(self, command: str, args: list[Any], slots: list[int] | None = None) -> list[Any]:
+        """Send ``command`` to the workers of every slot (or of ``slots``), then collect their replies."""
         if self.workers._generation != self.generation:
             raise WorkerError("these physics workers now host another world")
-        for (w, _, _), arg in zip(self.slots, args, strict=True):
-            self.workers._send(w, command, arg)
-        return [self.workers._receive(w) for w, _, _ in self.slots]
+        chosen = range(len(self.slots)) if slots is None else slots
+        for i, arg in zip(chosen, args, strict=True):
+            self.workers._send(self.slots[i][0], command, arg)
+        return [self.workers._receive(self.slots[i][0]) for i in chosen]
 
     def step(self, actions: np.ndarray, moving: np.ndarray | None) -> np.ndarray:
         args = [
@@ -631,10 +634,14 @@ class _Hosted:
         ]
         return np.concatenate(self.call_all("step", args))
 
-    def set_poses(self, poses: np.ndarray, games: np.ndarray) -> np.ndarray:
+    def set_poses(self, poses: np.ndarray, games: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """Place the ``games``; only the workers that hold some of them are asked, the others' games
+        keep their ``current`` poses."""
         masks = [(games >= a) & (games < b) for _, a, b in self.slots]
-        args = [(poses[m], games[m] - a) for m, (_, a, _) in zip(masks, self.slots, strict=True)]
-        return np.concatenate(self.call_all("set_poses", args))
+        chosen = [i for i, m in enumerate(masks) if m.any()]
+        args = [(poses[masks[i]], games[masks[i]] - self.slots[i][1]) for i in chosen]
+        parts = dict(zip(chosen, self.call_all("set_poses", args, chosen), strict=True))
+        return np.concatenate([parts[i] if i in parts else current[a:b] for i, (_, a, b) in enumerate(self.slots)])
 
     def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
         masks = [(games >= a) & (games < b) for _, a, b in self.slots]

@@ -172,17 +172,21 @@ def grid_reference(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def training_peak_rss_mb(map_name: str, k: int, episodes: int) -> float:
-    """Peak resident memory of a separate process that trains ``episodes`` episodes at K games."""
+def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1) -> float:
+    """Peak resident memory of a separate process that trains ``episodes`` episodes at K games,
+    plus ``workers`` times the largest peak of its physics workers (an upper bound of their sum)."""
     code = (
         "import resource, tempfile, pathlib\n"
         "from pursuit_physics.learning import TrainConfig, train\n"
-        f"c = TrainConfig(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes})\n"
+        f"c = TrainConfig(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
+        f"workers={workers})\n"
         "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    return int(out.split()[-1]) / 1024.0
+    main_kb, worker_kb = (int(v) for v in out.split()[-2:])
+    return (main_kb + (workers * worker_kb if workers > 1 else 0)) / 1024.0
 
 
 def main() -> None:
@@ -202,6 +206,7 @@ def main() -> None:
     batched = {k: trainer(args.map, k, args.seconds) for k in args.envs}
     split = {k: trainer(args.map, k, args.seconds, args.workers) for k in args.envs if k >= 64}
     rss = training_peak_rss_mb(args.map, 256, 512)
+    rss_split = training_peak_rss_mb(args.map, 256, 512, args.workers)
     figures = {
         "bare_pymunk_us_per_action_k1": round(floor_1, 2),
         "bare_pymunk_us_per_game_action_k256": round(floor_256, 2),
@@ -215,6 +220,7 @@ def main() -> None:
         f"trainer_{args.workers}_workers_steps_per_s": {str(k): round(v) for k, v in split.items()},
         f"trainer_{args.workers}_workers_over_grid": {str(k): round(v / grid, 2) for k, v in split.items()},
         "training_peak_rss_mb_k256": round(rss, 1),
+        f"training_peak_rss_mb_k256_{args.workers}_workers": round(rss_split, 1),
         "this_process_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
     }
     if args.json:
@@ -232,6 +238,7 @@ def main() -> None:
     for k, v in split.items():
         print(f"| (c) batched trainer, K={k}, {args.workers} workers | {v:,.0f} steps/s | {v / grid:.2f} x (d) |")
     print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
+    print(f"| peak memory, training at K=256, {args.workers} workers (all processes) | {rss_split:.0f} MB | |")
 
 
 if __name__ == "__main__":

@@ -576,7 +576,8 @@ def _serve_socket(fd: int, cpu: int | None = None) -> None:
 
 def _serve(conn: Connection) -> None:
     """A worker process: host some spaces of a world and answer the main process's calls."""
-    # Ctrl-C reaches the whole process group; the main process decides when to stop.
+    # Workers run in their own session, out of reach of the terminal's Ctrl-C; this covers a
+    # SIGINT sent to the process group some other way: the main process decides when to stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     spaces: _Spaces | None = None
     while True:
@@ -587,24 +588,27 @@ def _serve(conn: Connection) -> None:
         try:
             if command == "build":
                 spaces = _Spaces(args)
-                reply: Any = None
+                reply: Any = (True, None)
             elif command == "close":
                 return
             elif spaces is None:
                 raise WorkerError("no world is hosted yet")
             elif command == "step":
-                reply = spaces.step(*args)
+                reply = (True, spaces.step(*args))
             elif command == "set_poses":
-                reply = spaces.set_poses(*args)
+                reply = (True, spaces.set_poses(*args))
             elif command == "line_of_sight":
-                reply = spaces.line_of_sight(*args)
+                reply = (True, spaces.line_of_sight(*args))
             elif command == "velocities":
-                reply = spaces.velocities()
+                reply = (True, spaces.velocities())
             else:
                 raise WorkerError(f"unknown command {command!r}")
-            conn.send((True, reply))
         except Exception as exc:  # noqa: BLE001 - sent back and raised in the main process
-            conn.send((False, exc))
+            reply = (False, exc)
+        try:
+            conn.send(reply)
+        except OSError:
+            return  # the main process is gone
 
 
 class _Hosted:
@@ -686,7 +690,9 @@ class PhysicsWorkers:
             ours, theirs = socket.socketpair()
             cpu = cpus[i % len(cpus)] if n <= len(cpus) else None
             code = f"from pursuit_physics.world import _serve_socket; _serve_socket({theirs.fileno()}, {cpu})"
-            process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env)
+            process = subprocess.Popen(
+                [sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env, start_new_session=True
+            )
             theirs.close()
             self._connections.append(Connection(ours.detach()))
             self._processes.append(process)

@@ -78,7 +78,7 @@ def test_run_folder_contents(tmp_path):
         assert list(data["actions"])[:2] == ["stop", "forward"]
 
 
-def _train_cmd(out):
+def _train_cmd(out, *extra):
     return [
         sys.executable,
         "-m",
@@ -98,6 +98,7 @@ def _train_cmd(out):
         "0.1",
         "--seed",
         "5",
+        *extra,
         "--quiet",
         "--out",
         str(out),
@@ -323,3 +324,75 @@ def test_idle_spaces_are_skipped_without_changing_results(monkeypatch):
     assert np.array_equal(stepping_all.run_round(100), rows)
     for agent in ("pursuer", "evader"):
         assert np.array_equal(stepping_all.learners[agent].table, skipping.learners[agent].table)
+
+
+def _children(pid, n, timeout=30.0):
+    """The child processes of ``pid`` (its physics workers), once there are ``n``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/task/{pid}/children") as f:
+                found = [int(c) for c in f.read().split()]
+        except FileNotFoundError:
+            return []
+        if len(found) >= n:
+            return found
+        time.sleep(0.02)
+    return []
+
+
+def _gone(pid, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().split(") ")[-1].startswith("Z"):  # exited, waiting to be reaped
+                    return True
+        except FileNotFoundError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+WORKER_FLAGS = ("--envs", "40", "--checkpoint-every", "60")  # two spaces: one per worker
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_path):
+    reference = tmp_path / "reference"
+    assert subprocess.run(_train_cmd(reference, *WORKER_FLAGS), capture_output=True, check=False).returncode == 0
+    run = tmp_path / "interrupted"
+    proc = subprocess.Popen(
+        _train_cmd(run, *WORKER_FLAGS, "--workers", "2"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    workers = _children(proc.pid, 2)
+    deadline = time.monotonic() + 60
+    while not (run / "checkpoint.npz").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the whole process group
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("training finished before SIGINT")
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    assert len(workers) == 2 and all(_gone(pid) for pid in workers)
+    assert main(["train", "--resume", str(run), "--quiet"]) == 0  # with the run's 2 workers
+    assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_physics_workers_exit_when_training_is_killed(tmp_path):
+    proc = subprocess.Popen(
+        _train_cmd(tmp_path / "run", *WORKER_FLAGS, "--workers", "2"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    workers = _children(proc.pid, 2)
+    time.sleep(0.3)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert len(workers) == 2 and all(_gone(pid) for pid in workers)

@@ -51,6 +51,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
@@ -413,10 +414,10 @@ class World:
             game g of a batch bit for bit only at the same origin.
         games_per_space: games tiled in one pymunk space. A game's result depends on the
             other games of its space (to about 1e-12), never on the other spaces.
-        workers: ``1`` steps every space in this process; ``n > 1`` starts n worker processes
-            that step a share of the spaces each (closed by :meth:`close`); a
-            :class:`PhysicsWorkers` shares already started ones. The results are the same
-            either way.
+        workers: ``1`` steps every space in this process; ``n > 1`` shares the spaces out
+            between this process and ``n - 1`` worker processes it starts (stopped by
+            :meth:`close`); a :class:`PhysicsWorkers` shares already started ones. The
+            results are the same either way.
     """
 
     def __init__(
@@ -566,15 +567,46 @@ class WorkerError(RuntimeError):
 
 
 def _serve_socket(fd: int, cpu: int | None = None) -> None:
-    """Entry point of a worker process: serve the main process over the socket ``fd``, on core ``cpu``."""
+    """Entry point of a worker process: serve the main process over the socket ``fd``, on core ``cpu``
+    (and spinning between calls), or anywhere (and sleeping between calls) when ``cpu`` is None."""
     if cpu is not None:
         # Pinned, one worker a core: the scheduler otherwise wakes the workers on the core of the
         # main process that woke them, and they take turns there until it rebalances.
         os.sched_setaffinity(0, {cpu})
-    _serve(Connection(fd))
+    _serve(Connection(fd), _SPIN_SECONDS if cpu is not None else 0.0)
 
 
-def _serve(conn: Connection) -> None:
+_SPIN_SECONDS = 0.002
+"""How long a process waiting for the next call or reply polls before it sleeps."""
+
+
+def _spin_until_ready(conn: Connection, seconds: float) -> None:
+    """Poll ``conn`` without sleeping for up to ``seconds``: a process that sleeps between the calls
+    of a step loop is woken late on a virtual machine (its idle core is descheduled), and on a
+    core of its own the spinning costs no one anything."""
+    deadline = time.perf_counter() + seconds
+    while not conn.poll(0) and time.perf_counter() < deadline:
+        pass
+
+
+def _dispatch(spaces: _Spaces | None, command: str, args: Any) -> tuple[_Spaces | None, Any]:
+    """Carry out one call on a share of a world's spaces; return the (new) share and the reply."""
+    if command == "build":
+        return _Spaces(args), None
+    if spaces is None:
+        raise WorkerError("no world is hosted yet")
+    if command == "step":
+        return spaces, spaces.step(*args)
+    if command == "set_poses":
+        return spaces, spaces.set_poses(*args)
+    if command == "line_of_sight":
+        return spaces, spaces.line_of_sight(*args)
+    if command == "velocities":
+        return spaces, spaces.velocities()
+    raise WorkerError(f"unknown command {command!r}")
+
+
+def _serve(conn: Connection, spin: float = 0.0) -> None:
     """A worker process: host some spaces of a world and answer the main process's calls."""
     # Workers run in their own session, out of reach of the terminal's Ctrl-C; this covers a
     # SIGINT sent to the process group some other way: the main process decides when to stop.
@@ -582,27 +614,15 @@ def _serve(conn: Connection) -> None:
     spaces: _Spaces | None = None
     while True:
         try:
+            _spin_until_ready(conn, spin)
             command, args = conn.recv()
         except (EOFError, OSError):
             return  # the main process is gone
+        if command == "close":
+            return
         try:
-            if command == "build":
-                spaces = _Spaces(args)
-                reply: Any = (True, None)
-            elif command == "close":
-                return
-            elif spaces is None:
-                raise WorkerError("no world is hosted yet")
-            elif command == "step":
-                reply = (True, spaces.step(*args))
-            elif command == "set_poses":
-                reply = (True, spaces.set_poses(*args))
-            elif command == "line_of_sight":
-                reply = (True, spaces.line_of_sight(*args))
-            elif command == "velocities":
-                reply = (True, spaces.velocities())
-            else:
-                raise WorkerError(f"unknown command {command!r}")
+            spaces, result = _dispatch(spaces, command, args)
+            reply: tuple[bool, Any] = (True, result)
         except Exception as exc:  # noqa: BLE001 - sent back and raised in the main process
             reply = (False, exc)
         try:
@@ -611,25 +631,36 @@ def _serve(conn: Connection) -> None:
             return  # the main process is gone
 
 
+_HERE = -1
+"""The worker index of the main process's own share."""
+
+
 class _Hosted:
-    """A world's spaces as hosted by the workers: which worker holds which contiguous range of games."""
+    """A world's spaces as shared out: which process holds which contiguous range of games."""
 
     def __init__(
         self, workers: PhysicsWorkers, generation: int, slots: list[tuple[int, int, int]], blocks: list[np.ndarray]
     ) -> None:
         self.workers = workers
         self.generation = generation
-        self.slots = slots  # (worker index, first game, end game)
+        self.slots = slots  # (worker index or _HERE, first game, end game)
         self.blocks = blocks  # the spaces of each slot
+        self.here: _Spaces | None = None  # the main process's own share
 
     def call_all(self, command: str, args: list[Any], slots: list[int] | None = None) -> list[Any]:
-        """Send ``command`` to the workers of every slot (or of ``slots``), then collect their replies."""
+        """Send ``command`` to the workers of every slot (or of ``slots``), carry out this process's
+        own share while they work, then collect their replies."""
         if self.workers._generation != self.generation:
             raise WorkerError("these physics workers now host another world")
-        chosen = range(len(self.slots)) if slots is None else slots
+        chosen = list(range(len(self.slots))) if slots is None else slots
         for i, arg in zip(chosen, args, strict=True):
-            self.workers._send(self.slots[i][0], command, arg)
-        return [self.workers._receive(self.slots[i][0]) for i in chosen]
+            if self.slots[i][0] != _HERE:
+                self.workers._send(self.slots[i][0], command, arg)
+        replies = {}
+        for i, arg in zip(chosen, args, strict=True):
+            if self.slots[i][0] == _HERE:
+                self.here, replies[i] = _dispatch(self.here, command, arg)
+        return [replies[i] if i in replies else self.workers._receive(self.slots[i][0]) for i in chosen]
 
     def step(self, actions: np.ndarray, moving: np.ndarray | None) -> np.ndarray:
         args = [
@@ -657,15 +688,17 @@ class _Hosted:
 
 
 class PhysicsWorkers:
-    """Worker processes that step a world's pymunk spaces in parallel.
+    """Processes that step a world's pymunk spaces in parallel: this one and ``n - 1`` workers.
 
-    Start them once and pass them to every :class:`World` (or ``Game``) that should
-    use them; they host one world at a time (building a new world on them retires
-    the previous one). Close them with :meth:`close` or a ``with`` block. Workers ignore
-    Ctrl-C (the main process decides when to stop) and exit when the main process dies.
+    The spaces are shared out in contiguous blocks, one to this process (stepped while
+    the workers step theirs) and one to each worker. Start them once and pass them to
+    every :class:`World` (or ``Game``) that should use them; they host one world at a
+    time (building a new world on them retires the previous one). Close them with
+    :meth:`close` or a ``with`` block. Workers run in their own session, so a terminal's
+    Ctrl-C reaches only this process, and they exit when it dies.
 
     Args:
-        n: number of processes.
+        n: number of processes that step physics, this one included.
     """
 
     def __init__(self, n: int) -> None:
@@ -686,9 +719,14 @@ class PhysicsWorkers:
         self._processes: list[subprocess.Popen] = []
         self._generation = 0
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-        for i in range(n):
+        self.n = n
+        """Processes that step physics, this one included."""
+        # With a core for each process, waiting processes spin instead of sleeping (see _spin_until_ready).
+        self._spin = _SPIN_SECONDS if n <= len(cpus) else 0.0
+        for i in range(n - 1):
             ours, theirs = socket.socketpair()
-            cpu = cpus[i % len(cpus)] if n <= len(cpus) else None
+            # from the last core down: the main process (not pinned) finds the first one free
+            cpu = cpus[-1 - i] if n <= len(cpus) else None
             code = f"from pursuit_physics.world import _serve_socket; _serve_socket({theirs.fileno()}, {cpu})"
             process = subprocess.Popen(
                 [sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env, start_new_session=True
@@ -696,10 +734,6 @@ class PhysicsWorkers:
             theirs.close()
             self._connections.append(Connection(ours.detach()))
             self._processes.append(process)
-
-    @property
-    def n(self) -> int:
-        return len(self._processes)
 
     def _send(self, w: int, command: str, args: Any) -> None:
         try:
@@ -709,6 +743,7 @@ class PhysicsWorkers:
 
     def _receive(self, w: int) -> Any:
         try:
+            _spin_until_ready(self._connections[w], self._spin)
             ok, reply = self._connections[w].recv()
         except (EOFError, OSError, ValueError) as exc:
             raise self._dead(w) from exc
@@ -730,7 +765,7 @@ class PhysicsWorkers:
         blocks = [b for b in np.array_split(np.arange(len(specs)), self.n) if len(b)]
         sizes = np.array([len(spec[1]) for spec in specs])
         starts = np.concatenate([[0], np.cumsum(sizes)])
-        slots = [(w, int(starts[b[0]]), int(starts[b[-1] + 1])) for w, b in enumerate(blocks)]
+        slots = [(w - 1 if w else _HERE, int(starts[b[0]]), int(starts[b[-1] + 1])) for w, b in enumerate(blocks)]
         hosted = _Hosted(self, self._generation, slots, blocks)
         hosted.call_all("build", [[specs[i] for i in b] for b in blocks])
         return hosted

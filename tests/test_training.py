@@ -354,7 +354,7 @@ def _gone(pid, timeout=10.0):
     return False
 
 
-WORKER_FLAGS = ("--envs", "40", "--checkpoint-every", "60")  # two spaces: one per worker
+WORKER_FLAGS = ("--envs", "40", "--checkpoint-every", "60")  # two spaces: with --workers 2, one per process
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
@@ -369,7 +369,7 @@ def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_p
         text=True,
         start_new_session=True,
     )
-    workers = _children(proc.pid, 2)
+    workers = _children(proc.pid, 1)
     deadline = time.monotonic() + 60
     while not (run / "checkpoint.npz").exists() and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -379,7 +379,7 @@ def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_p
         pytest.skip("training finished before SIGINT")
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err
-    assert len(workers) == 2 and all(_gone(pid) for pid in workers)
+    assert len(workers) == 1 and all(_gone(pid) for pid in workers)
     assert main(["train", "--resume", str(run), "--quiet"]) == 0  # with the run's 2 workers
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
 
@@ -391,8 +391,8 @@ def test_physics_workers_exit_when_training_is_killed(tmp_path):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    workers = _children(proc.pid, 2)
+    workers = _children(proc.pid, 1)
     time.sleep(0.3)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert len(workers) == 2 and all(_gone(pid) for pid in workers)
+    assert len(workers) == 1 and all(_gone(pid) for pid in workers)

@@ -272,13 +272,14 @@ def test_worker_processes_give_the_same_physics_bit_for_bit():
 def test_a_dead_worker_is_a_clear_error_not_a_hang():
     from pursuit_physics.world import PhysicsWorkers, WorkerError
 
-    with PhysicsWorkers(2) as workers:
-        world = World(load_map("small"), 4, games_per_space=2, workers=workers)
-        world.step(np.ones((4, 2), dtype=np.int64))
+    with PhysicsWorkers(3) as workers:  # this process and two workers, a space each
+        assert len(workers._processes) == 2
+        world = World(load_map("small"), 6, games_per_space=2, workers=workers)
+        world.step(np.ones((6, 2), dtype=np.int64))
         workers._processes[1].kill()
         workers._processes[1].wait()
         with pytest.raises(WorkerError, match="physics worker 1 .* exited unexpectedly"):
-            world.step(np.ones((4, 2), dtype=np.int64))
+            world.step(np.ones((6, 2), dtype=np.int64))
 
 
 def test_workers_host_one_world_at_a_time():

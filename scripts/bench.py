@@ -174,7 +174,7 @@ def grid_reference(seconds: float) -> float:
 
 def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1) -> float:
     """Peak resident memory of a separate process that trains ``episodes`` episodes at K games,
-    plus ``workers`` times the largest peak of its physics workers (an upper bound of their sum)."""
+    plus ``workers - 1`` times the largest peak of its physics workers (an upper bound of their sum)."""
     code = (
         "import resource, tempfile, pathlib\n"
         "from pursuit_physics.learning import TrainConfig, train\n"
@@ -186,7 +186,7 @@ def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1)
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     main_kb, worker_kb = (int(v) for v in out.split()[-2:])
-    return (main_kb + (workers * worker_kb if workers > 1 else 0)) / 1024.0
+    return (main_kb + (workers - 1) * worker_kb) / 1024.0
 
 
 def main() -> None:

@@ -41,7 +41,7 @@ class TrainConfig:
     envs: int = 1
     """games played at once in one physics world; 1 keeps the paper's sequential updates"""
     workers: int = 1
-    """processes that step the physics, sharing the games out (results do not depend on it; pays from --envs 256)"""
+    """processes that step the physics, this one included (results do not depend on it; 2 on 2 cores: 1.25-1.6x)"""
     max_steps: int = MAX_STEPS
     """steps after which an episode is truncated (the paper: 999)"""
     capture_distance: float = CAPTURE_DISTANCE

@@ -455,15 +455,16 @@ class World:
         self._space_sizes = np.array([b - a for a, b in ranges])
         self.steps = np.zeros(n_games, dtype=np.int64)
         """``(K,)`` actions applied since each game's last reset."""
-        self._own_workers = isinstance(workers, int) and not isinstance(workers, bool) and workers > 1
+        counted = isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1
+        if not (counted or isinstance(workers, PhysicsWorkers)):
+            raise ValueError(f"workers must be a positive integer or PhysicsWorkers, got {workers!r}")
+        self._own_workers = isinstance(workers, int) and workers > 1
         if isinstance(workers, PhysicsWorkers):
             self._workers: PhysicsWorkers | None = workers
         elif self._own_workers:
             self._workers = PhysicsWorkers(int(workers))
-        elif workers == 1:
-            self._workers = None
         else:
-            raise ValueError(f"workers must be a positive integer or PhysicsWorkers, got {workers!r}")
+            self._workers = None
         self._local: _Spaces | None = _Spaces(specs) if self._workers is None else None
         if self._workers is not None:
             self._host = self._workers._host(specs)

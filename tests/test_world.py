@@ -291,8 +291,9 @@ def test_workers_host_one_world_at_a_time():
         new.step(np.zeros((3, 2), dtype=np.int64))
         with pytest.raises(WorkerError, match="another world"):
             old.step(np.zeros((2, 2), dtype=np.int64))
-    with pytest.raises(ValueError, match="workers"):
-        World(load_map("small"), 2, workers=0)
+    for bad in (0, True, 1.5):
+        with pytest.raises(ValueError, match="workers"):
+            World(load_map("small"), 2, workers=bad)
 
 
 def test_spaces_out_of_play_are_frozen_and_the_rest_unaffected():

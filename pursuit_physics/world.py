@@ -53,6 +53,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from itertools import pairwise
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -140,6 +141,11 @@ def tile_offsets(game_map: Map, n_games: int) -> np.ndarray:
     pitch = np.array([game_map.width + _GAP, game_map.height + _GAP])
     index = np.arange(n_games)
     return np.stack([index % cols, index // cols], axis=1) * pitch
+
+
+def _in_ranges(games: np.ndarray, bounds: list[int]) -> list[np.ndarray]:
+    """For each contiguous range ``[bounds[i], bounds[i + 1])`` of games, the mask of ``games`` in it."""
+    return [(games >= a) & (games < b) for a, b in pairwise(bounds)]
 
 
 def _action_table(drive: Drive) -> np.ndarray:
@@ -349,9 +355,10 @@ class _Spaces:
 
     def __init__(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> None:
         self.spaces = [_Space(*spec) for spec in specs]
-        sizes = [s.n_games for s in self.spaces]
-        self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        self.n_games = int(self.starts[-1])
+        self.bounds = [0]
+        """Where each space's games start, and the end of the last."""
+        for space in self.spaces:
+            self.bounds.append(self.bounds[-1] + space.n_games)
         self._gather()
 
     def _gather(self) -> None:
@@ -363,32 +370,24 @@ class _Spaces:
 
     def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
         """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
-        if len(self.spaces) == 1:
-            if moving is None or moving[0]:
-                self.spaces[0].step(actions)
-            self.poses = self.spaces[0].poses
-            return self.poses
-        bounds = self.starts.tolist()
-        for i, space in enumerate(self.spaces):
+        for i, (space, (a, b)) in enumerate(zip(self.spaces, pairwise(self.bounds), strict=True)):
             if moving is None or moving[i]:
-                space.step(actions[bounds[i] : bounds[i + 1]])
+                space.step(actions[a:b])
         self._gather()
         return self.poses
 
     def set_poses(self, poses: np.ndarray, games: np.ndarray) -> np.ndarray:
-        for i, s in enumerate(self.spaces):
-            mine = (games >= self.starts[i]) & (games < self.starts[i + 1])
+        for space, start, mine in zip(self.spaces, self.bounds[:-1], _in_ranges(games, self.bounds), strict=True):
             if mine.any():
-                s.set_poses(poses[mine], games[mine] - self.starts[i])
+                space.set_poses(poses[mine], games[mine] - start)
         self._gather()
         return self.poses
 
     def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
         clear = np.ones(len(games), dtype=bool)
-        for i, s in enumerate(self.spaces):
-            mine = (games >= self.starts[i]) & (games < self.starts[i + 1])
+        for space, start, mine in zip(self.spaces, self.bounds[:-1], _in_ranges(games, self.bounds), strict=True):
             if mine.any():
-                clear[mine] = s.line_of_sight(games[mine] - self.starts[i], agents[mine])
+                clear[mine] = space.line_of_sight(games[mine] - start, agents[mine])
         return clear
 
     def velocities(self) -> np.ndarray:
@@ -455,24 +454,22 @@ class World:
         self._space_sizes = np.array([b - a for a, b in ranges])
         self.steps = np.zeros(n_games, dtype=np.int64)
         """``(K,)`` actions applied since each game's last reset."""
-        counted = isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1
-        if not (counted or isinstance(workers, PhysicsWorkers)):
-            raise ValueError(f"workers must be a positive integer or PhysicsWorkers, got {workers!r}")
-        self._own_workers = isinstance(workers, int) and workers > 1
         if isinstance(workers, PhysicsWorkers):
             self._workers: PhysicsWorkers | None = workers
-        elif self._own_workers:
-            self._workers = PhysicsWorkers(int(workers))
+            self._own_workers = False
+        elif isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1:
+            self._workers = PhysicsWorkers(workers) if workers > 1 else None
+            self._own_workers = workers > 1
         else:
-            self._workers = None
-        self._local: _Spaces | None = _Spaces(specs) if self._workers is None else None
-        if self._workers is not None:
-            self._host = self._workers._host(specs)
-        self._poses = np.zeros((n_games, 2, 3))  # until the placeholder poses below are read back
-        # Placeholder poses, apart; Game.reset() places the robots.
-        start = np.zeros((n_games, 2, 3))
-        start[:, :, :2] = [[0.5, 0.5], [1.5, 0.5]]
-        self.set_poses(start)
+            raise ValueError(f"workers must be a positive integer or PhysicsWorkers, got {workers!r}")
+        # The spaces are built with placeholder poses, apart; Game.reset() places the robots.
+        if self._workers is None:
+            self._local: _Spaces | None = _Spaces(specs)
+            self._publish(self._local.poses)
+        else:
+            self._local = None
+            self._host, poses = self._workers._host(specs)
+            self._publish(poses)
 
     @property
     def poses(self) -> np.ndarray:
@@ -593,7 +590,8 @@ def _spin_until_ready(conn: Connection, seconds: float) -> None:
 def _dispatch(spaces: _Spaces | None, command: str, args: Any) -> tuple[_Spaces | None, Any]:
     """Carry out one call on a share of a world's spaces; return the (new) share and the reply."""
     if command == "build":
-        return _Spaces(args), None
+        spaces = _Spaces(args)
+        return spaces, spaces.poses
     if spaces is None:
         raise WorkerError("no world is hosted yet")
     if command == "step":
@@ -646,6 +644,7 @@ class _Hosted:
         self.generation = generation
         self.slots = slots  # (worker index or _HERE, first game, end game)
         self.blocks = blocks  # the spaces of each slot
+        self.bounds = [a for _, a, _ in slots] + [slots[-1][2]]
         self.here: _Spaces | None = None  # the main process's own share
 
     def call_all(self, command: str, args: list[Any], slots: list[int] | None = None) -> list[Any]:
@@ -673,14 +672,14 @@ class _Hosted:
     def set_poses(self, poses: np.ndarray, games: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Place the ``games``; only the workers that hold some of them are asked, the others' games
         keep their ``current`` poses."""
-        masks = [(games >= a) & (games < b) for _, a, b in self.slots]
+        masks = _in_ranges(games, self.bounds)
         chosen = [i for i, m in enumerate(masks) if m.any()]
         args = [(poses[masks[i]], games[masks[i]] - self.slots[i][1]) for i in chosen]
         parts = dict(zip(chosen, self.call_all("set_poses", args, chosen), strict=True))
         return np.concatenate([parts[i] if i in parts else current[a:b] for i, (_, a, b) in enumerate(self.slots)])
 
     def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
-        masks = [(games >= a) & (games < b) for _, a, b in self.slots]
+        masks = _in_ranges(games, self.bounds)
         args = [(games[m] - a, agents[m]) for m, (_, a, _) in zip(masks, self.slots, strict=True)]
         clear = np.ones(len(games), dtype=bool)
         for m, part in zip(masks, self.call_all("line_of_sight", args), strict=True):
@@ -760,16 +759,17 @@ class PhysicsWorkers:
             code = None
         return WorkerError(f"physics worker {w} (pid {process.pid}) exited unexpectedly (exit code {code})")
 
-    def _host(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> _Hosted:
-        """Spread the spaces ``specs`` over the workers in contiguous blocks and build them there."""
+    def _host(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> tuple[_Hosted, np.ndarray]:
+        """Spread the spaces ``specs`` over the processes in contiguous blocks and build them there;
+        return where they are and the games' (placeholder) poses."""
         self._generation += 1
         blocks = [b for b in np.array_split(np.arange(len(specs)), self.n) if len(b)]
         sizes = np.array([len(spec[1]) for spec in specs])
         starts = np.concatenate([[0], np.cumsum(sizes)])
         slots = [(w - 1 if w else _HERE, int(starts[b[0]]), int(starts[b[-1] + 1])) for w, b in enumerate(blocks)]
         hosted = _Hosted(self, self._generation, slots, blocks)
-        hosted.call_all("build", [[specs[i] for i in b] for b in blocks])
-        return hosted
+        poses = hosted.call_all("build", [[specs[i] for i in b] for b in blocks])
+        return hosted, np.concatenate(poses)
 
     def close(self) -> None:
         """Stop the processes (waiting briefly for each to exit)."""

@@ -136,13 +136,11 @@ def evaluate(
     policies = make_policies(game_map, tables)
     if pairings is None:
         pairings = [(p, e) for p in PURSUER_POLICIES for e in EVADER_POLICIES]
-    results = []
     game = make_game(config, game_map, min(eval_config.envs, eval_config.episodes), eval_config.workers)
     try:
-        results = _play_pairings(game, policies, pairings, eval_config)
+        return _play_pairings(game, policies, pairings, eval_config)
     finally:
         game.close()
-    return results
 
 
 def _play_pairings(

@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 import warnings
@@ -5,9 +6,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from pursuit_physics.cli import main
-from pursuit_physics.maps import Map, MapError, MapWarning, bundled_maps, load_map, maps_dir
+from pursuit_physics.constants import WALL_RADIUS
+from pursuit_physics.maps import (
+    MAX_CELLS,
+    MAX_FILE_BYTES,
+    Map,
+    MapError,
+    MapWarning,
+    bundled_maps,
+    load_map,
+    maps_dir,
+    wall_distance,
+)
 
 BAD = Path(__file__).parent / "data" / "bad_maps"
 
@@ -38,6 +52,20 @@ BAD_MAPS = {
     "ros_corrupt_image.yaml": ": image:",
     "ros_unknown_key.yaml": ": negat: unknown key; did you mean 'negate'?",
     "corrupt.pgm": ": unknown map format '.pgm'",
+    "truncated.png": ": unknown map format '.png'",
+    "huge_header.png": ": unknown map format '.png'",
+    "bom_only.txt": ": empty map file",
+    "yaml_tag.yaml": ":1:7: YAML tags such as 'tag:yaml.org,2002:int' are not allowed",
+    "yaml_timestamp_tag.yaml": ":2:7: YAML tags such as 'tag:yaml.org,2002:timestamp' are not allowed",
+    "huge_integer.yaml": ": size[0]: number too large (401 digits)",
+    "integer_too_long.yaml": ": unreadable YAML value",
+    "huge_float.yaml": ": walls[0][1][1]: expected a finite number of moderate size",
+    "deep_nesting.yaml": ": YAML nested deeper than 16 levels",
+    "alias_bomb.yaml": ": YAML aliases expand to more than",
+    "recursive_alias.yaml": ": a YAML alias refers to a collection that contains it",
+    "name_newline.yaml": ": name: expected one line of printable text",
+    "ros_truncated_png.yaml": ": image: ",
+    "ros_pixel_bomb.yaml": ": image: ",
 }
 
 
@@ -190,3 +218,181 @@ def test_content_hash_and_clearance():
     fat = a.with_clearance(0.35)  # with the walls' half-thickness: 0.45 < 0.5
     assert fat.occupancy.sum() == a.occupancy.sum()  # cell centres are 0.5 from grid walls
     assert load_map("maze").content_hash() != a.content_hash()
+
+
+# --------------------------------------------------------------------------- hostile files
+
+
+def _fifo(tmp_path: Path) -> Path:
+    path = tmp_path / "pipe.txt"
+    os.mkfifo(path)
+    return path
+
+
+def test_named_pipe_is_refused_without_blocking(tmp_path):
+    path = _fifo(tmp_path)
+    with pytest.raises(MapError, match="is a named pipe, not a map file"):
+        load_map(path)
+
+
+def test_link_to_a_device_is_refused(tmp_path):
+    path = tmp_path / "zero.txt"
+    path.symlink_to("/dev/zero")
+    with pytest.raises(MapError, match="is a character device"):
+        load_map(path)
+
+
+def test_oversized_file_is_refused_before_reading(tmp_path):
+    path = tmp_path / "big.txt"
+    with open(path, "wb") as f:
+        f.truncate(MAX_FILE_BYTES + 1)  # sparse: costs no disk
+    with pytest.raises(MapError, match=f"more than the map file limit of {MAX_FILE_BYTES} bytes"):
+        load_map(path)
+
+
+def test_map_larger_than_the_limit_is_refused(tmp_path):
+    path = tmp_path / "wide.txt"
+    path.write_text("." * (MAX_CELLS + 1) + "\n" + "." * (MAX_CELLS + 1) + "\n")
+    with pytest.raises(MapError, match=f"exceeds {MAX_CELLS} per side"):
+        load_map(path)
+    (tmp_path / "wide.yaml").write_text(f"size: [{MAX_CELLS + 1}, 4]\n")
+    with pytest.raises(MapError, match=r"size\[0\]: 1001 cells exceed the limit of 1000"):
+        load_map(tmp_path / "wide.yaml")
+
+
+def test_file_name_with_a_newline_gives_one_line(tmp_path):
+    path = tmp_path / "two\nlines.txt"
+    path.write_text("x.\n..\n")
+    with pytest.raises(MapError) as info:
+        load_map(path)
+    assert "\n" not in str(info.value) and "two\\nlines" in str(info.value)
+    path.write_text("..\n..\n")
+    assert "\n" not in load_map(path).summary()
+
+
+def test_yaml_aliases_within_bounds_are_fine(tmp_path):
+    path = tmp_path / "alias.yaml"
+    path.write_text("size: [10, 10]\nblocks: [&b [2, 2, 2, 2], *b, [6, 6, 1, 1]]\n")
+    m = load_map(path)
+    assert m.solid[2:4, 2:4].all() and m.solid[6, 6]
+
+
+def test_large_random_map_loads_and_matches_brute_force(tmp_path):
+    """A 300 x 300 map (a MemoryError before the loader was linear) loads, and its occupancy and
+    regions equal the brute-force definitions on a smaller random map with diagonal walls."""
+    rng = np.random.default_rng(3)
+    grid = rng.choice(list("#."), size=(300, 300), p=[0.3, 0.7])
+    (tmp_path / "big.txt").write_text("\n".join("".join(r) for r in grid) + "\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MapWarning)
+        big = load_map(tmp_path / "big.txt")
+    assert (big.width, big.height) == (300, 300)
+    assert (big.solid == (grid[::-1].T == "#")).all()
+
+    points = rng.uniform(0, 30, size=(12, 2)).round(2).tolist()
+    (tmp_path / "diag.yaml").write_text(f"size: [30, 30]\nwalls: [{points}]\nblocks: [[3.3, 4.1, 2.5, 1.7]]\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MapWarning)
+        m = load_map(tmp_path / "diag.yaml")
+    cx, cy = np.meshgrid(np.arange(30) + 0.5, np.arange(30) + 0.5, indexing="ij")
+    brute = m.solid | (wall_distance(np.stack([cx, cy], -1), m.walls) < m.clearance + WALL_RADIUS - 1e-9)
+    assert (m.occupancy == brute).all()
+    # every spawn cell is free and in one 4-connected region (flood fill from the first)
+    free = ~m.occupancy
+    seen = {m.spawn["pursuer"][0]}
+    todo = list(seen)
+    while todo:
+        x, y = todo.pop()
+        for n in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
+            if 0 <= n[0] < 30 and 0 <= n[1] < 30 and free[n] and n not in seen:
+                seen.add(n)
+                todo.append(n)
+    assert set(m.spawn["pursuer"]) == seen
+
+
+# Fragments a hostile or broken map file is made of: YAML syntax, tags, anchors, numbers, cells.
+_FRAGMENTS = st.sampled_from(
+    [
+        "size",
+        "walls",
+        "blocks",
+        "spawn",
+        "name",
+        "image",
+        "resolution",
+        "origin",
+        "pursuer",
+        "evader",
+        ":",
+        ": ",
+        "\n",
+        "  ",
+        "- ",
+        "[",
+        "]",
+        "{",
+        "}",
+        ",",
+        "&a ",
+        "*a",
+        "&b ",
+        "*b",
+        "!!int ",
+        "!!float ",
+        "!!timestamp ",
+        "!!bool ",
+        "!!binary ",
+        "!x ",
+        "? ",
+        "<<: ",
+        "'",
+        '"',
+        "|",
+        ">",
+        "#",
+        ".",
+        "P",
+        "E",
+        "0",
+        "1",
+        "20",
+        "-3",
+        "1e400",
+        "0x1F",
+        "1_000",
+        "12:30",
+        "2001-12-14",
+        ".inf",
+        ".nan",
+        "~",
+        "null",
+        "true",
+        "9" * 30,
+        "\ufeff",
+        "\t",
+        "\r",
+        "\x00",
+        "é",
+        "\u2028",
+    ]
+)
+
+
+@settings(max_examples=300, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    parts=st.lists(_FRAGMENTS, max_size=60),
+    raw=st.binary(max_size=64),
+    use_raw=st.booleans(),
+    suffix=st.sampled_from([".txt", ".yaml"]),
+)
+def test_fuzzed_files_give_a_map_or_a_map_error(tmp_path_factory, parts, raw, use_raw, suffix):
+    path = tmp_path_factory.mktemp("fuzz") / f"m{suffix}"
+    path.write_bytes(raw if use_raw else "".join(parts).encode("utf-8", "surrogatepass"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MapWarning)
+        try:
+            result = load_map(path)
+        except MapError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(str(path))
+        else:
+            assert isinstance(result, Map) and "\n" not in result.summary()

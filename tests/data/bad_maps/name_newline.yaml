@@ -1,0 +1,2 @@
+size: [20, 20]
+name: "two\nlines"

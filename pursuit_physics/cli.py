@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import os
+import re
 import sys
 import time
 import warnings
@@ -17,7 +19,8 @@ from typing import Any
 
 from . import __version__
 from .config import ConfigError, field_docs
-from .maps import MapError, MapWarning, load_map
+from .files import StorageError
+from .maps import MapError, MapWarning, load_map, one_line
 
 log = logging.getLogger("pursuit_physics")
 
@@ -27,7 +30,7 @@ class UsageError(Exception):
 
 
 def _fail(message: str, status: int) -> int:
-    print(f"pursuit-physics: error: {message}", file=sys.stderr)
+    print(f"pursuit-physics: error: {one_line(message)}", file=sys.stderr)
     return status
 
 
@@ -48,18 +51,41 @@ def cmd_map_check(args: argparse.Namespace) -> int:
 
 
 def cmd_map_show(args: argparse.Namespace) -> int:
-    from .render import map_image, write_png
+    from .render import MAX_IMAGE_SIDE, map_image, write_png
 
+    if not 64 <= args.size <= MAX_IMAGE_SIDE:
+        raise UsageError(f"--size: must be in [64, {MAX_IMAGE_SIDE}] pixels, got {args.size}")
     try:
         game_map = load_map(args.file)
     except MapError as exc:
         return _fail(str(exc), 1)
-    if args.size < 64:
-        raise UsageError(f"--size must be at least 64, got {args.size}")
-    out = Path(args.out) if args.out else Path(f"{game_map.name}.png")
+    out = Path(args.out) if args.out else Path(f"{safe_name(game_map.name)}.png")
+    _check_output(out, folder=False)
     write_png(out, map_image(game_map, size=args.size))
     print(f"wrote {out}")
     return 0
+
+
+def safe_name(name: str) -> str:
+    """A map name made safe as a file or folder name (no separators, no leading dot)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).lstrip(".") or "map"
+
+
+def _check_output(path: Path, folder: bool) -> None:
+    """Refuse an output path that cannot be written, before any work: a file where a folder is
+    needed (or the other way round), or a nearest existing folder that is not writable."""
+    if path.exists():
+        if folder and not path.is_dir():
+            raise UsageError(f"{path}: exists and is not a folder")
+        if not folder and path.is_dir():
+            raise UsageError(f"{path}: is a folder; give a file name")
+    ancestor = path.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UsageError(f"{path}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise UsageError(f"{path}: cannot write in {ancestor} (permission denied or a read-only file system)")
 
 
 # --------------------------------------------------------------------------- jobs
@@ -76,7 +102,8 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
             continue
         flag = "--" + f.name.replace("_", "-")
         default = f.default
-        help_text = f"{docs.get(f.name, '')} (default: {default})"
+        # argparse formats help with %: a literal one (as in "95%") must be doubled
+        help_text = f"{docs.get(f.name, '')} (default: {default})".replace("%", "%%")
         if isinstance(default, bool):
             parser.add_argument(flag, dest=f.name, action="store_true", default=argparse.SUPPRESS, help=help_text)
         else:
@@ -95,12 +122,11 @@ def _job_config(args: argparse.Namespace, cls: type) -> Any:
     try:
         config.validate()
     except ConfigError as exc:
-        raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+        raise UsageError(exc.flag) from None
     return config
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .env.core import resolve_map
     from .learning import RunError, TrainConfig, train
     from .learning.trainer import EXECUTION_SETTINGS
 
@@ -120,17 +146,21 @@ def cmd_train(args: argparse.Namespace) -> int:
         except RunError as exc:
             raise UsageError(str(exc)) from None
         except ConfigError as exc:
-            raise UsageError(f"--{str(exc).replace('_', '-')}") from None
+            raise UsageError(exc.flag) from None
     else:
         config = _job_config(args, TrainConfig)
-        try:
-            game_map = resolve_map(config.map, config.robot_radius)
-        except MapError as exc:
-            raise UsageError(f"--map: {exc}") from None
-        run_dir = Path(args.out) if args.out else Path("runs") / f"{game_map.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        if args.out:
+            run_dir = Path(args.out)
+        else:
+            run_dir = Path("runs") / f"{safe_name(Path(config.map).stem)}-{time.strftime('%Y%m%d-%H%M%S')}"
+        _check_output(run_dir, folder=True)
     try:
         result = train(config, run_dir, resume=bool(args.resume), force=args.force, progress=not args.quiet)
-    except (RunError, MapError, ConfigError) as exc:
+    except MapError as exc:
+        raise UsageError(f"--map: {exc}") from None
+    except ConfigError as exc:
+        raise UsageError(exc.flag) from None
+    except RunError as exc:
         raise UsageError(str(exc)) from None
     except KeyboardInterrupt:
         return 130
@@ -145,6 +175,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     config = _job_config(args, EvalConfig)
     try:
         results = evaluate_run(Path(args.run), config)
+    except ConfigError as exc:
+        raise UsageError(f"{Path(args.run) / 'config.json'}: {exc}") from None
     except (RunError, MapError) as exc:
         raise UsageError(str(exc)) from None
     print(results_table(results))
@@ -156,8 +188,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from .learning import RunError
     from .plots import plot_run
 
-    if args.width < 1 or args.width % 2 == 0:
-        raise UsageError(f"--width must be a positive odd number, got {args.width}")
+    if not 1 <= args.width <= 100_001 or args.width % 2 == 0:
+        raise UsageError(f"--width: must be an odd number in [1, 100001], got {args.width}")
     try:
         paths = plot_run(Path(args.run), args.width)
     except RunError as exc:
@@ -175,8 +207,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     config = _job_config(args, RenderConfig)
     run_dir = Path(args.run)
     out = Path(args.out) if args.out else Path("videos") / run_dir.resolve().name
+    _check_output(out, folder=True)
     try:
         paths = record_run(run_dir, out, config, progress=not args.quiet)
+    except ConfigError as exc:
+        raise UsageError(f"{run_dir / 'config.json'}: {exc}") from None
     except (RunError, MapError) as exc:
         raise UsageError(str(exc)) from None
     except VideoError as exc:
@@ -265,6 +300,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except UsageError as exc:
         return _fail(str(exc), 2)
+    except StorageError as exc:  # a full disk, a read-only file system: the message says what is kept
+        return _fail(str(exc), 1)
+    except OSError as exc:  # any other file the job could not read or write, named
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"{where}{exc.strerror or exc}", 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
 

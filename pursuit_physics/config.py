@@ -5,11 +5,12 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import math
 import textwrap
 from functools import cache
 from typing import Any
 
-__all__ = ["ConfigError", "field_docs", "from_dict"]
+__all__ = ["ConfigError", "check_float", "check_int", "field_docs", "from_dict"]
 
 
 class ConfigError(ValueError):
@@ -18,6 +19,12 @@ class ConfigError(ValueError):
     def __init__(self, field: str, message: str) -> None:
         super().__init__(f"{field}: {message}")
         self.field = field
+        self.message = message
+
+    @property
+    def flag(self) -> str:
+        """The error as a command line reports it: ``--capture-distance: must be ...``."""
+        return f"--{self.field.replace('_', '-')}: {self.message}"
 
 
 @cache
@@ -48,3 +55,22 @@ def from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
     if unknown:
         raise ConfigError(f"{where}: {unknown[0]}", f"unknown setting (known: {', '.join(sorted(names))})")
     return cls(**data)
+
+
+def check_int(cfg: object, name: str, low: int, high: int) -> None:
+    """Raise :class:`ConfigError` unless field ``name`` of ``cfg`` is a whole number in ``[low, high]``."""
+    value = getattr(cfg, name)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(name, f"expected a whole number, got {value!r}")
+    if not low <= value <= high:
+        raise ConfigError(name, f"must be in [{low}, {high}], got {value}")
+
+
+def check_float(cfg: object, name: str, low: float, high: float, low_open: bool = False) -> None:
+    """Raise :class:`ConfigError` unless field ``name`` is a finite number in ``[low, high]``
+    (``(low, high]`` with ``low_open``)."""
+    value = getattr(cfg, name)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(name, f"expected a finite number, got {value!r}")
+    if not (low < value if low_open else low <= value) or value > high:
+        raise ConfigError(name, f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {value:g}")

@@ -1,4 +1,8 @@
-"""Atomic file writes: a temporary file in the same folder, fsync, rename. Never a half-written file."""
+"""Atomic file writes: a temporary file in the same folder, fsync, rename. Never a half-written file.
+
+A write that fails (a full disk, a read-only file system, a file where a folder should be)
+raises :class:`StorageError`, an ``OSError`` whose one-line message names the path.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,24 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write"]
+__all__ = ["StorageError", "atomic_write", "current_umask", "storage_error"]
 
 
-def _umask() -> int:
+class StorageError(OSError):
+    """A file or folder could not be written; the message names the path and the reason."""
+
+
+def storage_error(path: Path, exc: OSError, what: str = "cannot write") -> StorageError:
+    """A :class:`StorageError` for ``exc`` raised while writing ``path``."""
+    if isinstance(exc, StorageError):
+        return exc
+    where = exc.filename if exc.filename else path
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return StorageError(f"{where}: {what}: {reason}")
+
+
+def current_umask() -> int:
+    """The process's file creation mask (reading it means setting it: set it back at once)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -18,15 +36,23 @@ def _umask() -> int:
 def atomic_write(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (readers see the old file or the new one, never a part)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        if path.is_dir():
+            raise IsADirectoryError(21, "is a folder, not a file", str(path))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise storage_error(path, exc) from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
+        os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp makes 0600 files; give the usual permissions
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise storage_error(path, exc) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -10,14 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError
+from .config import ConfigError, check_float, check_int
 from .constants import AGENTS, EVADER, PURSUER
 from .env.core import Game
 from .env.parallel import RENDER_FPS
 from .learning import runs
 from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy
+from .learning.config import MAX_SEED
 from .learning.evaluate import make_game, make_policies
-from .render import FORMATS, Renderer, VideoWriter, contact_sheet, write_png
+from .render import FORMATS, MAX_IMAGE_SIDE, Renderer, VideoWriter, contact_sheet, write_png
 
 __all__ = ["RenderConfig", "record_run"]
 
@@ -48,22 +49,18 @@ class RenderConfig:
     """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
 
     def validate(self) -> None:
-        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
-            raise ConfigError("episodes", f"must be a whole number >= 1, got {self.episodes!r}")
+        """Raise :class:`ConfigError` naming the first bad field."""
+        check_int(self, "episodes", 1, 10_000)
+        check_int(self, "seed", 0, MAX_SEED)
         if self.format not in FORMATS:
             raise ConfigError("format", f"must be one of {', '.join(FORMATS)}, got {self.format!r}")
         if self.pursuer not in PURSUER_POLICIES:
             raise ConfigError("pursuer", f"must be one of {', '.join(PURSUER_POLICIES)}, got {self.pursuer!r}")
         if self.evader not in EVADER_POLICIES:
             raise ConfigError("evader", f"must be one of {', '.join(EVADER_POLICIES)}, got {self.evader!r}")
-        if not self.fps > 0:
-            raise ConfigError("fps", f"must be positive, got {self.fps}")
-        if self.size < 64:
-            raise ConfigError("size", f"must be at least 64, got {self.size}")
-        if self.sheet_every < 0:
-            raise ConfigError("sheet_every", f"must be >= 0, got {self.sheet_every}")
-        if self.seed < 0:
-            raise ConfigError("seed", f"must be >= 0, got {self.seed}")
+        check_float(self, "fps", 0.0, 1000.0, low_open=True)
+        check_int(self, "size", 64, MAX_IMAGE_SIDE)
+        check_int(self, "sheet_every", 0, 100_000)
 
 
 def _suffix(fmt: str) -> str:

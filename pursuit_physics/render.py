@@ -39,6 +39,8 @@ COLOURS = {
 """RGB colours of the drawing."""
 
 FORMATS = ("mp4", "webm", "gif", "png")
+MAX_IMAGE_SIDE = 4096
+"""Most pixels along the longer side of a frame or map picture (a 4096 x 4096 frame is 48 MB)."""
 _TRAIL_BANDS = 6  # a trail fades in this many steps of colour
 _FOURCC = {"mp4": ("mp4v",), "webm": ("VP90", "VP80")}
 
@@ -102,8 +104,8 @@ class Renderer:
         robot_radius: float = 0.3,
         bgr: bool = False,
     ) -> None:
-        if size < 64:
-            raise ValueError(f"size must be at least 64 pixels, got {size}")
+        if not 64 <= size <= MAX_IMAGE_SIDE:
+            raise ValueError(f"size must be in [64, {MAX_IMAGE_SIDE}] pixels, got {size}")
         self.map = game_map
         self.bgr = bgr
         # OpenCV's video encoders take BGR: drawing in BGR spares a conversion per frame.

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import ConfigError
 from ..constants import (
     CAPTURE_DISTANCE,
     MAX_STEPS,
@@ -26,7 +27,7 @@ from ..discrete import Sensor, observe
 from ..maps import Map, load_map
 from ..world import Drive, PhysicsWorkers, World
 
-__all__ = ["EpisodeSlots", "Game", "StepResult", "resolve_map", "step_rewards"]
+__all__ = ["EpisodeSlots", "Game", "StepResult", "check_rules", "resolve_map", "step_rewards"]
 
 _REWARD_STEP = np.array(REWARD_STEP)
 _REWARD_SENSED = np.array(REWARD_SENSED)
@@ -40,6 +41,44 @@ def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) 
     if isinstance(game_map, str | Path):
         return load_map(game_map, robot_radius=robot_radius)
     raise ValueError(f"map must be a name, a path or a Map, got {type(game_map).__name__}")
+
+
+def check_rules(game_map: Map, robot_radius: float, max_steps: int, capture_distance: float) -> Map:
+    """Check that the rules can be played on a map; return the map at the robots' clearance.
+
+    Raises :class:`~pursuit_physics.config.ConfigError` (a ValueError) naming the setting, or
+    :class:`~pursuit_physics.maps.MapError` when no spawn cell is free for robots of that radius.
+    """
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
+        raise ConfigError("max_steps", f"must be a positive integer, got {max_steps!r}")
+    if not capture_distance > 2 * robot_radius:
+        raise ConfigError(
+            "capture_distance", f"must exceed the robots' diameter {2 * robot_radius:g}, got {capture_distance!r}"
+        )
+    game_map = game_map.with_clearance(robot_radius)
+    if not _spawn_apart(game_map, float(capture_distance)):
+        raise ConfigError(
+            "capture_distance",
+            f"no pursuer and evader spawn cells of map {game_map.name} are more than {capture_distance:g} "
+            "apart (the robots would start captured)",
+        )
+    return game_map
+
+
+def _spawn_apart(game_map: Map, distance: float) -> bool:
+    """Whether some pursuer and evader spawn cells are more than ``distance`` apart.
+
+    The largest distance between two point sets is reached between corners of their convex
+    hulls, so only those are compared: a few hundred cells on any map, not cells x cells.
+    """
+    import cv2
+
+    def hull(cells: list[tuple[int, int]]) -> np.ndarray:
+        points = np.array(cells, dtype=np.float32).reshape(-1, 1, 2)
+        return cv2.convexHull(points).reshape(-1, 2).astype(np.float64)
+
+    p, e = hull(game_map.spawn["pursuer"]), hull(game_map.spawn["evader"])
+    return bool((np.linalg.norm(p[:, None, :] - e[None, :, :], axis=2) > distance).any())
 
 
 def step_rewards(sensed: np.ndarray, captured: np.ndarray) -> np.ndarray:
@@ -101,24 +140,13 @@ class Game:
         offsets: np.ndarray | None = None,
         workers: int | PhysicsWorkers = 1,
     ) -> None:
-        if not isinstance(max_steps, int | np.integer) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-        if not capture_distance > 2 * robot_radius:
-            raise ValueError(
-                f"capture_distance must exceed the robots' diameter {2 * robot_radius:g}, got {capture_distance!r}"
-            )
-        self.map = game_map.with_clearance(robot_radius)
+        self.map = check_rules(game_map, robot_radius, max_steps, capture_distance)
         self.world = World(self.map, n_games, robot_radius, substeps, drive, offsets, workers=workers)
         self.sensor = sensor or Sensor()
         self.n_games = n_games
         self.max_steps = int(max_steps)
         self.capture_distance = float(capture_distance)
         self._spawn = [np.array(self.map.spawn[a], dtype=np.float64) + 0.5 for a in ("pursuer", "evader")]
-        if not self._spawn_possible():
-            raise ValueError(
-                f"map {self.map.name}: no pursuer and evader spawn cells are more than "
-                f"capture_distance={capture_distance:g} apart"
-            )
 
     @classmethod
     def from_settings(
@@ -157,14 +185,6 @@ class Game:
     def shape(self) -> tuple[int, int, int, int]:
         """Per-agent state dimensions ``(W, H, 4, n_z)``."""
         return (self.map.width, self.map.height, N_HEADINGS, self.sensor.n_values)
-
-    def _spawn_possible(self) -> bool:
-        p, e = self._spawn
-        for start in range(0, len(p), 512):
-            d = np.linalg.norm(p[start : start + 512, None, :] - e[None, :, :], axis=2)
-            if (d > self.capture_distance).any():
-                return True
-        return False
 
     def spawn_poses(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``(n, 2, 3)`` random start poses: cell centres of spawn cells, random headings among the 4,

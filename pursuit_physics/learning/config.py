@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from ..config import ConfigError
+from ..config import ConfigError, check_float, check_int
 from ..constants import (
     CAPTURE_DISTANCE,
     DEFAULT_MAP,
@@ -16,8 +17,15 @@ from ..constants import (
     SUBSTEPS,
 )
 from ..discrete import SENSOR_MODELS
+from ..maps import MAX_CELLS
 
-__all__ = ["EvalConfig", "TrainConfig"]
+__all__ = ["MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "EvalConfig", "TrainConfig"]
+
+MAX_EPISODES = 1_000_000_000
+"""Most episodes a run trains (the paper: 100,000)."""
+MAX_EPISODE_STEPS = 1_000_000
+"""Longest episode (the paper: 999 steps)."""
+MAX_SEED = 2**63 - 1
 
 
 @dataclass
@@ -60,23 +68,24 @@ class TrainConfig:
     """episodes between checkpoints; a killed run resumes from the last one"""
 
     def validate(self) -> None:
-        """Raise :class:`ConfigError` naming the first bad field."""
-        _int(self, "episodes", 1)
-        _int(self, "seed", 0)
-        _int(self, "envs", 1, 4096)
-        _int(self, "workers", 1, 256)
-        _int(self, "max_steps", 1)
-        _int(self, "substeps", 2, 1000)
-        _int(self, "checkpoint_every", 1)
-        if not isinstance(self.map, str) or not self.map:
+        """Raise :class:`ConfigError` naming the first bad field (the map itself is checked when loaded)."""
+        check_int(self, "episodes", 1, MAX_EPISODES)
+        check_int(self, "seed", 0, MAX_SEED)
+        check_int(self, "envs", 1, 4096)
+        check_int(self, "workers", 1, 256)
+        check_int(self, "max_steps", 1, MAX_EPISODE_STEPS)
+        check_int(self, "substeps", 2, 1000)
+        check_int(self, "checkpoint_every", 1, MAX_EPISODES)
+        if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
             raise ConfigError("map", f"expected a map name or path, got {self.map!r}")
-        _float(self, "lr", lambda v: 0.0 < v <= 1.0, "must be in (0, 1]")
-        _float(self, "gamma", lambda v: 0.0 <= v <= 1.0, "must be in [0, 1]")
-        _float(self, "epsilon_start", lambda v: 0.0 <= v <= 1.0, "must be in [0, 1]")
-        _float(self, "epsilon_end", lambda v: 0.0 <= v <= 1.0, "must be in [0, 1]")
-        _float(self, "epsilon_decay", lambda v: 0.0 <= v <= 1.0, "must be in [0, 1]")
-        _float(self, "robot_radius", lambda v: 0.05 <= v < 0.5, "must be in [0.05, 0.5)")
-        _float(self, "capture_distance", lambda v: v > 0, "must be positive")
+        check_float(self, "lr", 0.0, 1.0, low_open=True)
+        check_float(self, "gamma", 0.0, 1.0)
+        check_float(self, "epsilon_start", 0.0, 1.0)
+        check_float(self, "epsilon_end", 0.0, 1.0)
+        check_float(self, "epsilon_decay", 0.0, 1.0)
+        check_float(self, "robot_radius", 0.05, 0.5 - 1e-9)
+        # more than the robots' diameter (else they would touch before capture); the map bounds it further
+        check_float(self, "capture_distance", 2 * float(self.robot_radius), MAX_CELLS * math.sqrt(2), low_open=True)
         if self.sensor not in SENSOR_MODELS:
             raise ConfigError("sensor", f"must be one of {', '.join(SENSOR_MODELS)}, got {self.sensor!r}")
         if not isinstance(self.occlusion, bool):
@@ -99,25 +108,9 @@ class EvalConfig:
     """bootstrap resamples for the 95% interval of the median steps"""
 
     def validate(self) -> None:
-        _int(self, "episodes", 1)
-        _int(self, "seed", 0)
-        _int(self, "envs", 1, 4096)
-        _int(self, "workers", 1, 256)
-        _int(self, "bootstrap", 100)
-
-
-def _int(cfg: object, name: str, low: int, high: int | None = None) -> None:
-    value = getattr(cfg, name)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(name, f"expected a whole number, got {value!r}")
-    if value < low or (high is not None and value > high):
-        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ConfigError(name, f"must be {bound}, got {value}")
-
-
-def _float(cfg: object, name: str, ok, message: str) -> None:  # noqa: ANN001
-    value = getattr(cfg, name)
-    if isinstance(value, bool) or not isinstance(value, int | float) or value != value:
-        raise ConfigError(name, f"expected a number, got {value!r}")
-    if not ok(float(value)):
-        raise ConfigError(name, f"{message}, got {value}")
+        """Raise :class:`ConfigError` naming the first bad field."""
+        check_int(self, "episodes", 1, 10_000_000)
+        check_int(self, "seed", 0, MAX_SEED)
+        check_int(self, "envs", 1, 4096)
+        check_int(self, "workers", 1, 256)
+        check_int(self, "bootstrap", 100, 1_000_000)

@@ -25,9 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import AGENTS, Action
-from ..files import atomic_write
-from ..maps import Map
+from ..config import ConfigError
+from ..constants import AGENTS, N_HEADINGS, Action
+from ..discrete import SENSOR_MODELS, Sensor
+from ..files import atomic_write, storage_error
+from ..maps import MAX_CELLS, Map
 from .config import TrainConfig
 
 __all__ = [
@@ -97,23 +99,37 @@ def write_config(folder: Path, config: TrainConfig, game_map: Map) -> None:
 
 
 def read_config(folder: Path) -> dict[str, Any]:
-    """The parsed ``config.json`` of a run folder (its ``config`` as a :class:`TrainConfig`)."""
+    """The parsed ``config.json`` of a run folder (its ``config`` as a :class:`TrainConfig`), checked
+    field by field: every setting present, none unknown, each of the right type and range."""
     path = folder / CONFIG
     if not folder.is_dir():
         raise RunError(f"{folder}: no such run folder")
     if not path.is_file():
         raise RunError(f"{folder}: not a run folder (no {CONFIG})")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RunError(f"{path}: unreadable run config: {exc}") from None
-    if not isinstance(data, dict) or data.get("kind") != _MARKER or "config" not in data:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise RunError(f"{path}: unreadable run config: {str(exc)[:120]}") from None
+    if not isinstance(data, dict) or data.get("kind") != _MARKER or not isinstance(data.get("config"), dict):
         raise RunError(f"{path}: not a pursuit_physics run config")
+    settings = data["config"]
+    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    for key in settings:
+        if key not in names:
+            raise RunError(f"{path}: config.{key}: unknown setting")
+    for key in names:
+        if key not in settings:
+            raise RunError(f"{path}: config.{key}: missing setting")
     try:
-        data["config"] = TrainConfig(**data["config"])
+        data["config"] = TrainConfig(**settings)
         data["config"].validate()
-    except (TypeError, ValueError) as exc:
-        raise RunError(f"{path}: bad setting: {exc}") from None
+    except ConfigError as exc:
+        raise RunError(f"{path}: config.{exc}") from None
+    recorded = data.get("map", {})
+    if not isinstance(recorded, dict):
+        raise RunError(f"{path}: map: expected a mapping, got {type(recorded).__name__}")
+    if not isinstance(recorded.get("path"), str | None) or not isinstance(recorded.get("sha256", ""), str):
+        raise RunError(f"{path}: map: 'path' and 'sha256' must be strings")
     return data
 
 
@@ -149,46 +165,86 @@ def append_metrics(folder: Path, rows: np.ndarray) -> None:
     writer = csv.writer(buffer, lineterminator="\n")
     for episode, p_ret, e_ret, steps, captured, eps in rows.tolist():
         writer.writerow([int(episode), f"{p_ret:g}", f"{e_ret:g}", int(steps), int(captured), f"{eps:.6f}"])
-    with open(folder / METRICS, "a", encoding="utf-8") as f:
-        f.write(buffer.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
+    try:
+        with open(folder / METRICS, "a", encoding="utf-8") as f:
+            f.write(buffer.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        raise storage_error(folder / METRICS, exc) from None
 
 
-def truncate_metrics(folder: Path, episodes: int) -> None:
-    """Keep the header and the first ``episodes`` rows (what the last checkpoint covers)."""
+def _metrics_lines(path: Path) -> list[str]:
+    """The lines of ``metrics.csv`` after its header, which must be ours."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise RunError(f"{path}: no metrics (has the run started?)") from None
+    except OSError as exc:
+        raise RunError(f"{path}: unreadable: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise RunError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    lines = text.splitlines(keepends=True)
+    if not lines or lines[0].rstrip("\r\n") != ",".join(METRICS_FIELDS):
+        raise RunError(f"{path}:1: expected the header {','.join(METRICS_FIELDS)}")
+    return lines[1:]
+
+
+def _metrics_rows(path: Path, lines: list[str], max_steps: int | None = None) -> np.ndarray:
+    """Parse and check metric rows: ``episode`` counts 0, 1, 2, ... in file order, returns are
+    finite, ``steps`` a whole number >= 1 (at most ``max_steps``), ``captured`` 0 or 1, ``epsilon`` in [0, 1]."""
+    rows = np.zeros((len(lines), len(METRICS_FIELDS)))
+    for i, line in enumerate(lines):
+        where = f"{path}:{i + 2}"
+        values = line.rstrip("\r\n").split(",")
+        if len(values) != len(METRICS_FIELDS):
+            raise RunError(f"{where}: expected {len(METRICS_FIELDS)} columns, got {len(values)}")
+        for j, (name, value) in enumerate(zip(METRICS_FIELDS, values, strict=True)):
+            try:
+                rows[i, j] = float(value)
+            except ValueError:
+                raise RunError(f"{where}: {name}: not a number: {value[:20]!r}") from None
+        episode, p_ret, e_ret, steps, captured, epsilon = rows[i]
+        if episode != i:
+            raise RunError(f"{where}: episode: expected {i} (rows are numbered 0, 1, 2, ...), got {value_of(episode)}")
+        if not (np.isfinite(p_ret) and np.isfinite(e_ret)):
+            raise RunError(f"{where}: returns must be finite")
+        if not (steps >= 1 and steps.is_integer() and (max_steps is None or steps <= max_steps)):
+            raise RunError(
+                f"{where}: steps: expected a whole number in [1, {max_steps or 'max_steps'}], got {value_of(steps)}"
+            )
+        if captured not in (0.0, 1.0):
+            raise RunError(f"{where}: captured: expected 0 or 1, got {value_of(captured)}")
+        if not 0.0 <= epsilon <= 1.0:
+            raise RunError(f"{where}: epsilon: expected a number in [0, 1], got {value_of(epsilon)}")
+    return rows
+
+
+def value_of(x: float) -> str:
+    """A number as a metrics check reports it."""
+    return f"{x:g}"
+
+
+def truncate_metrics(folder: Path, episodes: int, max_steps: int | None = None) -> None:
+    """Keep the header and the first ``episodes`` rows (what the last checkpoint covers), which must
+    be complete and valid; rows after them (an unfinished round's) are dropped."""
     path = folder / METRICS
-    lines = path.read_text(encoding="utf-8").splitlines(keepends=True) if path.is_file() else []
-    header = ",".join(METRICS_FIELDS) + "\n"
-    kept = [line for line in lines[1 : episodes + 1] if line.endswith("\n")]
+    lines = _metrics_lines(path) if path.is_file() or episodes else []
+    kept = [line for line in lines[:episodes] if line.endswith("\n")]
     if len(kept) < episodes:
         raise RunError(f"{path}: has {len(kept)} complete rows, the checkpoint covers {episodes}")
+    _metrics_rows(path, kept, max_steps)
+    header = ",".join(METRICS_FIELDS) + "\n"
     atomic_write(path, (header + "".join(kept)).encode())
 
 
 def read_metrics(folder: Path) -> dict[str, np.ndarray]:
-    """``metrics.csv`` as columns."""
+    """``metrics.csv`` as columns, every row checked (see the README for the row order)."""
     path = folder / METRICS
-    if not path.is_file():
-        raise RunError(f"{path}: no metrics (has the run started?)")
-    try:
-        with open(path, encoding="utf-8", newline="") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None or tuple(header) != METRICS_FIELDS:
-                raise RunError(f"{path}:1: expected the header {','.join(METRICS_FIELDS)}")
-            rows = []
-            for line_no, row in enumerate(reader, start=2):
-                if len(row) != len(METRICS_FIELDS):
-                    raise RunError(f"{path}:{line_no}: expected {len(METRICS_FIELDS)} columns, got {len(row)}")
-                rows.append([float(v) for v in row])
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RunError(f"{path}: unreadable: {exc}") from None
-    except ValueError as exc:
-        if isinstance(exc, RunError):
-            raise
-        raise RunError(f"{path}: not a number: {exc}") from None
-    data = np.array(rows, dtype=np.float64).reshape(-1, len(METRICS_FIELDS))
+    lines = _metrics_lines(path)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]  # a row being written when the file was read
+    data = _metrics_rows(path, lines)
     return {name: data[:, i] for i, name in enumerate(METRICS_FIELDS)}
 
 
@@ -225,21 +281,56 @@ def write_checkpoint(folder: Path, checkpoint: Checkpoint) -> None:
     atomic_write(folder / CHECKPOINT, _npz_bytes(arrays))
 
 
-def read_checkpoint(folder: Path, state_shape: tuple[int, ...]) -> Checkpoint:
+def _scalar(path: Path, data: dict[str, np.ndarray], key: str, kinds: str, what: str) -> Any:
+    value = data[key]
+    if value.shape != () or value.dtype.kind not in kinds:
+        raise RunError(f"{path}: {key}: expected {what}, got an array of {value.dtype} with shape {value.shape}")
+    return value.item()
+
+
+def _check_table(path: Path, key: str, table: np.ndarray, shape: tuple[int, ...]) -> None:
+    if table.dtype.kind != "f" or table.shape != shape:
+        raise RunError(f"{path}: {key}: expected floats of shape {shape}, got {table.dtype} of shape {table.shape}")
+    if not np.isfinite(table).all():
+        raise RunError(f"{path}: {key}: holds non-finite values")
+
+
+def read_checkpoint(folder: Path, state_shape: tuple[int, ...], config: TrainConfig | None = None) -> Checkpoint:
+    """The checkpoint of a run, checked field by field; with ``config``, ``episodes_done`` must also be
+    where a round of that run ends (a multiple of ``checkpoint_every``, or the episode budget)."""
     path = folder / CHECKPOINT
     data = _read_npz(path, "checkpoint")
     required = {"table_pursuer", "table_evader", "episodes_done", "rng_states", "config_hash", "kind"}
-    if not required <= set(data) or str(data["kind"]) != f"{_MARKER} checkpoint":
-        raise RunError(f"{path}: not a pursuit_physics checkpoint (keys: {', '.join(sorted(data))})")
+    if not required <= set(data) or data["kind"].dtype.kind != "U" or str(data["kind"]) != f"{_MARKER} checkpoint":
+        raise RunError(f"{path}: not a pursuit_physics checkpoint (keys: {', '.join(sorted(data))[:200]})")
     tables = {agent: data[f"table_{agent}"] for agent in AGENTS}
     for agent, table in tables.items():
-        if table.shape != state_shape + (len(Action),) or not np.isfinite(table).all():
-            raise RunError(f"{path}: table_{agent} has shape {table.shape}, expected {state_shape + (len(Action),)}")
+        _check_table(path, f"table_{agent}", table, state_shape + (len(Action),))
+    episodes_done = int(_scalar(path, data, "episodes_done", "iu", "a whole number"))
+    if config is not None:
+        budget, every = config.episodes, config.checkpoint_every
+        if not (0 <= episodes_done <= budget and (episodes_done % every == 0 or episodes_done == budget)):
+            raise RunError(
+                f"{path}: episodes_done: {episodes_done} is not where a round of this run ends "
+                f"(multiples of checkpoint_every={every}, up to episodes={budget})"
+            )
+    elif episodes_done < 0:
+        raise RunError(f"{path}: episodes_done: must be >= 0, got {episodes_done}")
+    config_hash = str(_scalar(path, data, "config_hash", "U", "a string"))
     try:
-        rng_states = json.loads(str(data["rng_states"]))
-    except json.JSONDecodeError as exc:
-        raise RunError(f"{path}: corrupt generator states: {exc}") from None
-    return Checkpoint(int(data["episodes_done"]), tables, rng_states, str(data["config_hash"]))
+        rng_states = json.loads(str(_scalar(path, data, "rng_states", "U", "a JSON string")))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise RunError(f"{path}: rng_states: corrupt generator states: {exc}") from None
+    if not isinstance(rng_states, dict):
+        raise RunError(f"{path}: rng_states: expected a mapping of generator states")
+    for name in ("env", *AGENTS):
+        if name not in rng_states:
+            raise RunError(f"{path}: rng_states.{name}: missing generator state")
+        try:
+            np.random.PCG64().state = rng_states[name]  # the check: PCG64 validates every field
+        except (TypeError, ValueError, KeyError, OverflowError):
+            raise RunError(f"{path}: rng_states.{name}: not a PCG64 generator state") from None
+    return Checkpoint(episodes_done, tables, rng_states, config_hash)
 
 
 def write_qtables(folder: Path, tables: dict[str, np.ndarray], game_map: Map, sensor: str, config_hash: str) -> None:
@@ -256,25 +347,30 @@ def write_qtables(folder: Path, tables: dict[str, np.ndarray], game_map: Map, se
 
 
 def load_qtables(path: str | Path) -> dict[str, Any]:
-    """Read a ``qtables.npz`` (a run folder or the file); a corrupt or foreign file raises :class:`RunError`."""
+    """Read a ``qtables.npz`` (a run folder or the file), checked field by field; a corrupt or foreign
+    file raises :class:`RunError` naming the field."""
     path = Path(path)
     if path.is_dir():
         path = path / QTABLES
     data = _read_npz(path, "Q-table file")
     required = {"pursuer", "evader", "grid", "sensor", "actions", "kind"}
-    if not required <= set(data) or str(data["kind"]) != f"{_MARKER} qtables":
-        raise RunError(f"{path}: not a pursuit_physics Q-table file (keys: {', '.join(sorted(data))})")
-    w, h = (int(v) for v in data["grid"])
-    n_z = 2 if str(data["sensor"]) == "binary" else 6
-    expected = (w, h, 4, n_z, len(Action))
+    if not required <= set(data) or data["kind"].dtype.kind != "U" or str(data["kind"]) != f"{_MARKER} qtables":
+        raise RunError(f"{path}: not a pursuit_physics Q-table file (keys: {', '.join(sorted(data))[:200]})")
+    grid = data["grid"]
+    if grid.dtype.kind not in "iu" or grid.shape != (2,) or not ((grid >= 1) & (grid <= MAX_CELLS)).all():
+        raise RunError(f"{path}: grid: expected two whole numbers in [1, {MAX_CELLS}], got {grid!r}"[:200])
+    sensor = str(_scalar(path, data, "sensor", "U", "a string"))
+    if sensor not in SENSOR_MODELS:
+        raise RunError(f"{path}: sensor: expected one of {', '.join(SENSOR_MODELS)}, got {sensor[:40]!r}")
+    map_sha256 = str(_scalar(path, data, "map_sha256", "U", "a string")) if "map_sha256" in data else ""
+    w, h = (int(v) for v in grid)
+    expected = (w, h, N_HEADINGS, Sensor(sensor).n_values, len(Action))
     for agent in AGENTS:
-        table = data[agent]
-        if table.shape != expected or table.dtype.kind != "f" or not np.isfinite(table).all():
-            raise RunError(f"{path}: table {agent!r} has shape {table.shape}, expected {expected} of finite floats")
+        _check_table(path, agent, data[agent], expected)
     return {
         "pursuer": data["pursuer"],
         "evader": data["evader"],
         "grid": (w, h),
-        "sensor": str(data["sensor"]),
-        "map_sha256": str(data.get("map_sha256", "")),
+        "sensor": sensor,
+        "map_sha256": map_sha256,
     }

@@ -14,8 +14,10 @@ import dataclasses
 import hashlib
 import json
 import logging
+import os
 import shutil
 import signal
+import tempfile
 import threading
 import time
 from collections import deque
@@ -28,7 +30,8 @@ import numpy as np
 
 from ..constants import AGENTS, EVADER, PURSUER, Action
 from ..discrete import Sensor
-from ..env.core import EpisodeSlots, resolve_map
+from ..env.core import EpisodeSlots, check_rules, resolve_map
+from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
 from ..world import PhysicsWorkers
 from . import runs
@@ -71,7 +74,9 @@ class Trainer:
     def __init__(self, config: TrainConfig, game_map: Map | None = None) -> None:
         config.validate()
         self.config = config
-        self.map = game_map if game_map is not None else resolve_map(config.map, config.robot_radius)
+        game_map = game_map if game_map is not None else resolve_map(config.map, config.robot_radius)
+        # every rule checked here, before a run folder is touched (the games are built per round)
+        self.map = check_rules(game_map, config.robot_radius, config.max_steps, config.capture_distance)
         self.sensor = Sensor(config.sensor, config.occlusion)
         self.schedule = EpsilonSchedule(
             config.epsilon_start, config.epsilon_end, int(round(config.epsilon_decay * config.episodes))
@@ -175,6 +180,9 @@ class Trainer:
 
 
 def _start_run(run_dir: Path, config: TrainConfig, game_map: Map, force: bool) -> None:
+    """Create the run folder with its config and metrics header. The new folder is written beside
+    ``run_dir`` first and renamed into place, so ``--force`` replaces an old run only once the new
+    one has started, and a failure (a full disk, a read-only file system) leaves the old one whole."""
     if run_dir.exists() and not run_dir.is_dir():
         raise runs.RunError(f"{run_dir}: exists and is not a folder")
     if run_dir.is_dir() and any(run_dir.iterdir()):
@@ -184,10 +192,29 @@ def _start_run(run_dir: Path, config: TrainConfig, game_map: Map, force: bool) -
             )
         if not runs.is_run(run_dir):
             raise runs.RunError(f"{run_dir}: --force replaces only run folders, and this is not one")
-        shutil.rmtree(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    runs.write_config(run_dir, config, game_map)
-    runs.write_metrics_header(run_dir)
+    parent = run_dir.absolute().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=parent, prefix=f".{run_dir.name}.new-"))
+    except OSError as exc:
+        raise storage_error(run_dir, exc, "cannot create the run folder") from None
+    try:
+        os.chmod(staging, 0o777 & ~current_umask())  # mkdtemp makes 0700 folders
+        runs.write_config(staging, config, game_map)
+        runs.write_metrics_header(staging)
+        if run_dir.is_dir():  # an old run (with --force) or an empty folder
+            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{run_dir.name}.old-"))
+            os.replace(run_dir, old)
+            os.replace(staging, run_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging, run_dir)
+    except OSError as exc:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise storage_error(run_dir, exc, "cannot create the run folder") from None
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
 
 
 def train(
@@ -209,11 +236,11 @@ def train(
     with trainer:  # stops the physics workers however training ends
         if resume:
             if (run_dir / runs.CHECKPOINT).exists():
-                checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape)
+                checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape, config)
                 if checkpoint.config_hash != trainer.hash:
                     raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
                 trainer.restore(checkpoint)
-            runs.truncate_metrics(run_dir, trainer.episodes_done)
+            runs.truncate_metrics(run_dir, trainer.episodes_done, config.max_steps)
             if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
                 log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
                 return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
@@ -251,8 +278,16 @@ def train(
                     rows = trainer.run_round(
                         min(config.checkpoint_every, config.episodes - trainer.episodes_done), show
                     )
-                    runs.append_metrics(run_dir, rows)
-                    runs.write_checkpoint(run_dir, trainer.checkpoint())
+                    saved = trainer.episodes_done - len(rows)
+                    try:
+                        runs.append_metrics(run_dir, rows)
+                        runs.write_checkpoint(run_dir, trainer.checkpoint())
+                    except OSError as exc:
+                        # the checkpoint is written atomically: the last good one is still there
+                        raise StorageError(
+                            f"{storage_error(run_dir, exc)}; the checkpoint at episode {saved} is kept: "
+                            f"make room, then continue with: pursuit-physics train --resume {run_dir}"
+                        ) from None
                     log.debug(
                         "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
                         trainer.episodes_done,
@@ -272,9 +307,15 @@ def train(
             raise
         if bar is not None:
             bar.close()
-        runs.write_qtables(
-            run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash
-        )
+        try:
+            runs.write_qtables(
+                run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash
+            )
+        except OSError as exc:
+            raise StorageError(
+                f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "
+                f"the tables with: pursuit-physics train --resume {run_dir}"
+            ) from None
         seconds = time.perf_counter() - start
         steps = trainer.env_steps - start_steps
         log.info(

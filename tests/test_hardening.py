@@ -1,0 +1,286 @@
+"""Bad input and bad luck: every mistake is one line and a non-zero exit, and no run is ever lost.
+
+Each test drives the CLI (``main``) as a user would and checks three things: the exit
+status, that stderr is exactly one line naming the file or flag, and that no file of a
+good run changed.
+"""
+
+import errno
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pursuit_physics.cli import build_parser, main
+from pursuit_physics.learning import runs
+from pursuit_physics.learning.qlearning import EpsilonSchedule
+
+TINY = ["--map", "small", "--episodes", "6", "--envs", "2", "--max-steps", "30", "--checkpoint-every", "3", "--quiet"]
+
+
+def _one_line_error(capsys, *needles: str) -> str:
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err, err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def good_run(tmp_path_factory) -> Path:
+    run = tmp_path_factory.mktemp("good") / "run"
+    assert main(["train", *TINY, "--out", str(run)]) == 0
+    return run
+
+
+@pytest.fixture
+def run_copy(good_run, tmp_path) -> Path:
+    copy = tmp_path / "run"
+    copy.mkdir()
+    for name, data in _snapshot(good_run).items():
+        (copy / name).write_bytes(data)
+    return copy
+
+
+def _subcommands(parser, prefix=()):
+    for action in parser._actions:
+        if hasattr(action, "choices") and isinstance(action.choices, dict):
+            for name, sub in action.choices.items():
+                yield (*prefix, name)
+                yield from _subcommands(sub, (*prefix, name))
+
+
+def test_every_subcommand_has_working_help(capsys):
+    commands = list(_subcommands(build_parser()))
+    assert {("train",), ("eval",), ("plot",), ("render",), ("map",), ("map", "check"), ("map", "show")} <= set(commands)
+    for command in [(), *commands]:
+        with pytest.raises(SystemExit) as info:
+            main([*command, "--help"])
+        assert info.value.code == 0
+        out = capsys.readouterr().out
+        assert "usage:" in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--capture-distance", "inf"], "--capture-distance: expected a finite number"),
+        (["--capture-distance", "nan"], "--capture-distance: expected a finite number"),
+        (["--capture-distance", "200"], "--capture-distance: no pursuer and evader spawn cells"),
+        (["--lr", "inf"], "--lr: expected a finite number"),
+        (["--episodes", "10000000000"], "--episodes: must be in [1, 1000000000]"),
+        (["--max-steps", "0"], "--max-steps: must be in"),
+        (["--map", "no_such_map"], "--map: no_such_map: no such map file"),
+        (["--robot-radius", "0.7"], "--robot-radius: must be in"),
+    ],
+)
+def test_failing_force_leaves_the_old_run_byte_for_byte(run_copy, capsys, flags, needle):
+    before = _snapshot(run_copy)
+    args = ["train", *TINY, "--out", str(run_copy), "--force"]
+    args[args.index("--map") + 1 : args.index("--map") + 2] = ["small"]
+    assert main([*args, *flags]) == 2
+    _one_line_error(capsys, needle)
+    assert _snapshot(run_copy) == before
+    assert not [p for p in run_copy.parent.iterdir() if p.name.startswith(".run.")]  # no staging left
+
+
+def test_force_replaces_a_run_once_the_new_one_starts(run_copy, capsys):
+    assert main(["train", *TINY, "--seed", "7", "--out", str(run_copy), "--force"]) == 0
+    assert json.loads((run_copy / "config.json").read_text())["config"]["seed"] == 7
+    assert not [p for p in run_copy.parent.iterdir() if p.name.startswith(".run.")]
+
+
+def test_output_paths_that_cannot_be_written(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    assert main(["train", *TINY, "--out", str(blocker / "run")]) == 2
+    _one_line_error(capsys, str(blocker), "is a file, not a folder")
+    assert main(["train", *TINY, "--out", str(blocker)]) == 2
+    _one_line_error(capsys, str(blocker), "not a folder")
+    folder = tmp_path / "pictures"
+    folder.mkdir()
+    assert main(["map", "show", "small", "--out", str(folder)]) == 2
+    _one_line_error(capsys, str(folder), "is a folder")
+    assert main(["map", "show", "small", "--size", "100000", "--out", str(tmp_path / "m.png")]) == 2
+    _one_line_error(capsys, "--size: must be in [64, 4096]")
+    assert not (tmp_path / "m.png").exists()
+
+
+def test_read_only_folder(tmp_path, capsys, monkeypatch):
+    # Root may write anywhere, so the file system's refusal is simulated where it would surface.
+    def refuse(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system", str(tmp_path))
+
+    monkeypatch.setattr("tempfile.mkdtemp", refuse)
+    assert main(["train", *TINY, "--out", str(tmp_path / "run")]) == 1
+    _one_line_error(capsys, "cannot create the run folder", "Read-only file system")
+    assert not (tmp_path / "run").exists()
+
+
+def test_full_disk_mid_training_keeps_the_checkpoint_and_resumes_identically(good_run, tmp_path, capsys, monkeypatch):
+    run = tmp_path / "run"
+    real_replace = runs.atomic_write.__globals__["os"].replace
+    calls = {"checkpoints": 0}
+
+    def full_disk(src, dst):
+        if str(dst).endswith("checkpoint.npz"):
+            calls["checkpoints"] += 1
+            if calls["checkpoints"] == 2:  # the second round's checkpoint: the disk is full
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(runs.atomic_write.__globals__["os"], "replace", full_disk)
+    assert main(["train", *TINY, "--out", str(run)]) == 1
+    line = _one_line_error(capsys, "No space left on device", "checkpoint at episode 3 is kept", "--resume")
+    assert str(run) in line
+    assert runs.read_checkpoint(run, (10, 10, 4, 2)).episodes_done == 3
+    assert not [p for p in run.iterdir() if p.name.endswith(".tmp")]
+    monkeypatch.undo()
+    assert main(["train", "--resume", str(run), "--quiet"]) == 0
+    for name in ("metrics.csv", "qtables.npz"):
+        assert (run / name).read_bytes() == (good_run / name).read_bytes()
+
+
+def _rewrite_npz(path: Path, **changes) -> None:
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays.update(changes)
+    for key in [k for k, v in changes.items() if v is None]:
+        del arrays[key]
+    np.savez(path, **arrays)
+
+
+def _rng_states(run: Path) -> dict:
+    with np.load(run / "checkpoint.npz") as data:
+        return json.loads(str(data["rng_states"]))
+
+
+@pytest.mark.parametrize(
+    "damage, needle",
+    [
+        (lambda r: _rewrite_npz(r / "checkpoint.npz", episodes_done=np.array(-5)), "episodes_done: -5 is not where"),
+        (lambda r: _rewrite_npz(r / "checkpoint.npz", episodes_done=np.array(4)), "episodes_done: 4 is not where"),
+        (lambda r: _rewrite_npz(r / "checkpoint.npz", episodes_done=np.array("3")), "episodes_done: expected"),
+        (
+            lambda r: _rewrite_npz(
+                r / "checkpoint.npz",
+                rng_states=np.array(json.dumps({k: v for k, v in _rng_states(r).items() if k != "evader"})),
+            ),
+            "rng_states.evader: missing generator state",
+        ),
+        (
+            lambda r: _rewrite_npz(
+                r / "checkpoint.npz", rng_states=np.array(json.dumps({**_rng_states(r), "env": {"state": 1}}))
+            ),
+            "rng_states.env: not a PCG64 generator state",
+        ),
+        (
+            lambda r: _rewrite_npz(r / "checkpoint.npz", table_pursuer=np.zeros((10, 10, 4, 2, 6), dtype=np.int64)),
+            "table_pursuer: expected floats",
+        ),
+        (lambda r: (r / "metrics.csv").write_bytes(b"\xff\xfe garbage\n"), "metrics.csv: not UTF-8"),
+        (
+            lambda r: (r / "metrics.csv").write_text((r / "metrics.csv").read_text().replace("\n1,", "\n7,", 1)),
+            "metrics.csv:3: episode: expected 1",
+        ),
+        (
+            lambda r: (r / "metrics.csv").write_text(
+                "\n".join(
+                    line.rsplit(",", 1)[0] + ",1.5" if i == 2 else line
+                    for i, line in enumerate((r / "metrics.csv").read_text().split("\n"))
+                )
+            ),
+            "metrics.csv:3: epsilon: expected a number in [0, 1]",
+        ),
+        (
+            lambda r: (r / "config.json").write_text(
+                (r / "config.json").read_text().replace('"lr": 0.01', '"lr": "fast"')
+            ),
+            "config.json: config.lr: expected a finite number",
+        ),
+        (
+            lambda r: (r / "config.json").write_text((r / "config.json").read_text().replace('"gamma": 0.9,', "")),
+            "config.json: config.gamma: missing setting",
+        ),
+        (lambda r: (r / "config.json").write_bytes(b"\xff{}"), "config.json: unreadable run config"),
+    ],
+)
+def test_resume_validates_every_file_field_by_field(run_copy, capsys, damage, needle):
+    (run_copy / "qtables.npz").unlink()  # as if killed before the end
+    damage(run_copy)
+    before = _snapshot(run_copy)
+    assert main(["train", "--resume", str(run_copy), "--quiet"]) == 2
+    _one_line_error(capsys, needle)
+    assert _snapshot(run_copy) == before
+
+
+@pytest.mark.parametrize(
+    "changes, needle",
+    [
+        ({"grid": np.array(["20", "20"])}, "qtables.npz: grid: expected two whole numbers"),
+        ({"grid": np.array([10, 10, 1])}, "qtables.npz: grid: expected two whole numbers"),
+        ({"sensor": np.array("sonar")}, "qtables.npz: sensor: expected one of binary, range"),
+        ({"sensor": np.array([1, 2])}, "qtables.npz: sensor: expected a string"),
+        ({"pursuer": np.full((10, 10, 4, 2, 6), np.nan)}, "qtables.npz: pursuer: holds non-finite values"),
+        ({"evader": np.zeros((10, 10, 4, 6))}, "qtables.npz: evader: expected floats of shape (10, 10, 4, 2, 6)"),
+    ],
+)
+def test_eval_validates_the_tables_field_by_field(run_copy, capsys, changes, needle):
+    _rewrite_npz(run_copy / "qtables.npz", **changes)
+    assert main(["eval", str(run_copy), "--episodes", "2"]) == 2
+    _one_line_error(capsys, needle)
+    assert not (run_copy / "eval.json").exists()
+
+
+def test_metrics_epsilon_is_the_one_each_episode_was_played_with(tmp_path, monkeypatch):
+    """Rows are in the order the episodes finish; each row's epsilon is the schedule's value at the
+    episode's start index, the one its actions were chosen with."""
+    from pursuit_physics.learning.qlearning import QLearner
+
+    used: list[np.ndarray] = []
+    real_act = QLearner.act
+
+    def recording_act(self, obs, epsilon):
+        used.append(np.array(epsilon, dtype=np.float64).ravel())
+        return real_act(self, obs, epsilon)
+
+    monkeypatch.setattr(QLearner, "act", recording_act)
+    run = tmp_path / "run"
+    episodes = 24
+    assert (
+        main(
+            [
+                "train",
+                "--map",
+                "small",
+                "--episodes",
+                str(episodes),
+                "--envs",
+                "8",
+                "--max-steps",
+                "40",
+                "--epsilon-decay",
+                "1.0",
+                "--checkpoint-every",
+                "12",
+                "--quiet",
+                "--out",
+                str(run),
+            ]
+        )
+        == 0
+    )
+    metrics = runs.read_metrics(run)
+    assert (metrics["episode"] == np.arange(episodes)).all()
+    schedule = EpsilonSchedule(1.0, 0.05, episodes)
+    # every episode's start index appears exactly once: the multiset of epsilons is the schedule's
+    np.testing.assert_allclose(np.sort(metrics["epsilon"]), np.sort(schedule(np.arange(episodes))), atol=1e-6)
+    played = np.unique(np.round(np.concatenate(used), 6))
+    assert set(np.round(metrics["epsilon"], 6)) <= set(played)

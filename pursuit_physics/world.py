@@ -303,6 +303,26 @@ class _Space:
         self._index_rows()
         self._read()
 
+    def snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The games' state as pymunk exposes it: robot and control bodies (angle, position,
+        velocity, angular velocity) and each pivot's anchor radius."""
+        return (
+            self.poses.copy(),
+            self._state[self._robot_rows].copy(),
+            self._state[self._control_rows].copy(),
+            self._anchor_radius.copy(),
+        )
+
+    def restore(self, snapshot: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> None:
+        """Rebuild the robots and put back a :meth:`snapshot` (joint and contact impulses start anew)."""
+        poses, robots, controls, radius = snapshot
+        self.set_poses(poses, np.arange(self.n_games))
+        self._state[self._robot_rows] = robots
+        self._state[self._control_rows] = controls
+        self._write()
+        self._set_anchor(radius)
+        self._read()
+
     def _set_anchor(self, radius: np.ndarray) -> None:
         """Put each pivot's control-side anchor at the robot's offset from its turning centre."""
         changed = np.flatnonzero(self._anchor_radius != radius)
@@ -392,6 +412,15 @@ class _Spaces:
 
     def velocities(self) -> np.ndarray:
         return np.concatenate([s.velocities() for s in self.spaces])
+
+    def snapshot(self) -> list[Any]:
+        return [s.snapshot() for s in self.spaces]
+
+    def restore(self, snapshots: list[Any]) -> np.ndarray:
+        for space, snapshot in zip(self.spaces, snapshots, strict=True):
+            space.restore(snapshot)
+        self._gather()
+        return self.poses
 
 
 class World:
@@ -534,6 +563,34 @@ class World:
             self.steps += np.repeat(moving, self._space_sizes)
         return self._publish(poses)
 
+    def snapshot(self) -> dict[str, Any]:
+        """The state of every game as pymunk exposes it, to :meth:`restore` into a world built with
+        the same settings (this is how the envs are pickled and copied).
+
+        A restored world continues with the same bodies, velocities and step counts; the joints'
+        and contacts' accumulated impulses, which pymunk keeps but does not expose, start anew,
+        so a game's poses then drift from the original's while its robots touch walls or each
+        other, until its next reset rebuilds them: measured over 40 games x 500 random steps,
+        the median gap was 0, the largest 4e-4 cells on the paper map and 0.06 on the maze,
+        and every discrete observation was the same."""
+        if self._local is not None:
+            spaces = self._local.snapshot()
+        else:
+            spaces = [s for part in self._host.call_all("snapshot", [()] * len(self._host.slots)) for s in part]
+        return {"spaces": spaces, "steps": self.steps.copy()}
+
+    def restore(self, snapshot: dict[str, Any]) -> None:
+        """Put back a :meth:`snapshot` of a world with the same map, game count and settings."""
+        spaces, steps = snapshot["spaces"], np.asarray(snapshot["steps"], dtype=np.int64)
+        if len(spaces) != len(self._space_sizes) or steps.shape != self.steps.shape:
+            raise ValueError("the snapshot is of a world with another number of games")
+        if self._local is not None:
+            self._publish(self._local.restore(spaces))
+        else:
+            args = [([spaces[i] for i in block],) for block in self._host.blocks]
+            self._publish(np.concatenate(self._host.call_all("restore", args)))
+        self.steps[:] = steps
+
     def line_of_sight(self, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
         """Whether the segment from robot ``agents[i]`` to the other robot of game ``games[i]`` is free of walls.
 
@@ -602,6 +659,10 @@ def _dispatch(spaces: _Spaces | None, command: str, args: Any) -> tuple[_Spaces 
         return spaces, spaces.line_of_sight(*args)
     if command == "velocities":
         return spaces, spaces.velocities()
+    if command == "snapshot":
+        return spaces, spaces.snapshot()
+    if command == "restore":
+        return spaces, spaces.restore(*args)
     raise WorkerError(f"unknown command {command!r}")
 
 

@@ -85,6 +85,12 @@ class PursuitEvasionEnv(ParallelEnv):
       ``capture_distance`` apart after a step.
     * Truncation: ``max_steps`` steps without capture.
 
+    ## Copies
+
+    ``pickle`` and ``copy.deepcopy`` work (SuperSuit's vector wrappers copy envs this way). A
+    copy rebuilds the world and replays the current episode from its start, so it continues
+    exactly, pose for pose, as the original does.
+
     ## Arguments
 
     * ``map``: bundled map name, path to a map file, or a :class:`~pursuit_physics.maps.Map` (default ``"paper"``).
@@ -125,6 +131,17 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self._settings = dict(
+            map=map,
+            robot_radius=robot_radius,
+            substeps=substeps,
+            max_steps=max_steps,
+            capture_distance=capture_distance,
+            sensor=sensor,
+            occlusion=occlusion,
+            render_mode=render_mode,
+            drive=drive,
+        )
         self.game = Game.from_settings(
             map, 1, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion, drive
         )
@@ -136,10 +153,46 @@ class PursuitEvasionEnv(ParallelEnv):
         self._act_space = spaces.Discrete(N_ACTIONS)
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
+        w, h = self.map.width, self.map.height
+        self.state_space = spaces.Box(
+            low=np.array([[0.0, 0.0, -np.pi]] * 2), high=np.array([[w, h, np.pi]] * 2), dtype=np.float64
+        )
+        """Space of :meth:`state`: both robots' ``(x, y, theta)``."""
         self.np_random = np.random.default_rng()
         self._returns = np.zeros(2)
         self._last: dict[str, Any] = {}
         self._renderer: Any = None
+        # What a copy needs to replay this episode exactly: the generator before its reset, its actions.
+        self._reset_rng_state: dict[str, Any] | None = None
+        self._actions: list[np.ndarray] = []
+
+    def __getstate__(self) -> dict[str, Any]:
+        """A pickle or deep copy holds the settings and the episode so far (its start and its
+        actions), not pymunk objects: the copy rebuilds the world and replays the episode, so it
+        continues exactly as the original does. The renderer's trails are not copied."""
+        return {
+            "settings": self._settings,
+            "reset_rng_state": self._reset_rng_state,
+            "actions": np.array(self._actions, dtype=np.int64).reshape(-1, 1, 2),
+            "rng_state": self.np_random.bit_generator.state,
+            "agents": list(self.agents),
+            "returns": self._returns.copy(),
+            "last": dict(self._last),
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["settings"])
+        if state["reset_rng_state"] is not None:
+            self.np_random.bit_generator.state = state["reset_rng_state"]
+            self._reset_rng_state = state["reset_rng_state"]
+            self.game.reset(self.np_random)
+            for chosen in state["actions"]:
+                self.game.step(chosen)
+            self._actions = list(state["actions"])
+        self.np_random.bit_generator.state = state["rng_state"]
+        self.agents = state["agents"]
+        self._returns = state["returns"]
+        self._last = state["last"]
 
     def observation_space(self, agent: str) -> spaces.MultiDiscrete:
         return self.observation_spaces[agent]
@@ -152,6 +205,8 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
+        self._reset_rng_state = self.np_random.bit_generator.state
+        self._actions = []
         self.game.reset(self.np_random)
         obs, sensed, distance = self.game.observe()
         self.agents = list(self.possible_agents)
@@ -173,6 +228,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if unknown:
             raise ValueError(f"unknown agent(s) {sorted(unknown)}; agents are {self.possible_agents}")
         result = self.game.step(chosen)
+        self._actions.append(chosen)
         captured = bool(result.captured[0])
         truncated = bool(result.truncated[0])
         self._returns += result.rewards[0]
@@ -204,7 +260,7 @@ class PursuitEvasionEnv(ParallelEnv):
         }
 
     def state(self) -> np.ndarray:
-        """The continuous poses ``(2, 3)`` of both robots."""
+        """The continuous poses ``(2, 3)`` of both robots (see ``state_space``)."""
         return self.game.poses[0].copy()
 
     def render(self) -> np.ndarray | None:

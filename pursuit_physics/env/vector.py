@@ -72,12 +72,16 @@ class PursuitEvasionVectorEnv(VectorEnv):
       ``sensor``, ``occlusion``: as the two-player env.
     * ``workers``: processes that step the physics (the results do not depend on it);
       ``close()`` stops them.
+    * ``render_mode``: ``None`` or ``"rgb_array"`` (``render()`` returns one frame per game).
+
+    ``pickle`` and ``copy.deepcopy`` work (SuperSuit and Stable-Baselines3 copy envs this way);
+    see :meth:`__getstate__` for how close a copy's physics stays to the original's.
 
     ``infos`` hold ``pose`` ``(K, 3)`` (the learner's continuous pose), ``captured``
     and ``step`` ``(K,)``.
     """
 
-    metadata = {"render_modes": [], "render_fps": RENDER_FPS, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
@@ -92,11 +96,30 @@ class PursuitEvasionVectorEnv(VectorEnv):
         sensor: str = "binary",
         occlusion: bool = False,
         workers: int = 1,
+        render_mode: str | None = None,
     ) -> None:
         if role not in AGENTS:
             raise ValueError(f"role must be one of {AGENTS}, got {role!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self._settings = dict(
+            num_envs=num_envs,
+            role=role,
+            opponent=opponent,
+            map=map,
+            robot_radius=robot_radius,
+            substeps=substeps,
+            max_steps=max_steps,
+            capture_distance=capture_distance,
+            sensor=sensor,
+            occlusion=occlusion,
+            workers=workers,
+            render_mode=render_mode,
+        )
+        self.render_mode = render_mode
+        self._renderer: Any = None
         self.num_envs = int(num_envs)
         self.role = role
         self.me = AGENTS.index(role)
@@ -157,6 +180,50 @@ class PursuitEvasionVectorEnv(VectorEnv):
             "captured": self._captured.copy(),
             "step": self.game.steps.copy(),
         }
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One RGB frame per game (as Gymnasium's ``CartPoleVectorEnv``) when ``render_mode="rgb_array"``."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from ..render import Renderer  # the renderer is optional at import time
+
+            self._renderer = Renderer(self.game.map, sensor=self.game.sensor, robot_radius=self.game.world.robot_radius)
+        poses = self.game.poses
+        sensed, _ = self.game.sensor.sensed(poses, self.game.world.line_of_sight)
+        frames = []
+        for g in range(self.num_envs):
+            self._renderer.reset()  # no trails: one frame per game, from one shared renderer
+            frames.append(
+                self._renderer.draw(
+                    poses[g], sensed=sensed[g], captured=bool(self._captured[g]), step=int(self.game.steps[g])
+                )
+            )
+        return tuple(frames)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """A pickle or deep copy holds the settings and a :meth:`World.snapshot` of the games (poses,
+        velocities, control bodies, step counts), not pymunk objects. Joint and contact impulses
+        that pymunk does not expose start anew in the copy, so a game's poses can drift from the
+        original's by up to a few hundredths of a cell in contacts until its next reset; the
+        discrete observations stayed the same in our measurements (see
+        :meth:`~pursuit_physics.world.World.snapshot`)."""
+        return {
+            "settings": self._settings,
+            "world": self.game.world.snapshot(),
+            "rng_state": self.np_random.bit_generator.state,
+            "obs": self._obs.copy(),
+            "needs_reset": self._needs_reset.copy(),
+            "captured": self._captured.copy(),
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["settings"])
+        self.game.world.restore(state["world"])
+        self.np_random.bit_generator.state = state["rng_state"]
+        self._obs = state["obs"]
+        self._needs_reset = state["needs_reset"]
+        self._captured = state["captured"]
 
     def close(self, **kwargs: Any) -> None:
         self.game.close()

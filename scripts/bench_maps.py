@@ -8,7 +8,8 @@ the process's size after the imports) is the load's own:
 Maps: a random ASCII map (30% wall cells: the worst case for wall segments), and
 a YAML map of the same size with one polyline of 4 x side points wandering
 across it (diagonal walls). With ``--large N`` it also builds an N x N floor plan (rooms and
-doors) and measures the world, one environment step and a short training run on it.
+doors) and measures the world, one batched step and a short training run on it and, for
+comparison, on the paper's 20 x 20 map, in the same process.
 """
 
 from __future__ import annotations
@@ -65,38 +66,36 @@ def measure_load(path: Path) -> dict:
     return json.loads(out.stdout)
 
 
-def measure_large(n: int, folder: Path) -> dict:
+def measure_downstream(map_name: str | Path, folder: Path) -> dict:
+    """World build, one batched step and a short training run on a map, K = 64 games."""
     import time
 
     from pursuit_physics.env.core import Game
     from pursuit_physics.learning import TrainConfig, train
     from pursuit_physics.maps import load_map
 
-    path = folder / f"plan{n}.txt"
-    path.write_text(floor_plan(n))
-    game_map = load_map(path)
+    game_map = load_map(map_name)
     start = time.perf_counter()
     game = Game.from_settings(game_map, n_games=64)
     build = time.perf_counter() - start
     rng = np.random.default_rng(0)
     game.reset(rng)
-    actions = np.ones((64, 2), dtype=np.int64)
     start = time.perf_counter()
     for _ in range(50):
-        game.step(actions)
+        game.step(rng.integers(6, size=(64, 2)))
     step_us = (time.perf_counter() - start) / 50 / 64 * 1e6
     # one round, so the world is built once (its build time is the figure above)
-    config = TrainConfig(map=str(path), episodes=256, envs=64, max_steps=300, checkpoint_every=256, lr=0.1)
-    result = train(config, folder / "run", progress=False)
-    table_mb = n * n * 4 * 2 * 6 * 8 / 1e6
+    config = TrainConfig(map=str(map_name), episodes=256, envs=64, max_steps=300, checkpoint_every=256, lr=0.1)
+    result = train(config, folder / f"run-{game_map.name}", progress=False)
+    w, h = game_map.width, game_map.height
     return {
-        "size": n,
+        "map": game_map.name,
+        "size": [w, h],
         "segments": len(game_map.walls),
         "world_build_s_k64": build,
         "step_us_per_game_k64": step_us,
         "train_env_steps_per_s": result.env_steps / result.seconds,
-        "table_mb_each": table_mb,
-        "table_shape": [n, n, 4, 2, 6],
+        "table_mb_each": w * h * 4 * 2 * 6 * 8 / 1e6,
     }
 
 
@@ -117,7 +116,11 @@ def main() -> None:
                 path = folder / f"m{n}.{'txt' if kind == 'ascii' else 'yaml'}"
                 path.write_text(text)
                 rows.append({"size": n, "kind": kind, **measure_load(path)})
-        large = measure_large(args.large, folder) if args.large else None
+        large = []
+        if args.large:
+            plan = folder / f"plan{args.large}.txt"
+            plan.write_text(floor_plan(args.large))
+            large = [measure_downstream("paper", folder), measure_downstream(plan, folder)]
     if args.json:
         print(json.dumps({"loads": rows, "large": large}, indent=2))
         return
@@ -129,11 +132,15 @@ def main() -> None:
             f"| {r['kind']} | {n} x {n} | {r['segments']:,} | {r['seconds'] * 1000:,.0f} ms | {r['peak_mb']:.0f} MB |"
         )
     if large:
-        n = large["size"]
-        print(f"\n{n} x {n} floor plan ({large['segments']} segments), K=64 games:")
-        print(f"  world build {large['world_build_s_k64']:.2f} s, step {large['step_us_per_game_k64']:.1f} us/game")
-        speed, size = large["train_env_steps_per_s"], large["table_mb_each"]
-        print(f"  training {speed:,.0f} env-steps/s (world build included), {size:.1f} MB per Q-table")
+        print("\n| map (K = 64 games) | wall segments | world build | step per game | training | one Q-table |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for r in large:
+            w, h = r["size"]
+            print(
+                f"| {r['map']} {w} x {h} | {r['segments']:,} | {r['world_build_s_k64']:.2f} s | "
+                f"{r['step_us_per_game_k64']:.1f} us | {r['train_env_steps_per_s']:,.0f} env-steps/s | "
+                f"{r['table_mb_each']:.2f} MB |"
+            )
 
 
 if __name__ == "__main__":

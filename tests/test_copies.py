@@ -7,6 +7,7 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
+import supersuit as ss
 from gymnasium.vector import AutoresetMode
 
 import pursuit_physics  # noqa: F401 - registers the Gymnasium ids
@@ -127,7 +128,6 @@ def test_state_space_holds_the_state():
 
 
 def test_supersuit_concatenated_vector_env_steps():
-    ss = pytest.importorskip("supersuit")
     env = ss.pettingzoo_env_to_vec_env_v1(PursuitEvasionEnv(map="small", max_steps=50))
     vec = ss.concat_vec_envs_v1(env, 3, num_cpus=0, base_class="gymnasium")
     obs, infos = vec.reset(seed=0)

@@ -226,5 +226,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._captured = state["captured"]
 
     def close(self, **kwargs: Any) -> None:
-        self.game.close()
+        game = getattr(self, "game", None)  # None when __init__ raised (close also runs from __del__)
+        if game is not None:
+            game.close()
         super().close(**kwargs)

@@ -21,9 +21,8 @@ def storage_error(path: Path, exc: OSError, what: str = "cannot write") -> Stora
     """A :class:`StorageError` for ``exc`` raised while writing ``path``."""
     if isinstance(exc, StorageError):
         return exc
-    where = exc.filename if exc.filename else path
     reason = exc.strerror or str(exc) or type(exc).__name__
-    return StorageError(f"{where}: {what}: {reason}")
+    return StorageError(f"{path}: {what}: {reason}")  # the file meant, not a temporary one
 
 
 def current_umask() -> int:

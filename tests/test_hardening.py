@@ -284,3 +284,20 @@ def test_metrics_epsilon_is_the_one_each_episode_was_played_with(tmp_path, monke
     np.testing.assert_allclose(np.sort(metrics["epsilon"]), np.sort(schedule(np.arange(episodes))), atol=1e-6)
     played = np.unique(np.round(np.concatenate(used), 6))
     assert set(np.round(metrics["epsilon"], 6)) <= set(played)
+
+
+def test_a_100_by_100_map_trains_end_to_end(tmp_path, capsys):
+    """World, discretizer and training on a 100 x 100 floor plan: tables of 100 x 100 x 4 x 2 x 6."""
+    grid = np.full((100, 100), ".")
+    grid[::10, :] = "#"
+    grid[:, ::10] = "#"
+    grid[::10, 5::10] = "."  # doors
+    grid[5::10, ::10] = "."
+    (tmp_path / "plan.txt").write_text("\n".join("".join(row) for row in grid) + "\n")
+    run = tmp_path / "run"
+    args = ["train", "--map", str(tmp_path / "plan.txt"), "--episodes", "8", "--envs", "4", "--max-steps", "20"]
+    assert main([*args, "--quiet", "--out", str(run)]) == 0
+    tables = runs.load_qtables(run)
+    assert tables["pursuer"].shape == tables["evader"].shape == (100, 100, 4, 2, 6)
+    assert np.abs(tables["pursuer"]).sum() > 0  # it learned something
+    assert len(runs.read_metrics(run)["episode"]) == 8

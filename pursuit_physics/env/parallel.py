@@ -129,19 +129,9 @@ class PursuitEvasionEnv(ParallelEnv):
         render_mode: str | None = None,
         drive: Drive | None = None,
     ) -> None:
+        self._settings = {k: v for k, v in locals().items() if k != "self"}  # what a copy is built from
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self._settings = dict(
-            map=map,
-            robot_radius=robot_radius,
-            substeps=substeps,
-            max_steps=max_steps,
-            capture_distance=capture_distance,
-            sensor=sensor,
-            occlusion=occlusion,
-            render_mode=render_mode,
-            drive=drive,
-        )
         self.game = Game.from_settings(
             map, 1, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion, drive
         )

@@ -98,26 +98,13 @@ class PursuitEvasionVectorEnv(VectorEnv):
         workers: int = 1,
         render_mode: str | None = None,
     ) -> None:
+        self._settings = {k: v for k, v in locals().items() if k != "self"}  # what a copy is built from
         if role not in AGENTS:
             raise ValueError(f"role must be one of {AGENTS}, got {role!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self._settings = dict(
-            num_envs=num_envs,
-            role=role,
-            opponent=opponent,
-            map=map,
-            robot_radius=robot_radius,
-            substeps=substeps,
-            max_steps=max_steps,
-            capture_distance=capture_distance,
-            sensor=sensor,
-            occlusion=occlusion,
-            workers=workers,
-            render_mode=render_mode,
-        )
         self.render_mode = render_mode
         self._renderer: Any = None
         self.num_envs = int(num_envs)

@@ -107,8 +107,9 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
         if isinstance(default, bool):
             parser.add_argument(flag, dest=f.name, action="store_true", default=argparse.SUPPRESS, help=help_text)
         else:
+            parse = f.metadata.get("parse", type(default))
             parser.add_argument(
-                flag, dest=f.name, type=type(default), default=argparse.SUPPRESS, metavar=f.name.upper(), help=help_text
+                flag, dest=f.name, type=parse, default=argparse.SUPPRESS, metavar=f.name.upper(), help=help_text
             )
 
 

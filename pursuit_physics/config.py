@@ -10,7 +10,7 @@ import textwrap
 from functools import cache
 from typing import Any
 
-__all__ = ["ConfigError", "check_float", "check_int", "field_docs", "from_dict"]
+__all__ = ["ConfigError", "check_float", "check_int", "check_workers", "field_docs", "from_dict", "parse_workers"]
 
 
 class ConfigError(ValueError):
@@ -74,3 +74,19 @@ def check_float(cfg: object, name: str, low: float, high: float, low_open: bool 
         raise ConfigError(name, f"expected a finite number, got {value!r}")
     if not (low < value if low_open else low <= value) or value > high:
         raise ConfigError(name, f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {value:g}")
+
+
+def parse_workers(text: str) -> int | str:
+    """A ``--workers`` value: ``auto`` or a positive whole number."""
+    if text == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"expected 'auto' or a whole number, got {text!r}") from None
+
+
+def check_workers(cfg: object, name: str = "workers") -> None:
+    """Raise :class:`ConfigError` unless the field is ``"auto"`` or a whole number in [1, 256]."""
+    if getattr(cfg, name) != "auto":
+        check_int(cfg, name, 1, 256)

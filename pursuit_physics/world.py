@@ -33,6 +33,11 @@ its velocity alone. Instead the control body is placed at the arc's
 instantaneous centre of rotation and spun; the pivot's anchor on it is the
 robot's offset from that centre, which then traces the arc exactly.
 
+Why 5 solver iterations (``SOLVER_ITERATIONS``): measured by
+``scripts/bench_physics.py``, they keep every tested invariant (forward, turns,
+arcs, wall and robot clearance) with the margins of 20 iterations at 0.6 times
+the cost. They do not fully converge, so results depend on the solver's order.
+
 Why a world of many games holds several spaces (``games_per_space``, default
 32): a game's floating-point result depends on everything in its space (the
 order in which the solver meets contacts follows the space's spatial index),
@@ -69,12 +74,13 @@ from .constants import (
     N_ACTIONS,
     QUARTER_TURN,
     ROBOT_RADIUS,
+    SOLVER_ITERATIONS,
     SUBSTEPS,
     WALL_RADIUS,
 )
 from .maps import Map
 
-__all__ = ["Drive", "PhysicsWorkers", "World", "tile_offsets", "wrap_angle"]
+__all__ = ["Drive", "PhysicsWorkers", "World", "auto_workers", "resolve_workers", "tile_offsets", "wrap_angle"]
 
 WALL_CATEGORY = 0b01
 ROBOT_CATEGORY = 0b10
@@ -135,6 +141,54 @@ class Drive:
         return np.stack([(left + right) / 2, (right - left) / self.wheel_base], axis=1)
 
 
+AUTO_WORKERS_MIN_GAMES = 128
+"""Below this many games ``workers="auto"`` steps the physics in this process: with fewer spaces
+than that the per-step messages to a worker cost more than its share saves (measured with
+scripts/bench.py)."""
+
+
+def usable_cores() -> int:
+    """Cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def auto_workers(n_games: int, games_per_space: int = GAMES_PER_SPACE) -> int:
+    """The physics process count ``workers="auto"`` means for ``n_games`` games: one per usable
+    core that other work leaves idle, at
+    most one per space, and 1 below ``AUTO_WORKERS_MIN_GAMES`` games. A worker pinned to a core
+    that another program also wants waits for it every step, so a busy machine gets fewer
+    (the cores are sampled for a tenth of a second when the world is built)."""
+    if n_games < AUTO_WORKERS_MIN_GAMES:
+        return 1
+    cores = usable_cores()
+    idle = int(min(float(cores), idle_cores()) + 0.5)
+    return max(1, min(cores, math.ceil(n_games / games_per_space), idle))
+
+
+def idle_cores(seconds: float = 0.1) -> float:
+    """How many cores were idle over the last ``seconds`` (from ``/proc/stat``; elsewhere from the
+    one-minute load average, which lags)."""
+
+    def sample() -> tuple[int, int]:
+        with open("/proc/stat", encoding="ascii") as f:
+            fields = [int(v) for v in f.readline().split()[1:]]
+        return fields[3] + fields[4], sum(fields[:8])  # idle + iowait, all but guest time
+
+    try:
+        idle0, total0 = sample()
+        time.sleep(seconds)
+        idle1, total1 = sample()
+    except (OSError, ValueError, IndexError):
+        busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+        return max(0.0, (os.cpu_count() or 1) - busy)
+    return (os.cpu_count() or 1) * (idle1 - idle0) / max(1, total1 - total0)
+
+
+def resolve_workers(setting: int | str, n_games: int) -> int:
+    """A workers setting (a positive count or ``"auto"``) as a process count."""
+    return auto_workers(n_games) if setting == "auto" else int(setting)
+
+
 def tile_offsets(game_map: Map, n_games: int) -> np.ndarray:
     """``(n_games, 2)`` world-space origins of games tiled on a square grid, far enough apart never to touch."""
     cols = math.ceil(math.sqrt(n_games))
@@ -162,7 +216,15 @@ def _action_table(drive: Drive) -> np.ndarray:
 class _Space:
     """Some games tiled in one pymunk space: the physics itself (see :class:`World` for the public face)."""
 
-    def __init__(self, game_map: Map, offsets: np.ndarray, robot_radius: float, substeps: int, drive: Drive) -> None:
+    def __init__(
+        self,
+        game_map: Map,
+        offsets: np.ndarray,
+        robot_radius: float,
+        substeps: int,
+        drive: Drive,
+        iterations: int = SOLVER_ITERATIONS,
+    ) -> None:
         self.n_games = len(offsets)
         self.offsets = offsets
         self.robot_radius = robot_radius
@@ -172,9 +234,7 @@ class _Space:
         self._action_table = _action_table(drive)
 
         self.space = pymunk.Space()
-        # Enough solver iterations to converge: then a game's result does not depend on the order in
-        # which the solver meets its contacts, which differs between a lone game and one among others.
-        self.space.iterations = 20
+        self.space.iterations = iterations
         self.space.collision_slop = 0.005  # the default (0.1) is a third of a robot at our scale
         self._space_ptr = self.space._space
         self._native_step = _lib.cpSpaceStep
@@ -373,7 +433,7 @@ class _Spaces:
     The in-process world holds one of these for all its games; each worker process one for its share.
     """
 
-    def __init__(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> None:
+    def __init__(self, specs: list[tuple[Map, np.ndarray, float, int, Drive, int]]) -> None:
         self.spaces = [_Space(*spec) for spec in specs]
         self.bounds = [0]
         """Where each space's games start, and the end of the last."""
@@ -438,14 +498,17 @@ class World:
         drive: the robots' drive parameters.
         offsets: ``(K, 2)`` world-space origin of each game in its space (default: each
             space's games tiled on a square grid, far enough apart that games never touch).
-            Floating-point rounding depends on where a game lies, so a lone game reproduces
-            game g of a batch bit for bit only at the same origin.
-        games_per_space: games tiled in one pymunk space. A game's result depends on the
-            other games of its space (to about 1e-12), never on the other spaces.
+            Floating-point rounding depends on where a game lies, so a lone game comes
+            closest to game g of a batch at the same origin.
+        games_per_space: games tiled in one pymunk space. A game's floating-point result
+            depends on the other games of its space (the solver's order), never on the
+            other spaces.
+        iterations: pymunk solver iterations per substep (see ``SOLVER_ITERATIONS``).
         workers: ``1`` steps every space in this process; ``n > 1`` shares the spaces out
             between this process and ``n - 1`` worker processes it starts (stopped by
-            :meth:`close`); a :class:`PhysicsWorkers` shares already started ones. The
-            results are the same either way.
+            :meth:`close`); ``"auto"`` picks ``n`` with :func:`auto_workers`; a
+            :class:`PhysicsWorkers` shares already started ones. The results are the same
+            either way.
     """
 
     def __init__(
@@ -457,7 +520,8 @@ class World:
         drive: Drive | None = None,
         offsets: np.ndarray | None = None,
         games_per_space: int = GAMES_PER_SPACE,
-        workers: int | PhysicsWorkers = 1,
+        workers: int | str | PhysicsWorkers = 1,
+        iterations: int = SOLVER_ITERATIONS,
     ) -> None:
         if n_games < 1:
             raise ValueError(f"n_games must be at least 1, got {n_games}")
@@ -478,11 +542,17 @@ class World:
             offsets = np.concatenate([tile_offsets(game_map, b - a) for a, b in ranges])
         self.offsets = np.asarray(offsets, dtype=np.float64).reshape(n_games, 2)
         """``(K, 2)`` world-space origin of each game in its space."""
-        specs = [(game_map, self.offsets[a:b], self.robot_radius, self.substeps, self.drive) for a, b in ranges]
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or not 1 <= iterations <= 1000:
+            raise ValueError(f"iterations must be an integer in [1, 1000], got {iterations!r}")
+        specs = [
+            (game_map, self.offsets[a:b], self.robot_radius, self.substeps, self.drive, iterations) for a, b in ranges
+        ]
         self._space_starts = np.array([a for a, _ in ranges])
         self._space_sizes = np.array([b - a for a, b in ranges])
         self.steps = np.zeros(n_games, dtype=np.int64)
         """``(K,)`` actions applied since each game's last reset."""
+        if workers == "auto":
+            workers = auto_workers(n_games, games_per_space)
         if isinstance(workers, PhysicsWorkers):
             self._workers: PhysicsWorkers | None = workers
             self._own_workers = False
@@ -820,7 +890,7 @@ class PhysicsWorkers:
             code = None
         return WorkerError(f"physics worker {w} (pid {process.pid}) exited unexpectedly (exit code {code})")
 
-    def _host(self, specs: list[tuple[Map, np.ndarray, float, int, Drive]]) -> tuple[_Hosted, np.ndarray]:
+    def _host(self, specs: list[tuple[Map, np.ndarray, float, int, Drive, int]]) -> tuple[_Hosted, np.ndarray]:
         """Spread the spaces ``specs`` over the processes in contiguous blocks and build them there;
         return where they are and the games' (placeholder) poses."""
         self._generation += 1

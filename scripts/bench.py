@@ -7,13 +7,17 @@ so the ratios hold on a shared, noisy machine:
 (a') the same world driven the way a pymunk program does it, body by body: set each
      control body's pose and velocity, ``Space.step`` per substep, read each robot's pose;
 (b) one env through the PettingZoo API (random actions);
-(c) the batched trainer at K in {1, 64, 256, 1024} games, in this process and with
-    2 physics worker processes;
-(d) a plain Python grid implementation of the paper's game, with no physics (the reference);
+(c) the batched trainer at K in {1, 64, 256, 1024} games with ``workers`` 1, auto and 2,
+    on an otherwise idle machine and again with a competing CPU load (one busy process);
+(d) a plain Python grid implementation of the paper's game, with no physics;
+(e) the shared fixed references, run in this command: ``shared/bench/grid_reference.py``
+    (the grid Q-learner a user would write) and ``shared/bench/pymunk_floor.py`` (a
+    body-by-body pymunk loop of the paper's world);
 
-plus the peak memory (RSS) of a training process at K = 256.
+plus the trainer's time over the native physics alone, and the peak memory (RSS) of a
+training process at K = 256.
 
-    python scripts/bench.py [--map paper] [--seconds 4] [--json]
+    python scripts/bench.py [--map paper] [--seconds 4] [--shared ../shared/bench] [--json]
 """
 
 from __future__ import annotations
@@ -22,10 +26,10 @@ import argparse
 import json
 import math
 import random
-import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from pymunk._chipmunk_cffi import lib as _lib
@@ -97,7 +101,7 @@ def pettingzoo_env(map_name: str, seconds: float) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def trainer(map_name: str, k: int, seconds: float, workers: int = 1) -> float:
+def trainer(map_name: str, k: int, seconds: float, workers: int | str = 1) -> float:
     """Env-steps per second of the batched trainer (both agents learning) with K games.
 
     Each round plays 4 K episodes (at least 64), so the round's tail, where finished games
@@ -189,56 +193,118 @@ def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1)
     return (main_kb + (workers - 1) * worker_kb) / 1024.0
 
 
+def shared_reference(folder: Path, script: str, seconds: float) -> dict | None:
+    """One JSON line from a shared reference script, or None where it is not there."""
+    path = folder / script
+    if not path.is_file():
+        return None
+    out = subprocess.run([sys.executable, str(path), str(seconds)], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+class CompetingLoad:
+    """One process that keeps a core busy, as another user's job on a shared machine would."""
+
+    def __enter__(self) -> CompetingLoad:
+        self.process = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        time.sleep(0.5)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.process.kill()
+        self.process.wait()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="paper")
     parser.add_argument("--seconds", type=float, default=4.0, help="measuring time per figure")
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024])
-    parser.add_argument("--workers", type=int, default=2, help="worker processes of the (c) rows with workers")
+    parser.add_argument("--workers", default="1,auto,2", help="workers settings of the (c) rows, comma-separated")
+    parser.add_argument("--no-load", action="store_true", help="skip the rows with a competing CPU load")
+    parser.add_argument(
+        "--shared",
+        type=Path,
+        default=Path(__file__).resolve().parents[2] / "shared" / "bench",
+        help="folder of the shared reference scripts",
+    )
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args()
+    settings = [w if w == "auto" else int(w) for w in args.workers.split(",")]
 
     floor_1 = bare_pymunk(args.map, 1, args.seconds)
     floor_256 = bare_pymunk(args.map, 256, args.seconds)
     by_body = pymunk_body_by_body(args.map, args.seconds)
     pz = pettingzoo_env(args.map, args.seconds)
     grid = grid_reference(args.seconds)
-    batched = {k: trainer(args.map, k, args.seconds) for k in args.envs}
-    split = {k: trainer(args.map, k, args.seconds, args.workers) for k in args.envs if k >= 64}
+    shared_grid = shared_reference(args.shared, "grid_reference.py", args.seconds)
+    shared_floor = shared_reference(args.shared, "pymunk_floor.py", args.seconds)
+    loads = [False] if args.no_load else [False, True]
+    rows = []
+    for busy in loads:
+        for w in settings:
+            for k in args.envs:
+                if w != 1 and k < 64:
+                    continue
+                if busy:
+                    with CompetingLoad():
+                        speed = trainer(args.map, k, args.seconds, w)
+                else:
+                    speed = trainer(args.map, k, args.seconds, w)
+                rows.append({"envs": k, "workers": w, "competing_load": busy, "steps_per_s": round(speed)})
     rss = training_peak_rss_mb(args.map, 256, 512)
-    rss_split = training_peak_rss_mb(args.map, 256, 512, args.workers)
+    rss_split = training_peak_rss_mb(args.map, 256, 512, 2)
+    reference = shared_grid["env_steps_per_s"] if shared_grid else grid
+    one_process = {(r["envs"], r["competing_load"]): r["steps_per_s"] for r in rows if r["workers"] == 1}
+    for r in rows:
+        r["over_grid_reference"] = round(r["steps_per_s"] / reference, 2)
+        r["over_one_process"] = round(r["steps_per_s"] / one_process[(r["envs"], r["competing_load"])], 2)
+    k256 = next(r for r in rows if r["envs"] == 256 and r["workers"] == 1 and not r["competing_load"])
+    trainer_over_native = 1e6 / k256["steps_per_s"] / floor_256
     figures = {
         "bare_pymunk_us_per_action_k1": round(floor_1, 2),
         "bare_pymunk_us_per_game_action_k256": round(floor_256, 2),
         "pymunk_body_by_body_us_per_action_k1": round(by_body, 2),
+        "shared_pymunk_floor_us_per_action": shared_floor and round(shared_floor["us_per_action"], 2),
         "pettingzoo_us_per_step": round(pz, 2),
         "pettingzoo_over_bare_pymunk": round(pz / floor_1, 2),
         "pettingzoo_over_body_by_body": round(pz / by_body, 2),
-        "grid_reference_steps_per_s": round(grid),
-        "trainer_steps_per_s": {str(k): round(v) for k, v in batched.items()},
-        "trainer_over_grid": {str(k): round(v / grid, 2) for k, v in batched.items()},
-        f"trainer_{args.workers}_workers_steps_per_s": {str(k): round(v) for k, v in split.items()},
-        f"trainer_{args.workers}_workers_over_grid": {str(k): round(v / grid, 2) for k, v in split.items()},
+        "pettingzoo_over_shared_floor": shared_floor and round(pz / shared_floor["us_per_action"], 2),
+        "grid_steps_per_s": round(grid),
+        "shared_grid_reference_steps_per_s": shared_grid and round(shared_grid["env_steps_per_s"]),
+        "trainer": rows,
+        "trainer_k256_over_native_physics": round(trainer_over_native, 2),
         "training_peak_rss_mb_k256": round(rss, 1),
-        f"training_peak_rss_mb_k256_{args.workers}_workers": round(rss_split, 1),
-        "this_process_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+        "training_peak_rss_mb_k256_2_workers": round(rss_split, 1),
     }
     if args.json:
         print(json.dumps(figures, indent=2))
         return
-    print(f"map {args.map}, {args.seconds:g} s per figure, all in one process\n")
+    print(f"map {args.map}, {args.seconds:g} s per figure, all in one command\n")
     print("| what | figure | ratio |\n|---|---:|---:|")
     print(f"| (a) bare pymunk loop, K=1 | {floor_1:.1f} us/action | 1.00 |")
     print(f"| (a) bare pymunk loop, K=256 | {floor_256:.1f} us/game-action | {floor_256 / floor_1:.2f} |")
     print(f"| (a') pymunk body by body, K=1 | {by_body:.1f} us/action | {by_body / floor_1:.2f} |")
-    print(f"| (b) PettingZoo env step, K=1 | {pz:.1f} us/step | {pz / floor_1:.2f} x (a), {pz / by_body:.2f} x (a') |")
-    print(f"| (d) plain Python grid game, no physics | {grid:,.0f} steps/s | 1.00 |")
-    for k, v in batched.items():
-        print(f"| (c) batched trainer, K={k} | {v:,.0f} steps/s | {v / grid:.2f} x (d) |")
-    for k, v in split.items():
-        print(f"| (c) batched trainer, K={k}, {args.workers} workers | {v:,.0f} steps/s | {v / grid:.2f} x (d) |")
+    if shared_floor:
+        f = shared_floor["us_per_action"]
+        print(f"| (e) shared body-by-body pymunk floor | {f:.1f} us/action | {f / floor_1:.2f} |")
+    pz_ratio = f"{pz / floor_1:.2f} x (a), {pz / by_body:.2f} x (a')"
+    if shared_floor:
+        pz_ratio += f", {pz / shared_floor['us_per_action']:.2f} x (e) floor"
+    print(f"| (b) PettingZoo env step, K=1 | {pz:.1f} us/step | {pz_ratio} |")
+    print(f"| (d) plain Python grid game, no physics | {grid:,.0f} steps/s | |")
+    if shared_grid:
+        print(f"| (e) shared grid reference | {shared_grid['env_steps_per_s']:,.0f} steps/s | 1.00 |")
+    ref = "(e) grid" if shared_grid else "(d)"
+    for r in rows:
+        load = ", competing load" if r["competing_load"] else ""
+        print(
+            f"| (c) trainer, K={r['envs']}, workers {r['workers']}{load} | {r['steps_per_s']:,} steps/s | "
+            f"{r['over_grid_reference']:.2f} x {ref}, {r['over_one_process']:.2f} x workers 1 |"
+        )
+    print(f"| trainer time over native physics, K=256 | | {trainer_over_native:.2f} |")
     print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
-    print(f"| peak memory, training at K=256, {args.workers} workers (all processes) | {rss_split:.0f} MB | |")
+    print(f"| peak memory, training at K=256, 2 workers (all processes) | {rss_split:.0f} MB | |")
 
 
 if __name__ == "__main__":

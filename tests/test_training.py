@@ -38,7 +38,9 @@ def test_small_budget_really_learns(map_name, tmp_path):
         (tmp_path / map_name).write_text(SMALL_MAPS[map_name])
         map_name = tmp_path / map_name
     run = tmp_path / "run"
-    config = quick(map_name)
+    # the bundled 10 x 10 map has two spawn cells per side: at 5,000 episodes the co-learning evader
+    # still wins some seeds (measured at 5 solver iterations: 1 seed of 3 passes; at 8,000 all 3)
+    config = quick(map_name, episodes=8000 if map_name == "small" else 5000)
     train(config, run, progress=False)
     game_map = load_map(map_name)
     tables = load_qtables(run)

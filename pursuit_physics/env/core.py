@@ -138,7 +138,7 @@ class Game:
         sensor: Sensor | None = None,
         drive: Drive | None = None,
         offsets: np.ndarray | None = None,
-        workers: int | PhysicsWorkers = 1,
+        workers: int | str | PhysicsWorkers = 1,
     ) -> None:
         self.map = check_rules(game_map, robot_radius, max_steps, capture_distance)
         self.world = World(self.map, n_games, robot_radius, substeps, drive, offsets, workers=workers)
@@ -160,7 +160,7 @@ class Game:
         sensor: str = "binary",
         occlusion: bool = False,
         drive: Drive | None = None,
-        workers: int | PhysicsWorkers = 1,
+        workers: int | str | PhysicsWorkers = 1,
     ) -> Game:
         """A game from plain settings, as the envs and jobs take them: a map name, path or Map,
         and the sensor model by name. Bad values raise a clear ValueError."""

@@ -95,7 +95,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         capture_distance: float = CAPTURE_DISTANCE,
         sensor: str = "binary",
         occlusion: bool = False,
-        workers: int = 1,
+        workers: int | str = 1,
         render_mode: str | None = None,
     ) -> None:
         self._settings = {k: v for k, v in locals().items() if k != "self"}  # what a copy is built from

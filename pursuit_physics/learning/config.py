@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from ..config import ConfigError, check_float, check_int
+from ..config import ConfigError, check_float, check_int, check_workers, parse_workers
 from ..constants import (
     CAPTURE_DISTANCE,
     DEFAULT_MAP,
@@ -48,8 +48,9 @@ class TrainConfig:
     """walls block the sensor (the paper: they do not)"""
     envs: int = 1
     """games played at once in one physics world; 1 keeps the paper's sequential updates"""
-    workers: int = 1
-    """processes that step the physics, this one included (results do not depend on it; 2 on 2 cores: 1.25-1.6x)"""
+    workers: int | str = field(default="auto", metadata={"parse": parse_workers})
+    """processes that step the physics, this one included, or auto: one per idle core from 128 games on (results
+    do not depend on it)"""
     max_steps: int = MAX_STEPS
     """steps after which an episode is truncated (the paper: 999)"""
     capture_distance: float = CAPTURE_DISTANCE
@@ -72,7 +73,7 @@ class TrainConfig:
         check_int(self, "episodes", 1, MAX_EPISODES)
         check_int(self, "seed", 0, MAX_SEED)
         check_int(self, "envs", 1, 4096)
-        check_int(self, "workers", 1, 256)
+        check_workers(self)
         check_int(self, "max_steps", 1, MAX_EPISODE_STEPS)
         check_int(self, "substeps", 2, 1000)
         check_int(self, "checkpoint_every", 1, MAX_EPISODES)
@@ -102,8 +103,8 @@ class EvalConfig:
     """seed of the evaluation's generators"""
     envs: int = 32
     """games played at once"""
-    workers: int = 1
-    """processes that step the physics (results do not depend on it)"""
+    workers: int | str = field(default="auto", metadata={"parse": parse_workers})
+    """processes that step the physics, or auto (results do not depend on it)"""
     bootstrap: int = 2000
     """bootstrap resamples for the 95% interval of the median steps"""
 
@@ -112,5 +113,5 @@ class EvalConfig:
         check_int(self, "episodes", 1, 10_000_000)
         check_int(self, "seed", 0, MAX_SEED)
         check_int(self, "envs", 1, 4096)
-        check_int(self, "workers", 1, 256)
+        check_workers(self)
         check_int(self, "bootstrap", 100, 1_000_000)

@@ -16,7 +16,7 @@ import numpy as np
 from ..constants import AGENTS, EVADER, PURSUER
 from ..env.core import EpisodeSlots, Game, StepResult
 from ..maps import Map
-from ..world import PhysicsWorkers
+from ..world import PhysicsWorkers, resolve_workers
 from . import runs
 from .baselines import (
     EVADER_POLICIES,
@@ -136,7 +136,8 @@ def evaluate(
     policies = make_policies(game_map, tables)
     if pairings is None:
         pairings = [(p, e) for p in PURSUER_POLICIES for e in EVADER_POLICIES]
-    game = make_game(config, game_map, min(eval_config.envs, eval_config.episodes), eval_config.workers)
+    k = min(eval_config.envs, eval_config.episodes)
+    game = make_game(config, game_map, k, resolve_workers(eval_config.workers, k))
     try:
         return _play_pairings(game, policies, pairings, eval_config)
     finally:

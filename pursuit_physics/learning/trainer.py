@@ -33,7 +33,7 @@ from ..discrete import Sensor
 from ..env.core import EpisodeSlots, check_rules, resolve_map
 from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
-from ..world import PhysicsWorkers
+from ..world import PhysicsWorkers, resolve_workers
 from . import runs
 from .config import TrainConfig
 from .evaluate import make_game
@@ -92,6 +92,7 @@ class Trainer:
         self.episodes_done = 0
         self.env_steps = 0
         self.hash = config_hash(config)
+        self._n_workers = resolve_workers(config.workers, config.envs)
         self._workers: PhysicsWorkers | None = None  # started by the first round that needs them
 
     def close(self) -> None:
@@ -134,8 +135,8 @@ class Trainer:
         ``on_episodes(rows)`` is called with the rows of the episodes that finish at each step.
         """
         k = min(self.config.envs, n_episodes)
-        if self.config.workers > 1 and self._workers is None:
-            self._workers = PhysicsWorkers(self.config.workers)
+        if self._workers is None and self._n_workers > 1:
+            self._workers = PhysicsWorkers(self._n_workers)
         game = make_game(self.config, self.map, k, self._workers or 1)
         slots = EpisodeSlots(k, n_episodes, first=self.episodes_done)
         obs = game.reset(self.env_rng)

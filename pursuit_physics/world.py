@@ -853,11 +853,14 @@ class PhysicsWorkers:
         self.n = n
         """Processes that step physics, this one included."""
         # With a core for each process, waiting processes spin instead of sleeping (see _spin_until_ready).
-        self._spin = _SPIN_SECONDS if n <= len(cpus) else 0.0
+        # Pinned and spinning only with an idle core for each process: pinned to a core another
+        # program also wants, a worker waits for it at every step (measured: 0.3-0.7x one process).
+        own_cores = n <= len(cpus) and idle_cores() >= n - 0.5
+        self._spin = _SPIN_SECONDS if own_cores else 0.0
         for i in range(n - 1):
             ours, theirs = socket.socketpair()
             # from the last core down: the main process (not pinned) finds the first one free
-            cpu = cpus[-1 - i] if n <= len(cpus) else None
+            cpu = cpus[-1 - i] if own_cores else None
             code = f"from pursuit_physics.world import _serve_socket; _serve_socket({theirs.fileno()}, {cpu})"
             process = subprocess.Popen(
                 [sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env, start_new_session=True

@@ -10,3 +10,21 @@ def rng() -> np.random.Generator:
 
 
 BUNDLED = bundled_maps()
+
+
+def twin_games(game_map, start: np.ndarray):
+    """A batch of K games and K lone games, each at its twin's world origin, all placed at ``start``."""
+    from pursuit_physics.env.core import Game
+
+    k = len(start)
+    batched = Game(game_map, n_games=k)
+    singles = [Game(game_map, offsets=batched.world.offsets[g]) for g in range(k)]
+    batched.world.set_poses(start)
+    for g, s in enumerate(singles):
+        s.world.set_poses(start[g : g + 1])
+    return batched, singles
+
+
+def step_twins(batched, singles, actions: np.ndarray):
+    """Step the batch and each lone twin with the same actions; return the batch's result and theirs."""
+    return batched.step(actions), [s.step(actions[g : g + 1]) for g, s in enumerate(singles)]

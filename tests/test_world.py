@@ -10,7 +10,7 @@ from pursuit_physics.env.core import Game
 from pursuit_physics.maps import load_map, wall_distance
 from pursuit_physics.world import Drive, World, wrap_angle
 
-from .conftest import BUNDLED
+from .conftest import BUNDLED, step_twins, twin_games
 
 R = 0.3
 
@@ -152,16 +152,10 @@ def test_batched_games_see_what_lone_games_see_in_free_space(tmp_path):
     start[:, 0, :2] = [20.5, 30.5]  # far apart and far from the walls: 200 random steps stay in free space
     start[:, 1, :2] = [40.5, 30.5]
     start[:, :, 2] = rng.integers(4, size=(k, 2)) * (math.pi / 2)
-    batched = Game(game_map, n_games=k)
-    singles = [Game(game_map, offsets=batched.world.offsets[g]) for g in range(k)]
-    batched.world.set_poses(start)
-    for g, s in enumerate(singles):
-        s.world.set_poses(start[g : g + 1])
+    batched, singles = twin_games(game_map, start)
     for _ in range(200):
-        actions = rng.integers(6, size=(k, 2))
-        res = batched.step(actions)
-        for g, s in enumerate(singles):
-            one = s.step(actions[g : g + 1])
+        res, ones = step_twins(batched, singles, rng.integers(6, size=(k, 2)))
+        for g, (s, one) in enumerate(zip(singles, ones, strict=True)):
             assert np.array_equal(res.obs[g], one.obs[0])
             assert np.allclose(batched.poses[g], s.poses[0], atol=1e-3)
     xy = batched.poses[..., :2]
@@ -238,20 +232,13 @@ def test_batched_and_lone_games_stay_close_through_wall_and_robot_contacts():
     rng = np.random.default_rng(21)
     start = game.spawn_poses(rng, k)
     start[0] = [[4.5, 7.5, 0.0], [5.5, 7.5, math.pi]]  # face to face: they collide at once
-    batched = Game(game_map, n_games=k)
-    singles = [Game(game_map, offsets=batched.world.offsets[g]) for g in range(k)]
-    batched.world.set_poses(start)
-    for g, s in enumerate(singles):
-        s.world.set_poses(start[g : g + 1])
+    batched, singles = twin_games(game_map, start)
     touched_robot = touched_wall = False
     same_obs = total = 0
     for _ in range(200):
-        actions = _wall_seeker(rng, k)
-        res = batched.step(actions)
-        for g, s in enumerate(singles):
-            one = s.step(actions[g : g + 1])
-            same_obs += int(np.array_equal(res.obs[g], one.obs[0]))
-            total += 1
+        res, ones = step_twins(batched, singles, _wall_seeker(rng, k))
+        same_obs += sum(int(np.array_equal(res.obs[g], one.obs[0])) for g, one in enumerate(ones))
+        total += k
         xy = batched.poses[..., :2]
         touched_robot |= bool((np.linalg.norm(xy[:, 0] - xy[:, 1], axis=1) < 2 * R + 0.02).any())
         touched_wall |= bool((wall_distance(xy, game_map.walls) < R + WALL_RADIUS + 0.01).any())

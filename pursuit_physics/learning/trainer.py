@@ -297,6 +297,10 @@ def train(
                     )
                     if stop.requested:
                         raise KeyboardInterrupt
+        except StorageError:
+            if bar is not None:
+                bar.close()  # the error line then stands on its own line
+            raise
         except KeyboardInterrupt:
             if bar is not None:
                 bar.close()

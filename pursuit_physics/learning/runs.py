@@ -206,21 +206,22 @@ def _metrics_rows(path: Path, lines: list[str], max_steps: int | None = None) ->
                 raise RunError(f"{where}: {name}: not a number: {value[:20]!r}") from None
         episode, p_ret, e_ret, steps, captured, epsilon = rows[i]
         if episode != i:
-            raise RunError(f"{where}: episode: expected {i} (rows are numbered 0, 1, 2, ...), got {value_of(episode)}")
+            got = _number_text(episode)
+            raise RunError(f"{where}: episode: expected {i} (rows are numbered 0, 1, 2, ...), got {got}")
         if not (np.isfinite(p_ret) and np.isfinite(e_ret)):
             raise RunError(f"{where}: returns must be finite")
         if not (steps >= 1 and steps.is_integer() and (max_steps is None or steps <= max_steps)):
             raise RunError(
-                f"{where}: steps: expected a whole number in [1, {max_steps or 'max_steps'}], got {value_of(steps)}"
+                f"{where}: steps: expected a whole number in [1, {max_steps or 'max_steps'}], got {_number_text(steps)}"
             )
         if captured not in (0.0, 1.0):
-            raise RunError(f"{where}: captured: expected 0 or 1, got {value_of(captured)}")
+            raise RunError(f"{where}: captured: expected 0 or 1, got {_number_text(captured)}")
         if not 0.0 <= epsilon <= 1.0:
-            raise RunError(f"{where}: epsilon: expected a number in [0, 1], got {value_of(epsilon)}")
+            raise RunError(f"{where}: epsilon: expected a number in [0, 1], got {_number_text(epsilon)}")
     return rows
 
 
-def value_of(x: float) -> str:
+def _number_text(x: float) -> str:
     """A number as a metrics check reports it."""
     return f"{x:g}"
 

@@ -343,7 +343,7 @@ def _border(width: float, height: float) -> np.ndarray:
 def _raster_edges(solid: np.ndarray) -> np.ndarray:
     """Edges between solid and free cells, merged into the fewest straight segments, ``(N, 2, 2)``:
     first the horizontal ones, line by line upwards, then the vertical ones, left to right."""
-    # Horizontal edges on the line y = j (rows of `across`), between cells (i, j-1) and (i, j).
+    # Horizontal edges on the line y = j (row j - 1 of the transposed comparison), between cells (i, j-1) and (i, j).
     line, start, stop = _runs(solid[:, :-1].T != solid[:, 1:].T)
     horizontal = np.stack([start, line + 1, stop, line + 1], axis=1)
     # Vertical edges on the line x = i, between cells (i-1, j) and (i, j).

@@ -11,11 +11,22 @@ from enum import IntEnum
 
 import numpy as np
 
-AGENTS: tuple[str, str] = ("pursuer", "evader")
-"""Agent names, in the order of every ``(..., 2, ...)`` axis of the batched arrays."""
+TEAMS: tuple[str, str] = ("pursuer", "evader")
+"""The two teams; agents are named after theirs, ``pursuer_0, ..., evader_0, ...`` (see :func:`agent_names`)."""
 
 PURSUER = 0
+"""Team index of the pursuers (and the first entry of every per-team pair below)."""
 EVADER = 1
+"""Team index of the evaders."""
+
+MAX_TEAM = 32
+"""Most robots a team may have."""
+
+
+def agent_names(pursuers: int = 1, evaders: int = 1) -> tuple[str, ...]:
+    """``("pursuer_0", ..., "pursuer_{N-1}", "evader_0", ..., "evader_{M-1}")``: the order of every
+    robot axis of the batched arrays."""
+    return tuple(f"pursuer_{i}" for i in range(pursuers)) + tuple(f"evader_{i}" for i in range(evaders))
 
 
 class Action(IntEnum):
@@ -73,7 +84,8 @@ REWARD_STEP = (-1.0, 1.0)
 REWARD_SENSED = (2.0, -2.0)
 """Added when the agent's own sensor sees the other robot (and no capture)."""
 REWARD_CAPTURE = (100.0, -100.0)
-"""The capture step's reward, replacing the two above."""
+"""The capture step's reward, replacing the two above: the captured evader's, and every pursuer's
+for each evader captured in that step (a team reward)."""
 
 # Episode (public code: capture at centre distance <= 1.5 cells, at most 999 steps).
 CAPTURE_DISTANCE = 1.5

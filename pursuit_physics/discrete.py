@@ -1,6 +1,6 @@
 """The discrete abstraction: continuous poses to the paper's cells, heading bins and sensor readings.
 
-All functions are vectorized over any leading axes (K games, 2 agents).
+All functions are vectorized over any leading axes (K games, R robots).
 """
 
 from __future__ import annotations
@@ -42,27 +42,29 @@ def heading_bins(theta: np.ndarray) -> np.ndarray:
 def in_view(
     poses: np.ndarray, sensor_range: float = SENSOR_RANGE, fov: float = SENSOR_FOV
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Whether each robot sees the other's centre, ignoring walls, and the distance between them.
+    """Whether each robot sees each other robot's centre, ignoring walls, and their distances.
 
     Args:
-        poses: ``(..., 2, 3)`` poses of the two robots of each game.
+        poses: ``(..., R, 3)`` poses of the R robots of each game.
 
     Returns:
-        ``(seen, distance)``: ``seen`` of shape ``(..., 2)`` (agent axis: the observer),
-        ``distance`` of shape ``(...)``.
+        ``(seen, distance)``, both ``(..., R, R)``: ``seen[..., i, j]`` robot ``i`` sees robot ``j``
+        (never itself), ``distance[..., i, j]`` between their centres.
     """
     poses = np.asarray(poses, dtype=np.float64)
-    rel = poses[..., ::-1, :2] - poses[..., :2]  # from each robot to the other
-    distance = np.hypot(rel[..., 0, 0], rel[..., 0, 1])
+    rel = poses[..., None, :, :2] - poses[..., :, None, :2]  # [..., i, j]: from robot i to robot j
+    distance = np.hypot(rel[..., 0], rel[..., 1])
     theta = poses[..., 2]
     # Inside the field of view: the angle to the other robot is within fov/2 of the heading.
-    along = rel[..., 0] * np.cos(theta) + rel[..., 1] * np.sin(theta)
+    along = rel[..., 0] * np.cos(theta)[..., None] + rel[..., 1] * np.sin(theta)[..., None]
     half = fov / 2
     if math.isclose(half, math.pi / 2):
         inside = along >= 0.0
     else:
-        inside = along >= np.cos(half) * distance[..., None]
-    seen = inside & (distance[..., None] <= sensor_range)
+        inside = along >= np.cos(half) * distance
+    seen = inside & (distance <= sensor_range)
+    n = poses.shape[-2]
+    seen[..., np.arange(n), np.arange(n)] = False
     return seen, distance
 
 
@@ -99,39 +101,53 @@ class Sensor:
 
     @property
     def not_sensed(self) -> int:
-        """The reading meaning "the other robot is not sensed"."""
+        """The reading meaning "no opponent is sensed"."""
         return NOT_SENSED if self.model == "binary" else RANGE_BINS
 
     def sensed(
         self,
         poses: np.ndarray,
-        line_of_sight: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+        line_of_sight: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
+        opponents: np.ndarray | None = None,
+        present: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(sensed, distance)`` for ``(K, 2, 3)`` poses: ``sensed`` is ``(K, 2)`` bool.
+        """``(sensed, nearest)`` for ``(K, R, 3)`` poses, both ``(K, R)``: whether each robot's sensor
+        sees an opponent, and the distance to the nearest one it sees (``inf`` when none).
 
-        ``line_of_sight(games, agents)`` answers the occlusion test for the candidates
-        in view (see :meth:`pursuit_physics.world.World.line_of_sight`); it is
-        required when ``occlusion`` is on.
+        Args:
+            poses: the robots' poses.
+            line_of_sight: ``line_of_sight(games, observers, targets)`` answers the occlusion test
+                for the pairs in view (see :meth:`pursuit_physics.world.World.line_of_sight`);
+                required when ``occlusion`` is on.
+            opponents: ``(R, R)`` bool, which robots each robot senses (default: every other one).
+            present: ``(K, R)`` bool, the robots still in their game (default: all); an absent
+                robot neither senses nor is sensed.
         """
         seen, distance = in_view(poses, self.sensor_range, self.fov)
+        if opponents is not None:
+            seen &= opponents
+        if present is not None:
+            seen &= present[:, :, None] & present[:, None, :]
         if self.occlusion:
             if line_of_sight is None:
                 raise ValueError("an occluding sensor needs a line_of_sight test")
-            games, agents = np.nonzero(seen)
+            games, observers, targets = np.nonzero(seen)
             if len(games):
-                seen[games, agents] = line_of_sight(games, agents)
-        return seen, distance
+                seen[games, observers, targets] = line_of_sight(games, observers, targets)
+        nearest = np.where(seen, distance, np.inf).min(axis=2)
+        return seen.any(axis=2), nearest
 
-    def readings(self, sensed: np.ndarray, distance: np.ndarray) -> np.ndarray:
-        """Sensor values ``z`` for the ``sensed`` flags ``(K, 2)`` and distances ``(K,)``."""
+    def readings(self, sensed: np.ndarray, nearest: np.ndarray) -> np.ndarray:
+        """Sensor values ``z`` for the ``sensed`` flags and nearest sensed distances (both ``(K, R)``)."""
         if self.model == "binary":
             return np.where(sensed, SENSED, NOT_SENSED).astype(np.int64)
+        distance = np.where(sensed, nearest, 0.0)  # nearest is inf where nothing is sensed
         bins = np.minimum((distance / self.sensor_range * RANGE_BINS).astype(np.int64), RANGE_BINS - 1)
-        return np.where(sensed, bins[..., None], RANGE_BINS).astype(np.int64)
+        return np.where(sensed, bins, RANGE_BINS).astype(np.int64)
 
 
 def observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Discrete observations ``(..., 2, 4)`` of ``(x, y, heading, z)`` from poses and sensor values."""
+    """Discrete observations ``(..., R, 4)`` of ``(x, y, heading, z)`` from poses and sensor values."""
     out = np.empty(np.shape(z) + (4,), dtype=np.int64)
     out[..., :2] = cells(poses[..., :2], width, height)
     out[..., 2] = heading_bins(poses[..., 2])

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .constants import AGENTS, ROBOT_RADIUS, WALL_RADIUS
+from .constants import ROBOT_RADIUS, TEAMS, WALL_RADIUS
 
 __all__ = [
     "MAX_CELLS",
@@ -144,7 +144,7 @@ class Map:
         h.update(np.array([self.width, self.height], dtype=np.int64).tobytes())
         h.update(np.ascontiguousarray(self.walls, dtype=np.float64).tobytes())
         h.update(np.ascontiguousarray(self.occupancy).tobytes())
-        for agent in AGENTS:
+        for agent in TEAMS:
             h.update(np.array(self.spawn[agent], dtype=np.int64).tobytes())
         return h.hexdigest()
 
@@ -163,7 +163,7 @@ class Map:
         where = str(self.source) if self.source else self.name
         occupancy = _occupancy(self.solid, self.walls, robot_radius + WALL_RADIUS)
         spawn = {a: [c for c in cells if not occupancy[c]] for a, cells in self.spawn.items()}
-        for agent in AGENTS:
+        for agent in TEAMS:
             if not spawn[agent]:
                 raise MapError(f"{where}: no {agent} spawn cell is free for a robot of radius {robot_radius:g}")
         return Map(
@@ -504,12 +504,12 @@ def _parse_yaml(path: Path, text: str, robot_radius: float) -> Map:
 
 
 def _yaml_spawn(path: Path, spawn: Any, width: int, height: int) -> dict[str, list[tuple[int, int]] | None]:
-    explicit: dict[str, list[tuple[int, int]] | None] = {a: None for a in AGENTS}
+    explicit: dict[str, list[tuple[int, int]] | None] = {a: None for a in TEAMS}
     if spawn is None:
         return explicit
     if not isinstance(spawn, dict):
         raise MapError(f"{path}: spawn: expected a mapping with 'pursuer' and 'evader', got {_kind(spawn)}")
-    _check_keys(path, "spawn.", spawn, AGENTS)
+    _check_keys(path, "spawn.", spawn, TEAMS)
     for agent, rects in spawn.items():
         mask = np.zeros((width, height), dtype=bool)  # overlapping rectangles cost their area once
         for i, rect in enumerate(_list(path, f"spawn.{agent}", rects)):
@@ -792,7 +792,7 @@ def _finish(
     has_explicit = any(cells is not None for cells in explicit.values())
     if has_explicit:
         chosen: dict[str, np.ndarray] = {}
-        for agent in AGENTS:
+        for agent in TEAMS:
             given = explicit[agent]
             cells = np.argwhere(free) if given is None else np.array(given, dtype=np.int64).reshape(-1, 2)
             cells = cells[free[cells[:, 0], cells[:, 1]]]
@@ -802,11 +802,11 @@ def _finish(
         region = {agent: labels[cells[:, 0], cells[:, 1]] for agent, cells in chosen.items()}
         shared = np.intersect1d(region["pursuer"], region["evader"])
         if not len(shared):
-            p, e = (tuple(chosen[a][0].tolist()) for a in AGENTS)
+            p, e = (tuple(chosen[a][0].tolist()) for a in TEAMS)
             raise MapError(
                 f"{path}: spawn: pursuer cells (e.g. {p}) and evader cells (e.g. {e}) cannot reach each other"
             )
-        for agent in AGENTS:
+        for agent in TEAMS:
             kept = chosen[agent][np.isin(region[agent], shared)]
             spawn[agent] = [(x, y) for x, y in kept.tolist()]
     else:
@@ -823,7 +823,7 @@ def _finish(
             )
         if len(cells) < 2:
             raise MapError(f"{path}: the largest free region has only {len(cells)} cell; two robots need 2")
-        spawn = {agent: list(cells) for agent in AGENTS}
+        spawn = {agent: list(cells) for agent in TEAMS}
     return Map(
         name=name,
         source=path,

@@ -54,9 +54,12 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(9, 4.8))
     for name, colour in (("pursuer", "tab:red"), ("evader", "tab:blue")):
-        values = metrics[f"{name}_return"]
+        # a team's return: its members' mean (one member: the agent's own)
+        members = [v for k, v in metrics.items() if k.startswith(f"{name}_") and k.endswith("_return")]
+        values = np.mean(members, axis=0)
+        label = name if len(members) == 1 else f"{name}s, mean of {len(members)}"
         ax.scatter(episode, values, color=colour, **point)
-        ax.plot(episode, median_filter(values, width), color=colour, lw=1.6, label=f"{name} ({width}-episode median)")
+        ax.plot(episode, median_filter(values, width), color=colour, lw=1.6, label=f"{label} ({width}-episode median)")
     ax.axhline(0, color="0.4", lw=0.8)
     ax.set(xlabel="episode", ylabel="episode return (summed reward)", title="Returns per episode (paper Fig. 4)")
     ax.legend(loc="best")
@@ -77,7 +80,9 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
     ax.plot(episode[window - 1 :], rate, color="tab:purple", lw=1.6, label=f"{window}-episode mean")
     ax2 = ax.twinx()
     ax2.plot(episode, metrics["epsilon"], color="0.5", lw=1, ls="--", label="epsilon")
-    ax.set(xlabel="episode", ylabel="capture rate", title="Capture rate over training", ylim=(0, 1.02))
+    ax.set(
+        xlabel="episode", ylabel="capture rate (every evader)", title="Capture rate over training", ylim=(0, 1.02)
+    )
     ax2.set(ylabel="exploration rate epsilon", ylim=(0, 1.02))
     lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
     ax.legend(lines, [ln.get_label() for ln in lines], loc="lower right")

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError, check_float, check_int
-from .constants import AGENTS, EVADER, PURSUER
-from .env.core import Game
+from .constants import EVADER, PURSUER
+from .env.core import Game, Rollout
 from .env.parallel import RENDER_FPS
 from .learning import runs
 from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy
-from .learning.config import MAX_SEED
-from .learning.evaluate import make_game, make_policies
+from .learning.config import MAX_SEED, check_teams, teams_of
+from .learning.evaluate import make_policies, run_tables
 from .render import FORMATS, MAX_IMAGE_SIDE, Renderer, VideoWriter, contact_sheet, write_png
 
 __all__ = ["RenderConfig", "record_run"]
@@ -47,9 +47,15 @@ class RenderConfig:
     """pixels along the longer side of the map"""
     sheet_every: int = 0
     """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
+    pursuers: int = 0
+    """pursuers in the recorded games (0: the run's); a learned pursuer beyond the trained team plays by the
+    table of its last trained member"""
+    evaders: int = 0
+    """evaders in the recorded games (0: the run's), as --pursuers"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""
+        check_teams(self)
         check_int(self, "episodes", 1, 10_000)
         check_int(self, "seed", 0, MAX_SEED)
         if self.format not in FORMATS:
@@ -74,20 +80,15 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     """
     config.validate()
     saved = runs.read_config(run_dir)
-    train_config = saved["config"]
-    game_map = runs.run_map(run_dir, saved)
+    game_config = runs.run_game(run_dir, saved)
     needs_tables = "learned" in (config.pursuer, config.evader)
-    tables = None
-    if needs_tables:
-        loaded = runs.load_qtables(run_dir)
-        if loaded["grid"] != (game_map.width, game_map.height):
-            raise runs.RunError(f"{run_dir / runs.QTABLES}: grid {loaded['grid']} does not match the map")
-        tables = {a: loaded[a] for a in AGENTS}
-    policies = make_policies(game_map, tables)
+    tables = run_tables(run_dir, game_config, saved["config"]) if needs_tables else None
+    game_config = teams_of(config, game_config)
+    policies = make_policies(game_config, tables)
     pursuer, evader = policies["pursuer"][config.pursuer], policies["evader"][config.evader]
-    game = make_game(train_config, game_map, 1)
+    game = Game(game_config, 1)
     renderer = Renderer(
-        game_map, sensor=game.sensor, size=config.size, robot_radius=train_config.robot_radius, bgr=True
+        game_config.map, sensor=game.sensor, size=config.size, robot_radius=game_config.robot_radius, bgr=True
     )
     env_rng, p_rng, e_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3))
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -153,23 +154,29 @@ def _episode_frames(
     Sets ``outcome["captured"]`` when the episode ends.
     """
     env_rng, p_rng, e_rng = rngs
-    obs = game.reset(env_rng)
+    rollout = Rollout(game, env_rng, 1)
     renderer.reset()
+    teams = game.teams
+    pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
     _, sensed, _ = game.observe()
-    returns = np.zeros(2)
-    yield renderer.draw(game.poses[0], sensed[0], False, 0, returns, episode=episode)
-    actions = np.zeros((1, 2), dtype=np.int64)
-    while True:
-        poses = game.poses
-        actions[:, PURSUER] = pursuer(obs[:, PURSUER], poses, p_rng)
-        actions[:, EVADER] = evader(obs[:, EVADER], poses, e_rng)
-        result = game.step(actions)
-        obs = result.obs
+    returns = np.zeros(len(teams))
+    no_one = np.zeros(len(teams), dtype=bool)
+    yield renderer.draw(game.poses[0], sensed[0], no_one, 0, returns, episode=episode, teams=teams)
+    actions = np.zeros((1, len(teams)), dtype=np.int64)
+    while not rollout.all_finished:
+        obs, poses, in_play = rollout.obs, game.poses, game.in_play
+        actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, p_rng)
+        actions[:, evaders] = evader(obs[:, evaders], poses, in_play, e_rng)
+        result = rollout.step(actions).result
         returns += result.rewards[0]
-        captured = bool(result.captured[0])
-        yield renderer.draw(game.poses[0], result.sensed[0], captured, int(game.steps[0]), returns, episode=episode)
-        if captured or result.truncated[0]:
-            outcome["captured"] = captured
+        captured = ~result.in_play[0]
+        if result.captured[0]:
+            captured[pursuers] = True
+        yield renderer.draw(
+            game.poses[0], result.sensed[0], captured, int(game.steps[0]), returns, episode=episode, teams=teams
+        )
+        if result.captured[0] or result.truncated[0]:
+            outcome["captured"] = bool(result.captured[0])
             return
 
 

@@ -19,7 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .constants import AGENTS, SENSOR_FOV, SENSOR_RANGE, WALL_RADIUS
+from .constants import SENSOR_FOV, SENSOR_RANGE, TEAMS, WALL_RADIUS
 from .discrete import Sensor
 from .files import atomic_write
 from .maps import Map
@@ -116,8 +116,9 @@ class Renderer:
         self.scale = size / max(game_map.width, game_map.height)
         self.width = int(round(game_map.width * self.scale))
         self.height = int(round(game_map.height * self.scale)) + self.margin_top
-        self._trails = [deque(maxlen=trail) for _ in AGENTS]
-        self._shades = {agent: self._trail_shades(self.colours[agent]) for agent in AGENTS}
+        self._trail_length = trail
+        self._trails: list[deque] = []
+        self._shades = {team: self._trail_shades(self.colours[team]) for team in TEAMS}
         self._background = self._draw_background()
 
     @property
@@ -158,7 +159,7 @@ class Renderer:
         img[: self.margin_top] = self.colours["background"]
         return img
 
-    def _blend_fields(self, img: np.ndarray, polygons: list[np.ndarray]) -> None:
+    def _blend_fields(self, img: np.ndarray, polygons: list[np.ndarray], teams: np.ndarray) -> None:
         """Tint the sensor fields semi-transparently, blending only their bounding box (the costly part)."""
         points = np.concatenate(polygons) // 16
         x0, y0 = np.maximum(points.min(axis=0) - 2, 0)
@@ -168,8 +169,8 @@ class Renderer:
         roi = img[y0:y1, x0:x1]
         overlay = roi.copy()
         offset = np.array([x0, y0]) * 16
-        for poly, agent in zip(polygons, AGENTS, strict=True):
-            cv2.fillPoly(overlay, [poly - offset], self.colours[agent], cv2.LINE_AA, 4)
+        for poly, team in zip(polygons, teams, strict=True):
+            cv2.fillPoly(overlay, [poly - offset], self.colours[TEAMS[team]], cv2.LINE_AA, 4)
         cv2.addWeighted(overlay, 0.18, roi, 0.82, 0, dst=roi)
 
     def _trail_shades(self, colour: tuple[int, int, int]) -> list[tuple[int, ...]]:
@@ -196,41 +197,77 @@ class Renderer:
 
     def reset(self) -> None:
         """Forget the trails (a new episode)."""
-        for trail in self._trails:
-            trail.clear()
+        self._trails = []
 
     def draw(
         self,
         poses: np.ndarray,
         sensed: Sequence[bool] | np.ndarray | None = None,
-        captured: bool = False,
+        captured: bool | Sequence[bool] | np.ndarray = False,
         step: int = 0,
         returns: Sequence[float] | np.ndarray | None = None,
         episode: int | None = None,
+        teams: Sequence[int] | np.ndarray | None = None,
     ) -> np.ndarray:
-        """One RGB frame of the ``(2, 3)`` poses; also appends them to the trails."""
+        """One RGB frame of the ``(R, 3)`` poses; also appends them to the trails.
+
+        ``teams`` gives each robot's team (default: a pursuer and an evader), drawn in the team's
+        colour with its index within the team; ``captured`` marks captured evaders (per robot,
+        or True for the end of a one-against-one capture). A captured evader is drawn hollow,
+        crossed out where it was caught, without its sensor field.
+        """
         poses = np.asarray(poses, dtype=np.float64)
-        sensed = np.zeros(2, dtype=bool) if sensed is None else np.asarray(sensed, dtype=bool)
+        n = len(poses)
+        teams = np.array([0, 1] if teams is None else teams, dtype=np.int64)
+        sensed = np.zeros(n, dtype=bool) if sensed is None else np.asarray(sensed, dtype=bool)
+        caught = np.asarray(captured, dtype=bool)
+        if caught.ndim == 0:  # the game's capture flag: its evaders are caught
+            caught = (teams == 1) & bool(caught)
+        over = bool(caught[teams == 1].all())
+        if len(self._trails) != n:
+            self._trails = [deque(maxlen=self._trail_length) for _ in range(n)]
         img = self._background.copy()
         walls = self.map.walls if self.sensor.occlusion else None
-        polygons = [
-            self._px(field_polygon(poses[i], walls, self.sensor.sensor_range, self.sensor.fov)) for i in range(2)
-        ]
-        self._blend_fields(img, polygons)
-        for i, agent in enumerate(AGENTS):
-            self._trails[i].append(poses[i, :2].copy())
-            self._draw_trail(img, np.array(self._trails[i]), self._shades[agent])
+        live = [i for i in range(n) if not caught[i]]
+        if live:
+            polygons = [
+                self._px(field_polygon(poses[i], walls, self.sensor.sensor_range, self.sensor.fov)) for i in live
+            ]
+            self._blend_fields(img, polygons, teams[live])
+        for i in range(n):
+            if not caught[i] or over:
+                self._trails[i].append(poses[i, :2].copy())
+            self._draw_trail(img, np.array(self._trails[i]), self._shades[TEAMS[teams[i]]])
         r_px = int(round(self.robot_radius * self.scale * 16))
-        for i, agent in enumerate(AGENTS):
+        thin = max(2, int(self.scale / 12))
+        labels = n > 2
+        index = [int((teams[:i] == teams[i]).sum()) for i in range(n)]
+        for i in range(n):
             centre = tuple(self._px(poses[i, :2]))
+            colour = self.colours[TEAMS[teams[i]]]
+            if caught[i] and not over:
+                cv2.circle(img, centre, r_px, colour, thin, cv2.LINE_AA, 4)
+                d = int(r_px * 0.7)
+                for a, b in (((-d, -d), (d, d)), ((-d, d), (d, -d))):
+                    cv2.line(
+                        img,
+                        (centre[0] + a[0], centre[1] + a[1]),
+                        (centre[0] + b[0], centre[1] + b[1]),
+                        self.colours["capture"],
+                        thin,
+                        cv2.LINE_AA,
+                        4,
+                    )
+                continue
             if sensed[i]:
-                cv2.circle(
-                    img, centre, int(r_px * 1.7), self.colours["capture"], max(2, int(self.scale / 12)), cv2.LINE_AA, 4
-                )
-            cv2.circle(img, centre, r_px, self.colours[agent], -1, cv2.LINE_AA, 4)
+                cv2.circle(img, centre, int(r_px * 1.7), self.colours["capture"], thin, cv2.LINE_AA, 4)
+            cv2.circle(img, centre, r_px, colour, -1, cv2.LINE_AA, 4)
             tip = poses[i, :2] + self.robot_radius * np.array([math.cos(poses[i, 2]), math.sin(poses[i, 2])])
             cv2.line(img, centre, tuple(self._px(tip)), (255, 255, 255), max(2, int(self.scale / 10)), cv2.LINE_AA, 4)
-        if captured:
+            if labels:
+                at = (centre[0] // 16 + r_px // 16 + 2, centre[1] // 16 - r_px // 16)
+                cv2.putText(img, str(index[i]), at, cv2.FONT_HERSHEY_SIMPLEX, self.scale / 60, colour, 1, cv2.LINE_AA)
+        if over:
             mid = tuple(self._px(poses[:, :2].mean(axis=0)))
             cv2.drawMarker(
                 img,
@@ -241,10 +278,19 @@ class Renderer:
                 3,
                 cv2.LINE_AA,
             )
-        returns = np.zeros(2) if returns is None else np.asarray(returns, dtype=np.float64)
+        returns = np.zeros(n) if returns is None else np.asarray(returns, dtype=np.float64)
         parts = [] if episode is None else [f"episode {episode}"]
-        parts += [f"step {step}", f"pursuer {returns[0]:+.0f}", f"evader {returns[1]:+.0f}"]
-        if captured:
+        parts.append(f"step {step}")
+        for team, name in enumerate(TEAMS):
+            members = returns[teams == team]
+            if len(members) == 1:
+                parts.append(f"{name} {members[0]:+.0f}")
+            elif len(members):
+                parts.append(f"{name}s {members.mean():+.0f} each")
+        n_evaders = int((teams == 1).sum())
+        if n_evaders > 1:
+            parts.append(f"caught {int(caught[teams == 1].sum())}/{n_evaders}")
+        if over:
             parts.append("CAPTURED")
         self.header(img, "  ".join(parts))
         return img
@@ -271,7 +317,7 @@ def map_image(game_map: Map, size: int = 640) -> np.ndarray:
     renderer = Renderer(game_map, size=size)
     img = renderer._background.copy()
     overlay = img.copy()
-    for agent in AGENTS:
+    for agent in TEAMS:
         for x, y in game_map.spawn[agent]:
             a, b = renderer._px(np.array([[x + 0.15, y + 0.15], [x + 0.85, y + 0.85]]))
             cv2.rectangle(overlay, tuple(a), tuple(b), COLOURS[agent], -1, cv2.LINE_8, 4)

@@ -32,20 +32,19 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pymunk._chipmunk_cffi import lib as _lib
 
 from pursuit_physics import PursuitEvasionEnv
 from pursuit_physics.learning import TrainConfig, Trainer
 from pursuit_physics.maps import load_map
-from pursuit_physics.world import World
+from pursuit_physics.world import World, _pymunk
 
 
 def bare_pymunk(map_name: str, k: int, seconds: float) -> float:
     """Microseconds per game-action of the native physics steps alone (robots driving forward)."""
     world = World(load_map(map_name), k)
     world.step(np.ones((k, 2), dtype=np.int64))  # set the control bodies moving
-    spaces = [s._space_ptr for s in world._local.spaces]
-    native, dt = _lib.cpSpaceStep, world.dt
+    spaces = [s._pointer for s in world._local.spaces]
+    native, dt = _pymunk.native_step, world.dt
     actions = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -60,7 +59,7 @@ def pymunk_body_by_body(map_name: str, seconds: float) -> float:
     """Microseconds per action of one game driven through pymunk's Python API, body by body."""
     world = World(load_map(map_name), 1)
     space = world._local.spaces[0]
-    robots, controls, pivots = space.robots[0], space.controls[0], space.pivots[0]
+    robots, controls, pivots = space.robots[:2], space.controls[:2], space.pivots[:2]
     table = space._action_table
     rng = np.random.default_rng(0)
     anchor = [0.0, 0.0]
@@ -96,7 +95,7 @@ def pettingzoo_env(map_name: str, seconds: float) -> float:
     while time.perf_counter() - start < seconds:
         if not env.agents:
             env.reset()
-        env.step({"pursuer": int(rng.integers(6)), "evader": int(rng.integers(6))})
+        env.step({"pursuer_0": int(rng.integers(6)), "evader_0": int(rng.integers(6))})
         steps += 1
     return (time.perf_counter() - start) / steps * 1e6
 

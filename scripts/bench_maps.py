@@ -76,7 +76,7 @@ def measure_downstream(map_name: str | Path, folder: Path) -> dict:
 
     game_map = load_map(map_name)
     start = time.perf_counter()
-    game = Game.from_settings(game_map, n_games=64)
+    game = Game(game_map, n_games=64)
     build = time.perf_counter() - start
     rng = np.random.default_rng(0)
     game.reset(rng)

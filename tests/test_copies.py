@@ -23,7 +23,7 @@ def _pose_gap(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _actions(rng: np.random.Generator) -> dict[str, int]:
-    return {"pursuer": int(rng.integers(6)), "evader": int(rng.integers(6))}
+    return {"pursuer_0": int(rng.integers(6)), "evader_0": int(rng.integers(6))}
 
 
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
@@ -56,7 +56,9 @@ def test_parallel_env_copy_continues_exactly(how, map_name):
 def test_unstarted_and_finished_envs_copy():
     env = PursuitEvasionEnv(map="small")
     twin = copy.deepcopy(env)
-    assert twin.agents == [] and twin.reset(seed=1)[0]["pursuer"].tolist() == env.reset(seed=1)[0]["pursuer"].tolist()
+    assert (
+        twin.agents == [] and twin.reset(seed=1)[0]["pursuer_0"].tolist() == env.reset(seed=1)[0]["pursuer_0"].tolist()
+    )
 
 
 @pytest.mark.parametrize("env_id", ["pursuit_physics/Pursuer-v0", "pursuit_physics/Evader-v0"])
@@ -123,7 +125,7 @@ def test_state_space_holds_the_state():
     env = PursuitEvasionEnv(map="rooms")
     env.reset(seed=5)
     for _ in range(30):
-        env.step({"pursuer": 1, "evader": 4})
+        env.step({"pursuer_0": 1, "evader_0": 4})
         assert env.state_space.contains(env.state())
 
 

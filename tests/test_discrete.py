@@ -41,8 +41,8 @@ def pose_pair(p, e):
 def test_binary_sensor_half_disc():
     s = Sensor()
     # pursuer at origin heading +x; evader straight ahead at 4: pursuer sees it
-    sensed, dist = s.sensed(pose_pair((5, 5, 0), (9, 5, 0)))
-    assert sensed.tolist() == [[True, False]] and dist[0] == pytest.approx(4)
+    sensed, nearest = s.sensed(pose_pair((5, 5, 0), (9, 5, 0)))
+    assert sensed.tolist() == [[True, False]] and nearest[0, 0] == pytest.approx(4) and nearest[0, 1] == np.inf
     # just beside (90 degrees off the heading) still counts: 180-degree field of view
     assert s.sensed(pose_pair((5, 5, 0), (5, 8, 0)))[0][0, 0]
     # behind: not seen
@@ -56,32 +56,34 @@ def test_binary_sensor_half_disc():
 
 def test_readings_binary_and_range():
     b = Sensor("binary")
-    z = b.readings(np.array([[True, False]]), np.array([2.0]))
+    z = b.readings(np.array([[True, False]]), np.array([[2.0, np.inf]]))
     assert z.tolist() == [[SENSED, NOT_SENSED]]
     r = Sensor("range")
     assert r.n_values == 6 and r.not_sensed == 5
-    z = r.readings(np.array([[True, True], [True, False], [True, True]]), np.array([0.2, 2.5, 5.0]))
+    nearest = np.array([[0.2, 0.2], [2.5, np.inf], [5.0, 5.0]])
+    z = r.readings(np.array([[True, True], [True, False], [True, True]]), nearest)
     assert z.tolist() == [[0, 0], [2, 5], [4, 4]]
 
 
 def test_in_view_narrow_fov():
     seen, _ = in_view(pose_pair((0, 0, 0), (3, 3, 0)), fov=math.radians(60))
-    assert not seen[0, 0]
-    seen, _ = in_view(pose_pair((0, 0, 0), (3, 1, 0)), fov=math.radians(60))
-    assert seen[0, 0]
+    assert not seen[0, 0, 1]
+    seen, distance = in_view(pose_pair((0, 0, 0), (3, 1, 0)), fov=math.radians(60))
+    assert seen[0, 0, 1] and not seen[0, 0, 0]  # a robot never sees itself
+    assert distance[0, 0, 1] == distance[0, 1, 0] == pytest.approx(math.sqrt(10))
 
 
 def test_occlusion_uses_line_of_sight():
     s = Sensor(occlusion=True)
     calls = []
 
-    def los(games, agents):
-        calls.append((games.tolist(), agents.tolist()))
+    def los(games, observers, targets):
+        calls.append((games.tolist(), observers.tolist(), targets.tolist()))
         return np.zeros(len(games), dtype=bool)
 
     sensed, _ = s.sensed(pose_pair((5, 5, 0), (8, 5, math.pi)), los)
     assert not sensed.any()
-    assert calls == [([0, 0], [0, 1])]
+    assert calls == [([0, 0], [0, 1], [1, 0])]
     with pytest.raises(ValueError):
         s.sensed(pose_pair((5, 5, 0), (8, 5, 0)))
 
@@ -102,3 +104,33 @@ def test_rewards_table():
     captured = np.array([False, False, False, False, True])
     r = step_rewards(sensed, captured)
     assert r.tolist() == [[-1, 1], [1, 1], [-1, -1], [1, -1], [100, -100]]
+
+
+def test_sensor_sees_any_opponent_and_ranges_the_nearest():
+    # pursuers 0 and 1, evaders 2 and 3; robot 0 heads +x with both evaders ahead, a teammate too
+    poses = np.array([[(5, 5, 0), (6, 5, 0), (9, 5, 0), (7, 5, math.pi)]], dtype=float)
+    teams = np.array([0, 0, 1, 1])
+    opponents = teams[:, None] != teams[None, :]
+    s = Sensor("range")
+    sensed, nearest = s.sensed(poses, opponents=opponents)
+    assert sensed[0].tolist() == [True, True, False, True]  # evader 2 faces away from everyone
+    assert nearest[0].tolist() == [2.0, 1.0, np.inf, 1.0]  # robot 3 sees pursuer 1, the nearer one
+    assert s.readings(sensed, nearest)[0].tolist() == [2, 1, 5, 1]
+    # a robot out of the game is not sensed: without evader 3, pursuer 0 senses evader 2 at 4
+    present = np.array([[True, True, True, False]])
+    sensed, nearest = s.sensed(poses, opponents=opponents, present=present)
+    assert sensed[0].tolist() == [True, True, False, False] and nearest[0, 0] == 4.0
+
+
+def test_team_rewards():
+    teams = np.array([0, 0, 1, 1])
+    sensed = np.array([[True, False, False, True], [False, False, True, False], [True, True, True, True]])
+    caught = np.array([[False] * 4, [False, False, True, False], [False, False, True, True]])
+    r = step_rewards(sensed, caught, teams)
+    assert r.tolist() == [
+        [1, -1, 1, -1],  # no capture: step and sensor rewards per agent
+        [100, 100, -100, 1],  # one capture: +100 to every pursuer, -100 to the captured evader
+        [200, 200, -100, -100],  # two in one step: +100 per capture to every pursuer
+    ]
+    in_play = np.array([[True, True, True, False]] * 3)  # an evader captured earlier gets nothing
+    assert step_rewards(sensed, caught, teams, in_play)[:, 3].tolist() == [0, 0, 0]

@@ -31,10 +31,10 @@ def test_gymnasium_check_env(env_id):
 
 def test_spaces_and_infos():
     env = PursuitEvasionEnv(map="rooms", sensor="range")
-    assert env.possible_agents == ["pursuer", "evader"]
-    assert env.observation_space("pursuer") is env.observation_space("pursuer")
-    assert env.observation_space("evader").nvec.tolist() == [20, 20, 4, 6]
-    assert env.action_space("pursuer").n == 6
+    assert env.possible_agents == ["pursuer_0", "evader_0"]
+    assert env.observation_space("pursuer_0") is env.observation_space("pursuer_0")
+    assert env.observation_space("evader_0").nvec.tolist() == [20, 20, 4, 6]
+    assert env.action_space("pursuer_0").n == 6
     obs, infos = env.reset(seed=3)
     for agent in env.possible_agents:
         pose = infos[agent]["pose"]
@@ -68,12 +68,12 @@ def test_rewards_follow_rules_and_capture_terminates():
     env.reset(seed=0)
     # place the robots facing each other two cells apart, then drive the pursuer forward
     env.game.world.set_poses(np.array([[[5.5, 5.5, 0.0], [7.6, 5.5, math.pi]]]))
-    obs, rewards, terms, truncs, infos = env.step({"pursuer": 1, "evader": 0})
-    assert terms == {"pursuer": True, "evader": True}
-    assert rewards == {"pursuer": 100.0, "evader": -100.0}
-    assert infos["pursuer"]["captured"] and env.agents == []
+    obs, rewards, terms, truncs, infos = env.step({"pursuer_0": 1, "evader_0": 0})
+    assert terms == {"pursuer_0": True, "evader_0": True}
+    assert rewards == {"pursuer_0": 100.0, "evader_0": -100.0}
+    assert infos["pursuer_0"]["captured"] and env.agents == []
     with pytest.raises(RuntimeError):
-        env.step({"pursuer": 0, "evader": 0})
+        env.step({"pursuer_0": 0, "evader_0": 0})
 
 
 def test_sensing_rewards_in_env():
@@ -81,9 +81,9 @@ def test_sensing_rewards_in_env():
     env.reset(seed=0)
     # the pursuer faces the evader 4 cells away; the evader faces away
     env.game.world.set_poses(np.array([[[5.5, 5.5, 0.0], [9.5, 5.5, 0.0]]]))
-    obs, rewards, terms, truncs, infos = env.step({"pursuer": 0, "evader": 0})
-    assert obs["pursuer"][3] == 0 and obs["evader"][3] == 1
-    assert rewards == {"pursuer": 1.0, "evader": 1.0}
+    obs, rewards, terms, truncs, infos = env.step({"pursuer_0": 0, "evader_0": 0})
+    assert obs["pursuer_0"][3] == 0 and obs["evader_0"][3] == 1
+    assert rewards == {"pursuer_0": 1.0, "evader_0": 1.0}
     assert not any(terms.values())
 
 
@@ -92,8 +92,8 @@ def test_truncation_at_max_steps():
     env.reset(seed=0)
     env.game.world.set_poses(np.array([[[1.5, 1.5, math.pi], [18.5, 18.5, 0.0]]]))
     for i in range(5):
-        obs, rewards, terms, truncs, infos = env.step({"pursuer": 0, "evader": 0})
-        assert truncs["pursuer"] == (i == 4) and not terms["pursuer"]
+        obs, rewards, terms, truncs, infos = env.step({"pursuer_0": 0, "evader_0": 0})
+        assert truncs["pursuer_0"] == (i == 4) and not terms["pursuer_0"]
     assert env.agents == []
 
 
@@ -117,12 +117,12 @@ def test_bad_actions_and_arguments():
     env = PursuitEvasionEnv()
     env.reset(seed=0)
     for bad in (6, -1, 1.5, "1", None, True):
-        with pytest.raises(ValueError, match="action for 'pursuer'"):
-            env.step({"pursuer": bad, "evader": 0})
+        with pytest.raises(ValueError, match="action for 'pursuer_0'"):
+            env.step({"pursuer_0": bad, "evader_0": 0})
     with pytest.raises(ValueError, match="missing action"):
-        env.step({"pursuer": 0})
+        env.step({"pursuer_0": 0})
     with pytest.raises(ValueError, match="unknown agent"):
-        env.step({"pursuer": 0, "evader": 0, "ghost": 1})
+        env.step({"pursuer_0": 0, "evader_0": 0, "ghost": 1})
     with pytest.raises(ValueError, match="render_mode"):
         PursuitEvasionEnv(render_mode="human")
     with pytest.raises(ValueError, match="sensor"):

@@ -171,9 +171,9 @@ def _rng_states(run: Path) -> dict:
         (
             lambda r: _rewrite_npz(
                 r / "checkpoint.npz",
-                rng_states=np.array(json.dumps({k: v for k, v in _rng_states(r).items() if k != "evader"})),
+                rng_states=np.array(json.dumps({k: v for k, v in _rng_states(r).items() if k != "evader_0"})),
             ),
-            "rng_states.evader: missing generator state",
+            "rng_states.evader_0: missing generator state",
         ),
         (
             lambda r: _rewrite_npz(
@@ -182,8 +182,8 @@ def _rng_states(run: Path) -> dict:
             "rng_states.env: not a PCG64 generator state",
         ),
         (
-            lambda r: _rewrite_npz(r / "checkpoint.npz", table_pursuer=np.zeros((10, 10, 4, 2, 6), dtype=np.int64)),
-            "table_pursuer: expected floats",
+            lambda r: _rewrite_npz(r / "checkpoint.npz", table_pursuer_0=np.zeros((10, 10, 4, 2, 6), dtype=np.int64)),
+            "table_pursuer_0: expected floats",
         ),
         (lambda r: (r / "metrics.csv").write_bytes(b"\xff\xfe garbage\n"), "metrics.csv: not UTF-8"),
         (
@@ -228,8 +228,8 @@ def test_resume_validates_every_file_field_by_field(run_copy, capsys, damage, ne
         ({"grid": np.array([10, 10, 1])}, "qtables.npz: grid: expected two whole numbers"),
         ({"sensor": np.array("sonar")}, "qtables.npz: sensor: expected one of binary, range"),
         ({"sensor": np.array([1, 2])}, "qtables.npz: sensor: expected a string"),
-        ({"pursuer": np.full((10, 10, 4, 2, 6), np.nan)}, "qtables.npz: pursuer: holds non-finite values"),
-        ({"evader": np.zeros((10, 10, 4, 6))}, "qtables.npz: evader: expected floats of shape (10, 10, 4, 2, 6)"),
+        ({"pursuer_0": np.full((10, 10, 4, 2, 6), np.nan)}, "qtables.npz: pursuer_0: holds non-finite values"),
+        ({"evader_0": np.zeros((10, 10, 4, 6))}, "qtables.npz: evader_0: expected floats of shape (10, 10, 4, 2, 6)"),
     ],
 )
 def test_eval_validates_the_tables_field_by_field(run_copy, capsys, changes, needle):
@@ -297,7 +297,7 @@ def test_a_100_by_100_map_trains_end_to_end(tmp_path, capsys):
     run = tmp_path / "run"
     args = ["train", "--map", str(tmp_path / "plan.txt"), "--episodes", "8", "--envs", "4", "--max-steps", "20"]
     assert main([*args, "--quiet", "--out", str(run)]) == 0
-    tables = runs.load_qtables(run)
-    assert tables["pursuer"].shape == tables["evader"].shape == (100, 100, 4, 2, 6)
-    assert np.abs(tables["pursuer"]).sum() > 0  # it learned something
+    tables = runs.load_qtables(run)["tables"]
+    assert tables["pursuer_0"].shape == tables["evader_0"].shape == (100, 100, 4, 2, 6)
+    assert np.abs(tables["pursuer_0"]).sum() > 0  # it learned something
     assert len(runs.read_metrics(run)["episode"]) == 8

@@ -42,11 +42,10 @@ def test_small_budget_really_learns(map_name, tmp_path):
     # still wins some seeds (measured at 5 solver iterations: 1 seed of 3 passes; at 8,000 all 3)
     config = quick(map_name, episodes=8000 if map_name == "small" else 5000)
     train(config, run, progress=False)
-    game_map = load_map(map_name)
-    tables = load_qtables(run)
+    game = config.game(load_map(map_name))
+    tables = load_qtables(run)["tables"]
     results = evaluate(
-        config,
-        game_map,
+        game,
         tables,
         EvalConfig(episodes=200, seed=3),
         pairings=[("learned", "random"), ("random", "random")],
@@ -61,7 +60,9 @@ def test_same_seed_same_run_and_different_seed_differs(tmp_path):
     c = train(quick("small", episodes=120, checkpoint_every=50, envs=4, seed=2), tmp_path / "c", progress=False)
     read = lambda r: (r.run_dir / "metrics.csv").read_bytes()  # noqa: E731
     assert read(a) == read(b) and read(a) != read(c)
-    assert np.array_equal(load_qtables(a.run_dir)["pursuer"], load_qtables(b.run_dir)["pursuer"])
+    assert np.array_equal(
+        load_qtables(a.run_dir)["tables"]["pursuer_0"], load_qtables(b.run_dir)["tables"]["pursuer_0"]
+    )
 
 
 def test_run_folder_contents(tmp_path):
@@ -75,7 +76,8 @@ def test_run_folder_contents(tmp_path):
     assert set(np.unique(metrics["captured"])) <= {0.0, 1.0}
     assert (metrics["steps"] >= 1).all() and (metrics["steps"] <= 300).all()
     with np.load(run / "qtables.npz", allow_pickle=False) as data:
-        assert data["pursuer"].shape == (10, 10, 4, 6, 6)
+        assert data["pursuer_0"].shape == data["evader_0"].shape == (10, 10, 4, 6, 6)
+        assert list(data["learners"]) == ["pursuer_0", "evader_0"]
         assert str(data["sensor"]) == "range"
         assert list(data["actions"])[:2] == ["stop", "forward"]
 
@@ -136,8 +138,8 @@ def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
     assert proc.wait() == 0
     assert kills >= 1
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
-    a, b = load_qtables(run), load_qtables(reference)
-    assert np.array_equal(a["pursuer"], b["pursuer"]) and np.array_equal(a["evader"], b["evader"])
+    a, b = load_qtables(run)["tables"], load_qtables(reference)["tables"]
+    assert np.array_equal(a["pursuer_0"], b["pursuer_0"]) and np.array_equal(a["evader_0"], b["evader_0"])
 
 
 def test_ctrl_c_exits_cleanly_and_resumes_identically(tmp_path):
@@ -219,6 +221,9 @@ def test_cli_train_eval_plot(tmp_path, capsys):
         "median_steps_ci",
         "pursuer_return_mean",
         "evader_return_mean",
+        "pursuers",
+        "evaders",
+        "evaders_captured_mean",
     }
     assert first["median_steps_ci"][0] <= first["median_steps"] <= first["median_steps_ci"][1]
     assert (run / "eval.csv").read_text().count("\n") == 10
@@ -303,12 +308,12 @@ def test_physics_workers_change_speed_not_results(tmp_path):
     assert main(["train", *flags, "--workers", "2", "--out", str(split)]) == 0
     assert json.loads((split / "config.json").read_text())["config"]["workers"] == 2
     assert (split / "metrics.csv").read_bytes() == (reference.run_dir / "metrics.csv").read_bytes()
-    a, b = load_qtables(split), load_qtables(reference.run_dir)
-    assert np.array_equal(a["pursuer"], b["pursuer"]) and np.array_equal(a["evader"], b["evader"])
+    a, b = load_qtables(split)["tables"], load_qtables(reference.run_dir)["tables"]
+    assert np.array_equal(a["pursuer_0"], b["pursuer_0"]) and np.array_equal(a["evader_0"], b["evader_0"])
     # the worker count is not a result-shaping setting: a run resumes with another one
     (split / "qtables.npz").unlink()
     assert main(["train", "--resume", str(split), "--workers", "1", "--quiet"]) == 0
-    assert np.array_equal(load_qtables(split)["pursuer"], b["pursuer"])
+    assert np.array_equal(load_qtables(split)["tables"]["pursuer_0"], b["pursuer_0"])
     assert config_hash(quick("small", workers=3)) == config_hash(quick("small"))
     assert config_hash(quick("small", envs=3)) != config_hash(quick("small"))
 
@@ -324,7 +329,7 @@ def test_idle_spaces_are_skipped_without_changing_results(monkeypatch):
     monkeypatch.setattr(World, "step", lambda self, actions, active=None: step(self, actions))
     stepping_all = Trainer(config)
     assert np.array_equal(stepping_all.run_round(100), rows)
-    for agent in ("pursuer", "evader"):
+    for agent in ("pursuer_0", "evader_0"):
         assert np.array_equal(stepping_all.learners[agent].table, skipping.learners[agent].table)
 
 

@@ -254,7 +254,8 @@ def _contact_heavy_run(world, start, actions, reset_at=60):
         if t == reset_at:
             world.set_poses(start[::2][::-1], np.arange(0, world.n_games, 2))
         out.append(world.step(a).copy())
-        sight.append(world.line_of_sight(np.arange(world.n_games), np.arange(world.n_games) % 2))
+        observers = np.arange(world.n_games) % 2
+        sight.append(world.line_of_sight(np.arange(world.n_games), observers, 1 - observers))
     return np.array(out), np.array(sight)
 
 

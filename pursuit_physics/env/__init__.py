@@ -1,12 +1,16 @@
 """Environments: the PettingZoo ParallelEnv, single-agent Gymnasium wrappers and the batched game core."""
 
-from .core import Game, StepResult, resolve_map, step_rewards
+from .config import GameConfig, Rewards, resolve_map
+from .core import Game, Rollout, StepResult, step_rewards
 from .parallel import PursuitEvasionEnv
 from .single import SingleAgentEnv, random_policy
 from .vector import PursuitEvasionVectorEnv
 
 __all__ = [
     "Game",
+    "GameConfig",
+    "Rewards",
+    "Rollout",
     "PursuitEvasionEnv",
     "PursuitEvasionVectorEnv",
     "SingleAgentEnv",

@@ -1,232 +1,241 @@
-"""The rules of the game over K batched games: spawning, sensing, rewards, capture, truncation.
+"""The rules of the game over K batched games: spawning, sensing, rewards, capture, truncation,
+and the one episode loop that every user of a batched game shares.
 
 This is the one implementation of the game's rules. The PettingZoo env (K = 1),
-the Gymnasium wrappers, the vector env and the trainers all step a :class:`Game`.
+the Gymnasium wrappers, the vector env, the trainer, evaluation and recording all
+step a :class:`Game`, and all but the envs play their episodes through a :class:`Rollout`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError
-from ..constants import (
-    CAPTURE_DISTANCE,
-    MAX_STEPS,
-    N_HEADINGS,
-    QUARTER_TURN,
-    REWARD_CAPTURE,
-    REWARD_SENSED,
-    REWARD_STEP,
-    ROBOT_RADIUS,
-    SUBSTEPS,
-)
-from ..discrete import Sensor, observe
-from ..maps import Map, load_map
-from ..world import Drive, PhysicsWorkers, World
+from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
+from ..discrete import in_view, observe
+from ..maps import Map
+from ..world import PhysicsWorkers, World
+from .config import GameConfig, Rewards
 
-__all__ = ["EpisodeSlots", "Game", "StepResult", "check_rules", "resolve_map", "step_rewards"]
+__all__ = ["EpisodeSlots", "Finished", "Game", "Rollout", "RolloutStep", "StepResult", "restart_games", "step_rewards"]
 
-_REWARD_STEP = np.array(REWARD_STEP)
-_REWARD_SENSED = np.array(REWARD_SENSED)
-_REWARD_CAPTURE = np.array(REWARD_CAPTURE)
+SPAWN_TRIES = 10_000
+"""Rounds of drawing start poses before a map whose spawn cells cannot hold the teams apart is refused."""
 
 
-def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) -> Map:
-    """A :class:`Map` from a bundled name, a path or a Map."""
-    if isinstance(game_map, Map):
-        return game_map.with_clearance(robot_radius)
-    if isinstance(game_map, str | Path):
-        return load_map(game_map, robot_radius=robot_radius)
-    raise ValueError(f"map must be a name, a path or a Map, got {type(game_map).__name__}")
+def step_rewards(
+    sensed: np.ndarray,
+    captured: np.ndarray,
+    teams: np.ndarray | None = None,
+    in_play: np.ndarray | None = None,
+    rewards: Rewards | None = None,
+) -> np.ndarray:
+    """Per-step rewards ``(K, R)`` from each agent's own sensor and the captures of the step.
 
+    Args:
+        sensed: ``(K, R)`` each agent's sensor sees an opponent.
+        captured: ``(K, R)`` the evaders captured in this step (pursuers' entries are ignored);
+            ``(K,)`` for one pursuer and one evader.
+        teams: ``(R,)`` team of each agent (default: pursuer, evader).
+        in_play: ``(K, R)`` the agents that played this step (default all); the others get 0.
+        rewards: the reward table (default: the paper's).
 
-def check_rules(game_map: Map, robot_radius: float, max_steps: int, capture_distance: float) -> Map:
-    """Check that the rules can be played on a map; return the map at the robots' clearance.
-
-    Raises :class:`~pursuit_physics.config.ConfigError` (a ValueError) naming the setting, or
-    :class:`~pursuit_physics.maps.MapError` when no spawn cell is free for robots of that radius.
+    No capture: pursuers -1, evaders +1, plus +2 / -2 for an agent whose own sensor sees an
+    opponent. A captured evader gets -100; in a step with captures every pursuer gets +100 per
+    captured evader, instead of its step and sensor rewards.
     """
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
-        raise ConfigError("max_steps", f"must be a positive integer, got {max_steps!r}")
-    if not capture_distance > 2 * robot_radius:
-        raise ConfigError(
-            "capture_distance", f"must exceed the robots' diameter {2 * robot_radius:g}, got {capture_distance!r}"
-        )
-    game_map = game_map.with_clearance(robot_radius)
-    if not _spawn_apart(game_map, float(capture_distance)):
-        raise ConfigError(
-            "capture_distance",
-            f"no pursuer and evader spawn cells of map {game_map.name} are more than {capture_distance:g} "
-            "apart (the robots would start captured)",
-        )
-    return game_map
-
-
-def _spawn_apart(game_map: Map, distance: float) -> bool:
-    """Whether some pursuer and evader spawn cells are more than ``distance`` apart.
-
-    The largest distance between two point sets is reached between corners of their convex
-    hulls, so only those are compared: a few hundred cells on any map, not cells x cells.
-    """
-    import cv2
-
-    def hull(cells: list[tuple[int, int]]) -> np.ndarray:
-        points = np.array(cells, dtype=np.float32).reshape(-1, 1, 2)
-        return cv2.convexHull(points).reshape(-1, 2).astype(np.float64)
-
-    p, e = hull(game_map.spawn["pursuer"]), hull(game_map.spawn["evader"])
-    return bool((np.linalg.norm(p[:, None, :] - e[None, :, :], axis=2) > distance).any())
-
-
-def step_rewards(sensed: np.ndarray, captured: np.ndarray) -> np.ndarray:
-    """Per-step rewards ``(K, 2)`` (pursuer, evader) from each agent's own sensor and capture.
-
-    No capture: pursuer -1, evader +1, plus +2 / -2 for an agent whose own sensor
-    sees the other robot. Capture: +100 / -100 instead.
-    """
+    rewards = rewards or _DEFAULT_REWARDS
+    teams = _PAIR if teams is None else teams
     sensed = np.asarray(sensed, dtype=bool)
-    rewards = _REWARD_STEP + np.where(sensed, _REWARD_SENSED, 0.0)
-    return np.where(np.asarray(captured, dtype=bool)[..., None], _REWARD_CAPTURE, rewards)
+    captured = np.asarray(captured, dtype=bool)
+    if captured.ndim == 1:  # one pursuer and one evader: the game's capture flag
+        captured = np.stack([np.zeros_like(captured), captured], axis=1)
+    step, bonus, capture = (np.array(getattr(rewards, name))[teams] for name in ("step", "sensed", "capture"))
+    out = step + np.where(sensed, bonus, 0.0)
+    evader = teams == EVADER
+    caught = captured & evader
+    out = np.where(caught, capture, out)
+    n_caught = caught.sum(axis=1, keepdims=True)
+    out = np.where((n_caught > 0) & ~evader, capture * n_caught, out)
+    if in_play is not None:
+        out = np.where(in_play, out, 0.0)
+    return out
+
+
+_DEFAULT_REWARDS = Rewards()
+_PAIR = np.array([PURSUER, EVADER])
 
 
 @dataclass
 class StepResult:
-    """What one step of K games produced (arrays with a leading K axis)."""
+    """What one step of K games produced (arrays with a leading K axis, R = pursuers + evaders)."""
 
     obs: np.ndarray
-    """``(K, 2, 4)`` discrete observations ``(x, y, heading, z)`` per agent."""
+    """``(K, R, 4)`` discrete observations ``(x, y, heading, z)`` per agent."""
     rewards: np.ndarray
-    """``(K, 2)`` rewards (pursuer, evader)."""
+    """``(K, R)`` rewards (0 for agents out of the game)."""
     captured: np.ndarray
-    """``(K,)`` the step ended in capture (termination)."""
+    """``(K,)`` the step captured the last evader: the episode terminates."""
     truncated: np.ndarray
-    """``(K,)`` the step reached ``max_steps`` without capture."""
+    """``(K,)`` the step reached ``max_steps`` with evaders left."""
     sensed: np.ndarray
-    """``(K, 2)`` each agent's sensor sees the other robot."""
+    """``(K, R)`` each agent's sensor sees an opponent."""
     distance: np.ndarray
-    """``(K,)`` centre distance between the two robots."""
+    """``(K, R)`` each agent's distance to the nearest opponent still in the game (inf if none)."""
+    terminated: np.ndarray | None = None
+    """``(K, R)`` the agent's episode terminated in this step: an evader captured in it, or every
+    pursuer when the last evader was."""
+    in_play: np.ndarray | None = None
+    """``(K, R)`` the agents still in the game after this step (captured evaders leave it)."""
 
 
 class Game:
     """K independent pursuit-evasion games: a :class:`World` plus the discrete abstraction and rules.
 
     Args:
-        game_map: the map.
+        config: the game (see :class:`~pursuit_physics.env.config.GameConfig`), or a map (a Map,
+            a bundled name or a path) to build one from with ``settings``.
         n_games: K.
-        robot_radius: robot radius in cells.
-        substeps: physics steps per action.
-        max_steps: steps after which an episode is truncated.
-        capture_distance: capture when the centres are at most this far apart.
-        sensor: the sensor model (see :class:`~pursuit_physics.discrete.Sensor`).
-        drive: drive parameters of the robots.
         offsets: world-space origin of each game (see :class:`~pursuit_physics.world.World`).
         workers: processes that step the physics (see :class:`~pursuit_physics.world.World`);
             the results do not depend on it. Call :meth:`close` when done.
+        settings: game settings (see :data:`~pursuit_physics.env.config.GAME_SETTINGS`), only
+            when ``config`` is a map.
     """
 
     def __init__(
         self,
-        game_map: Map,
+        config: GameConfig | Map | str | Path,
         n_games: int = 1,
-        robot_radius: float = ROBOT_RADIUS,
-        substeps: int = SUBSTEPS,
-        max_steps: int = MAX_STEPS,
-        capture_distance: float = CAPTURE_DISTANCE,
-        sensor: Sensor | None = None,
-        drive: Drive | None = None,
         offsets: np.ndarray | None = None,
         workers: int | str | PhysicsWorkers = 1,
+        **settings: Any,
     ) -> None:
-        self.map = check_rules(game_map, robot_radius, max_steps, capture_distance)
-        self.world = World(self.map, n_games, robot_radius, substeps, drive, offsets, workers=workers)
-        self.sensor = sensor or Sensor()
-        self.n_games = n_games
-        self.max_steps = int(max_steps)
-        self.capture_distance = float(capture_distance)
-        self._spawn = [np.array(self.map.spawn[a], dtype=np.float64) + 0.5 for a in ("pursuer", "evader")]
-
-    @classmethod
-    def from_settings(
-        cls,
-        game_map: str | Path | Map,
-        n_games: int = 1,
-        robot_radius: float = ROBOT_RADIUS,
-        substeps: int = SUBSTEPS,
-        max_steps: int = MAX_STEPS,
-        capture_distance: float = CAPTURE_DISTANCE,
-        sensor: str = "binary",
-        occlusion: bool = False,
-        drive: Drive | None = None,
-        workers: int | str | PhysicsWorkers = 1,
-    ) -> Game:
-        """A game from plain settings, as the envs and jobs take them: a map name, path or Map,
-        and the sensor model by name. Bad values raise a clear ValueError."""
-        for name, value in (("robot_radius", robot_radius), ("capture_distance", capture_distance)):
-            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer):
-            raise ValueError(f"substeps must be an integer, got {substeps!r}")
-        return cls(
-            resolve_map(game_map, robot_radius),
-            n_games=n_games,
-            robot_radius=robot_radius,
-            substeps=int(substeps),
-            max_steps=max_steps,
-            capture_distance=capture_distance,
-            sensor=Sensor(model=sensor, occlusion=bool(occlusion)),
-            drive=drive,
+        if not isinstance(config, GameConfig):
+            config = GameConfig.make(config, **settings)
+        elif settings:
+            raise ValueError(f"give a GameConfig or settings, not both (got {sorted(settings)})")
+        self.config = config
+        self.map = config.map
+        self.world = World(
+            config.map,
+            n_games,
+            robots=config.n_agents,
+            robot_radius=config.robot_radius,
+            substeps=config.substeps,
+            drive=config.drive,
+            offsets=offsets,
             workers=workers,
         )
+        self.sensor = config.sensor_model
+        self.n_games = n_games
+        self.max_steps = config.max_steps
+        self.capture_distance = config.capture_distance
+        self.teams = config.teams
+        self._opponents = config.opponents
+        self._pursuers = config.team_agents(PURSUER)
+        self._evaders = config.team_agents(EVADER)
+        spawn = [np.array(self.map.spawn[t], dtype=np.float64) + 0.5 for t in ("pursuer", "evader")]
+        self._spawn = [spawn[t] for t in self.teams]
+        self.in_play = np.ones((n_games, config.n_agents), dtype=bool)
+        """``(K, R)`` the agents still in their game's current episode (captured evaders are not)."""
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
         """Per-agent state dimensions ``(W, H, 4, n_z)``."""
-        return (self.map.width, self.map.height, N_HEADINGS, self.sensor.n_values)
+        return self.config.shape
 
     def spawn_poses(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``(n, 2, 3)`` random start poses: cell centres of spawn cells, random headings among the 4,
-        never within capture distance of each other."""
-        poses = np.empty((n, 2, 3))
+        """``(n, R, 3)`` random start poses: centres of spawn cells of each robot's team, random
+        headings among the 4, every robot in a cell of its own, no pursuer within capture distance
+        of an evader. Draws cells robot by robot, then headings, and draws again for the games
+        that break a rule."""
+        r = self.config.n_agents
+        poses = np.empty((n, r, 3))
         todo = np.arange(n)
+        tries = 0
         while len(todo):
+            tries += 1
+            if tries > SPAWN_TRIES:
+                raise RuntimeError(
+                    f"map {self.map.name}: no start poses found for {self.config.pursuers} pursuer(s) and "
+                    f"{self.config.evaders} evader(s) with capture distance {self.capture_distance:g} "
+                    f"in {SPAWN_TRIES} tries: the spawn cells are too few or too close"
+                )
             for agent, cells in enumerate(self._spawn):
                 poses[todo, agent, :2] = cells[rng.integers(len(cells), size=len(todo))]
-            poses[todo, :, 2] = rng.integers(N_HEADINGS, size=(len(todo), 2)) * QUARTER_TURN
-            d = np.linalg.norm(poses[todo, 0, :2] - poses[todo, 1, :2], axis=1)
-            todo = todo[d <= self.capture_distance]
+            poses[todo, :, 2] = rng.integers(N_HEADINGS, size=(len(todo), r)) * QUARTER_TURN
+            xy = poses[todo, :, :2]
+            gaps = np.linalg.norm(xy[:, self._pursuers, None] - xy[:, None, self._evaders], axis=3)
+            bad = (gaps <= self.capture_distance).any(axis=(1, 2))
+            if r > 2:  # two robots in one cell (a pursuer and an evader there are caught already)
+                same = (xy[:, :, None] == xy[:, None, :]).all(axis=3).sum(axis=(1, 2)) > r
+                bad |= same
+            todo = todo[bad]
         return poses
 
     def reset(self, rng: np.random.Generator, games: np.ndarray | None = None) -> np.ndarray:
-        """Start new episodes in ``games`` (default all); return the ``(K, 2, 4)`` observations of all games."""
+        """Start new episodes in ``games`` (default all); return the ``(K, R, 4)`` observations of all games."""
         games = np.arange(self.n_games) if games is None else np.asarray(games, dtype=np.int64)
         if len(games):
             self.world.set_poses(self.spawn_poses(rng, len(games)), games)
+            self.in_play[games] = True
         return self.observe()[0]
 
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(obs, sensed, distance)`` of the current state of all games."""
+        """``(obs, sensed, distance)`` of the current state of all games (see :class:`StepResult`)."""
+        obs, sensed, distance, _ = self._observe()
+        return obs, sensed, distance
+
+    def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         poses = self.world.poses
-        sensed, distance = self.sensor.sensed(poses, self.world.line_of_sight)
-        z = self.sensor.readings(sensed, distance)
-        return observe(poses, z, self.map.width, self.map.height), sensed, distance
+        seen, pair_distance = in_view(poses, self.sensor.sensor_range, self.sensor.fov)
+        facing = self._opponents & self.in_play[:, :, None] & self.in_play[:, None, :]
+        seen &= facing
+        if self.sensor.occlusion:
+            games, observers, targets = np.nonzero(seen)
+            if len(games):
+                seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
+        sensed = seen.any(axis=2)
+        nearest_seen = np.where(seen, pair_distance, np.inf).min(axis=2)
+        z = self.sensor.readings(sensed, nearest_seen)
+        distance = np.where(facing, pair_distance, np.inf).min(axis=2)
+        return observe(poses, z, self.map.width, self.map.height), sensed, distance, pair_distance
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
-        """Apply ``(K, 2)`` actions for one time unit in every game and score the result.
+        """Apply ``(K, R)`` actions for one time unit in every game and score the result.
 
-        ``active`` ``(K,)`` marks the games in play, when some are not (see :meth:`World.step`).
+        ``active`` ``(K,)`` marks the games in play, when some are not (see :meth:`World.step`);
+        actions of agents out of the game are ignored.
         """
+        before = self.in_play.copy()
         self.world.step(actions, active)
-        obs, sensed, distance = self.observe()
-        captured = distance <= self.capture_distance
+        obs, sensed, distance, pair_distance = self._observe()
+        chased = pair_distance[:, self._pursuers][:, :, self._evaders].min(axis=1)  # (K, M) nearest pursuer
+        caught = np.zeros_like(before)
+        caught[:, self._evaders] = before[:, self._evaders] & (chased <= self.capture_distance)
+        if active is not None:
+            caught &= np.asarray(active, dtype=bool)[:, None]
+        in_play = before & ~caught
+        captured = before[:, self._evaders].any(axis=1) & ~in_play[:, self._evaders].any(axis=1)
         truncated = ~captured & (self.world.steps >= self.max_steps)
-        return StepResult(obs, step_rewards(sensed, captured), captured, truncated, sensed, distance)
+        terminated = caught | (captured[:, None] & before & (self.teams == PURSUER))
+        rewards = step_rewards(sensed, caught, self.teams, before, self.config.rewards)
+        self.in_play = in_play
+        # A captured evader leaves the world while its game goes on; a finished game keeps its
+        # robots until its next reset rebuilds them all.
+        games, robots = np.nonzero(caught & ~captured[:, None])
+        if len(games):
+            self.world.remove(games, robots)
+            obs, sensed, distance, _ = self._observe()  # the others no longer sense it
+        return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play)
 
     @property
     def poses(self) -> np.ndarray:
-        """``(K, 2, 3)`` continuous poses."""
+        """``(K, R, 3)`` continuous poses."""
         return self.world.poses
 
     @property
@@ -246,13 +255,13 @@ class EpisodeSlots:
     Tracks which episode each game plays and the returns so far; numbering starts at ``first``.
     """
 
-    def __init__(self, n_games: int, n_episodes: int, first: int = 0) -> None:
+    def __init__(self, n_games: int, n_episodes: int, first: int = 0, n_agents: int = 2) -> None:
         self.episode_of = first + np.arange(n_games)
         """``(K,)`` the episode each game is playing (or last played, when idle)."""
         self.active = np.ones(n_games, dtype=bool)
         """``(K,)`` the game is playing an episode."""
-        self.returns = np.zeros((n_games, 2))
-        """``(K, 2)`` returns of the current episodes."""
+        self.returns = np.zeros((n_games, n_agents))
+        """``(K, R)`` returns of the current episodes."""
         self.finished = 0
         self._next = first + n_games
         self._end = first + n_episodes
@@ -277,3 +286,93 @@ class EpisodeSlots:
         self.episode_of[restart] = self._next + np.arange(len(restart))
         self._next += len(restart)
         return restart
+
+
+@dataclass
+class Finished:
+    """The episodes that ended in one step, in the order they are reported (game order)."""
+
+    games: np.ndarray
+    """``(n,)`` the games they were played in."""
+    episodes: np.ndarray
+    """``(n,)`` their episode numbers."""
+    returns: np.ndarray
+    """``(n, R)`` every agent's return."""
+    steps: np.ndarray
+    """``(n,)`` their lengths."""
+    captured: np.ndarray
+    """``(n,)`` every evader was captured."""
+    evaders_captured: np.ndarray
+    """``(n,)`` evaders captured."""
+
+
+@dataclass
+class RolloutStep:
+    """One step of a :class:`Rollout`, as a learner sees it."""
+
+    obs: np.ndarray
+    """``(K, R, 4)`` the observations the actions were chosen from."""
+    acting: np.ndarray
+    """``(K, R)`` the agents that acted (in an active game and still in it)."""
+    result: StepResult
+    """what the step produced; ``result.obs`` are the next observations (before any reset)."""
+    finished: Finished
+    """the episodes that ended in this step."""
+
+
+class Rollout:
+    """K games playing ``n_episodes`` episodes: step, score, report finished episodes and restart
+    their games, until all are played. The one episode loop of training, evaluation, recording
+    and, through :func:`restart_games`, the vector env's autoreset.
+
+    Args:
+        game: the batched game.
+        rng: the generator of every start state.
+        n_episodes: the episodes to play.
+        first: the number of the first episode.
+    """
+
+    def __init__(self, game: Game, rng: np.random.Generator, n_episodes: int, first: int = 0) -> None:
+        self.game = game
+        self.rng = rng
+        self.slots = EpisodeSlots(game.n_games, n_episodes, first, game.config.n_agents)
+        self.obs = game.reset(rng)
+        """``(K, R, 4)`` the current observations."""
+
+    @property
+    def all_finished(self) -> bool:
+        return self.slots.all_finished
+
+    @property
+    def acting(self) -> np.ndarray:
+        """``(K, R)`` the agents that act in the next step."""
+        return self.slots.active[:, None] & self.game.in_play
+
+    def step(self, actions: np.ndarray) -> RolloutStep:
+        """Play one step of every active game with ``(K, R)`` actions (others are ignored)."""
+        obs, acting = self.obs, self.acting
+        result = self.game.step(actions, self.slots.active)
+        done = self.slots.record(result)
+        evaders = self.game.teams == EVADER
+        finished = Finished(
+            done,
+            self.slots.episode_of[done].copy(),
+            self.slots.returns[done].copy(),
+            self.game.steps[done].copy(),
+            result.captured[done].copy(),
+            (~result.in_play[done] & evaders).sum(axis=1),
+        )
+        restart = self.slots.release(done)
+        self.obs = restart_games(self.game, self.rng, restart, result.obs)
+        return RolloutStep(obs, acting, result, finished)
+
+
+def restart_games(game: Game, rng: np.random.Generator, games: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Start new episodes in ``games``; return ``obs`` with their rows replaced by their first
+    observations (``obs`` itself when there are none). Every reset of finished games goes through
+    this: the rollout's and the vector env's autoreset."""
+    if not len(games):
+        return obs
+    obs = obs.copy()
+    obs[games] = game.reset(rng, games)[games]
+    return obs

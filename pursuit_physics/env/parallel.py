@@ -1,4 +1,4 @@
-"""The two-player game as a PettingZoo ParallelEnv."""
+"""The game as a PettingZoo ParallelEnv: pursuer_0, ..., evader_0, ..."""
 
 from __future__ import annotations
 
@@ -9,27 +9,28 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..constants import AGENTS, CAPTURE_DISTANCE, DEFAULT_MAP, MAX_STEPS, N_ACTIONS, ROBOT_RADIUS, SUBSTEPS
+from ..constants import DEFAULT_MAP, N_ACTIONS
 from ..maps import Map
-from ..world import Drive
-from .core import Game, resolve_map
+from .config import GameConfig
+from .core import Game
 
-__all__ = ["PursuitEvasionEnv", "RENDER_FPS", "resolve_map"]
+__all__ = ["PursuitEvasionEnv", "RENDER_FPS"]
 
 RENDER_FPS = 10
 
 
 class PursuitEvasionEnv(ParallelEnv):
-    """One pursuer against one evader: two differential-drive robots in a pymunk world.
+    """Pursuers against evaders: differential-drive robots in a pymunk world (one against one by default).
 
     ## Description
 
-    The game of "Reinforcement Learning in Pursuit-Evasion Games", made physical.
-    Two circular differential-drive robots move among the walls of a map; the
-    pursuer tries to catch the evader. Neither knows the other's position: each
-    sees only its own grid cell, heading bin and a front sensor that tells whether
-    the other robot is in view. The robots are pymunk rigid bodies, driven through
-    joints with finite force, so walls push back and robots slide along them.
+    The game of "Reinforcement Learning in Pursuit-Evasion Games", made physical, and
+    extended to teams (the paper's future work). Circular differential-drive robots move
+    among the walls of a map; the pursuers try to catch the evaders. No agent knows where
+    the others are: each sees only its own grid cell, heading bin and a front sensor that
+    tells whether an opponent is in view. The robots are pymunk rigid bodies, driven
+    through joints with finite force, so walls push back and robots slide along walls and
+    push each other. Agents are ``pursuer_0 ... pursuer_{N-1}, evader_0 ... evader_{M-1}``.
 
     ## Action Space
 
@@ -54,36 +55,47 @@ class PursuitEvasionEnv(ParallelEnv):
     | 0   | x cell      | 0   | W - 1   | floor of the x position, clipped into the grid       |
     | 1   | y cell      | 0   | H - 1   | floor of the y position                              |
     | 2   | heading bin | 0   | 3       | nearest of 0, 90, 180, 270 degrees (0 = +x)          |
-    | 3   | sensor z    | 0   | n_z - 1 | binary: 0 = other robot sensed, 1 = not sensed;      |
-    |     |             |     |         | range: distance bin 0-4 when sensed, 5 when not      |
+    | 3   | sensor z    | 0   | n_z - 1 | binary: 0 = an opponent sensed, 1 = none sensed;     |
+    |     |             |     |         | range: distance bin 0-4 of the nearest one sensed,   |
+    |     |             |     |         | 5 when none is                                       |
 
-    The sensor sees the other robot's centre within range 5 and inside the
-    180-degree field of view around the heading; with ``occlusion=True`` walls
-    block it. ``infos[agent]`` holds the continuous ``pose`` ``(x, y, theta)``
-    (theta in radians), ``captured``, ``sensed``, ``distance`` and ``step``.
+    The sensor sees an opponent's centre within range 5 and inside the 180-degree
+    field of view around the heading; with ``occlusion=True`` walls block it.
+    Teammates are not sensed. ``infos[agent]`` holds the continuous ``pose``
+    ``(x, y, theta)`` (theta in radians), ``captured`` (for an evader: it was caught;
+    for a pursuer: every evader was), ``sensed``, ``distance`` (to the nearest
+    opponent still in the game), ``evaders_captured`` and ``step``.
 
     ## Rewards
 
     Per step, for each agent, from its own sensor:
 
-    | event                    | pursuer | evader |
-    |--------------------------|---------|--------|
-    | no capture               | -1      | +1     |
-    | its sensor sees the other| +2      | -2     |
-    | capture (replaces both)  | +100    | -100   |
+    | event                              | pursuer       | evader |
+    |------------------------------------|---------------|--------|
+    | no capture                         | -1            | +1     |
+    | its sensor sees an opponent        | +2            | -2     |
+    | capture (replaces both)            | +100 each     | -100   |
+
+    An evader is captured when any pursuer's centre is within ``capture_distance`` of
+    its own; it gets -100 and *every* pursuer gets +100 for each evader captured in that
+    step (a team reward), instead of their step and sensor rewards. ``rewards`` changes
+    the table (:class:`~pursuit_physics.env.config.Rewards`).
 
     ## Starting State
 
-    Each robot at rest at the centre of a random spawn cell of its own (a
-    random free cell of the largest connected region where the map names no
-    spawn cells), heading a random one of the four; never within
-    ``capture_distance`` of each other.
+    Each robot at rest at the centre of a random spawn cell of its team (a random free
+    cell of the largest connected region where the map names no spawn cells), heading a
+    random one of the four; every robot in a cell of its own, and no pursuer within
+    ``capture_distance`` of an evader.
 
     ## Episode End
 
-    * Termination: capture, when the robots' centres are at most
-      ``capture_distance`` apart after a step.
-    * Truncation: ``max_steps`` steps without capture.
+    * Termination, per agent: a captured evader terminates and leaves the game (its
+      body leaves the world and it is removed from ``agents``); the game goes on
+      while evaders are left. When the last evader is captured every pursuer terminates.
+    * Truncation: ``max_steps`` steps with evaders left truncates every agent in the game.
+
+    Actions given for agents no longer in ``agents`` are ignored.
 
     ## Copies
 
@@ -94,19 +106,22 @@ class PursuitEvasionEnv(ParallelEnv):
     ## Arguments
 
     * ``map``: bundled map name, path to a map file, or a :class:`~pursuit_physics.maps.Map` (default ``"paper"``).
+    * ``pursuers``, ``evaders``: team sizes (1 and 1).
     * ``robot_radius``: robot radius in cells (0.3).
     * ``substeps``: physics steps per action (10).
     * ``max_steps``: truncation length (999).
     * ``capture_distance``: capture radius between centres (1.5).
     * ``sensor``: ``"binary"`` or ``"range"``.
     * ``occlusion``: walls block the sensor (False, as in the paper).
+    * ``drive``, ``rewards``: the robots' :class:`~pursuit_physics.world.Drive` and the reward table.
+    * ``config``: a :class:`~pursuit_physics.env.config.GameConfig` instead of the settings above.
     * ``render_mode``: ``None`` or ``"rgb_array"``.
 
     ```python
     from pursuit_physics import PursuitEvasionEnv
-    env = PursuitEvasionEnv(map="paper")
+    env = PursuitEvasionEnv(map="paper", pursuers=2)
     obs, infos = env.reset(seed=0)
-    obs, rewards, terminations, truncations, infos = env.step({"pursuer": 1, "evader": 2})
+    obs, rewards, terminations, truncations, infos = env.step({"pursuer_0": 1, "pursuer_1": 2, "evader_0": 1})
     ```
     """
 
@@ -120,36 +135,35 @@ class PursuitEvasionEnv(ParallelEnv):
     def __init__(
         self,
         map: str | Path | Map = DEFAULT_MAP,  # noqa: A002 - the documented argument name
-        robot_radius: float = ROBOT_RADIUS,
-        substeps: int = SUBSTEPS,
-        max_steps: int = MAX_STEPS,
-        capture_distance: float = CAPTURE_DISTANCE,
-        sensor: str = "binary",
-        occlusion: bool = False,
+        *,
+        config: GameConfig | None = None,
         render_mode: str | None = None,
-        drive: Drive | None = None,
+        **settings: Any,
     ) -> None:
-        self._settings = {k: v for k, v in locals().items() if k != "self"}  # what a copy is built from
+        # what a copy is built from
+        self._settings = {"map": map, "config": config, "render_mode": render_mode, **settings}
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.game = Game.from_settings(
-            map, 1, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion, drive
-        )
+        if config is not None and settings:
+            raise ValueError(f"give a config or settings, not both (got {sorted(settings)})")
+        self.config = config if config is not None else GameConfig.make(map, **settings)
+        self.game = Game(self.config, 1)
         self.map = self.game.map
         self.render_mode = render_mode
-        self.possible_agents = list(AGENTS)
+        self.possible_agents = list(self.config.agents)
         self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._obs_space = spaces.MultiDiscrete(list(self.game.shape))
         self._act_space = spaces.Discrete(N_ACTIONS)
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
-        w, h = self.map.width, self.map.height
+        w, h, r = self.map.width, self.map.height, self.config.n_agents
         self.state_space = spaces.Box(
-            low=np.array([[0.0, 0.0, -np.pi]] * 2), high=np.array([[w, h, np.pi]] * 2), dtype=np.float64
+            low=np.array([[0.0, 0.0, -np.pi]] * r), high=np.array([[w, h, np.pi]] * r), dtype=np.float64
         )
-        """Space of :meth:`state`: both robots' ``(x, y, theta)``."""
+        """Space of :meth:`state`: every robot's ``(x, y, theta)``, in agent order."""
         self.np_random = np.random.default_rng()
-        self._returns = np.zeros(2)
+        self._returns = np.zeros(r)
         self._last: dict[str, Any] = {}
         self._renderer: Any = None
         # What a copy needs to replay this episode exactly: the generator before its reset, its actions.
@@ -163,7 +177,7 @@ class PursuitEvasionEnv(ParallelEnv):
         return {
             "settings": self._settings,
             "reset_rng_state": self._reset_rng_state,
-            "actions": np.array(self._actions, dtype=np.int64).reshape(-1, 1, 2),
+            "actions": np.array(self._actions, dtype=np.int64).reshape(-1, 1, self.config.n_agents),
             "rng_state": self.np_random.bit_generator.state,
             "agents": list(self.agents),
             "returns": self._returns.copy(),
@@ -171,7 +185,8 @@ class PursuitEvasionEnv(ParallelEnv):
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(**state["settings"])
+        settings = dict(state["settings"])
+        self.__init__(settings.pop("map"), **settings)
         if state["reset_rng_state"] is not None:
             self.np_random.bit_generator.state = state["reset_rng_state"]
             self._reset_rng_state = state["reset_rng_state"]
@@ -197,60 +212,71 @@ class PursuitEvasionEnv(ParallelEnv):
             self.np_random = np.random.default_rng(seed)
         self._reset_rng_state = self.np_random.bit_generator.state
         self._actions = []
-        self.game.reset(self.np_random)
-        obs, sensed, distance = self.game.observe()
+        obs = self.game.reset(self.np_random)
+        _, sensed, distance = self.game.observe()
         self.agents = list(self.possible_agents)
         self._returns[:] = 0.0
-        self._last = {"captured": False, "sensed": sensed[0], "distance": float(distance[0])}
+        self._last = {"captured": np.zeros(self.config.n_agents, dtype=bool), "sensed": sensed[0]}
         if self._renderer is not None:
             self._renderer.reset()
-        return self._obs(obs), self._infos(False, sensed[0], float(distance[0]))
+        return self._obs(obs, self.agents), self._infos(self.agents, self._last["captured"], sensed[0], distance[0])
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        chosen = np.empty((1, 2), dtype=np.int64)
-        for i, agent in enumerate(self.possible_agents):
-            if agent not in actions:
-                raise ValueError(f"missing action for {agent!r}; got actions for {sorted(actions)}")
-            chosen[0, i] = _action(agent, actions[agent])
         unknown = set(actions) - set(self.possible_agents)
         if unknown:
             raise ValueError(f"unknown agent(s) {sorted(unknown)}; agents are {self.possible_agents}")
+        chosen = np.zeros((1, self.config.n_agents), dtype=np.int64)
+        for agent in self.agents:
+            if agent not in actions:
+                raise ValueError(f"missing action for {agent!r}; got actions for {sorted(actions)}")
+            chosen[0, self._index[agent]] = _action(agent, actions[agent])
+        playing = list(self.agents)
         result = self.game.step(chosen)
         self._actions.append(chosen)
-        captured = bool(result.captured[0])
         truncated = bool(result.truncated[0])
+        terminated = result.terminated[0]
         self._returns += result.rewards[0]
-        self._last = {"captured": captured, "sensed": result.sensed[0], "distance": float(result.distance[0])}
-        obs = self._obs(result.obs)
-        rewards = {a: float(result.rewards[0, i]) for i, a in enumerate(self.possible_agents)}
-        terminations = {a: captured for a in self.possible_agents}
-        truncations = {a: truncated for a in self.possible_agents}
-        infos = self._infos(captured, result.sensed[0], float(result.distance[0]))
-        if captured or truncated:
+        captured = ~result.in_play[0]
+        captured[self.config.team_agents("pursuer")] = bool(result.captured[0])
+        self._last = {"captured": captured, "sensed": result.sensed[0]}
+        rewards = {a: float(result.rewards[0, self._index[a]]) for a in playing}
+        terminations = {a: bool(terminated[self._index[a]]) for a in playing}
+        truncations = {a: truncated for a in playing}
+        obs = self._obs(result.obs, playing)
+        infos = self._infos(playing, captured, result.sensed[0], result.distance[0])
+        if truncated or result.captured[0]:
             self.agents = []
+        else:
+            self.agents = [a for a in playing if not terminations[a]]
         return obs, rewards, terminations, truncations, infos
 
-    def _obs(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        return {a: obs[0, i].copy() for i, a in enumerate(self.possible_agents)}
+    def _obs(self, obs: np.ndarray, agents: list[str]) -> dict[str, np.ndarray]:
+        return {a: obs[0, self._index[a]].copy() for a in agents}
 
-    def _infos(self, captured: bool, sensed: np.ndarray, distance: float) -> dict[str, dict[str, Any]]:
+    def _infos(
+        self, agents: list[str], captured: np.ndarray, sensed: np.ndarray, distance: np.ndarray
+    ) -> dict[str, dict[str, Any]]:
         poses = self.game.poses[0]
         step = int(self.game.steps[0])
+        n_captured = int((~self.game.in_play[0]).sum())
         return {
             a: {
                 "pose": poses[i].copy(),
-                "captured": captured,
+                "captured": bool(captured[i]),
                 "sensed": bool(sensed[i]),
-                "distance": distance,
+                "distance": float(distance[i]),
+                "evaders_captured": n_captured,
                 "step": step,
             }
-            for i, a in enumerate(self.possible_agents)
+            for a in agents
+            for i in (self._index[a],)
         }
 
     def state(self) -> np.ndarray:
-        """The continuous poses ``(2, 3)`` of both robots (see ``state_space``)."""
+        """The continuous poses ``(R, 3)`` of every robot, in agent order (see ``state_space``);
+        a captured evader stays where it was caught."""
         return self.game.poses[0].copy()
 
     def render(self) -> np.ndarray | None:
@@ -260,13 +286,14 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is None:
             from ..render import Renderer  # the renderer is optional at import time
 
-            self._renderer = Renderer(self.map, sensor=self.game.sensor, robot_radius=self.game.world.robot_radius)
+            self._renderer = Renderer(self.map, sensor=self.game.sensor, robot_radius=self.config.robot_radius)
         return self._renderer.draw(
             self.game.poses[0],
             sensed=self._last.get("sensed"),
-            captured=self._last.get("captured", False),
+            captured=self._last.get("captured"),
             step=int(self.game.steps[0]),
             returns=self._returns,
+            teams=self.config.teams,
         )
 
     def close(self) -> None:

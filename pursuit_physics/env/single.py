@@ -8,13 +8,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..constants import AGENTS, N_ACTIONS
+from ..constants import N_ACTIONS, TEAMS
 from .parallel import PursuitEvasionEnv
 
 __all__ = ["OpponentPolicy", "SingleAgentEnv", "random_policy"]
 
 OpponentPolicy = Callable[[np.ndarray, dict[str, Any], np.random.Generator], int]
-"""``policy(observation, info, rng) -> action`` for the robot the learner does not control."""
+"""``policy(observation, info, rng) -> action`` for a robot the learner does not control."""
 
 
 def random_policy(observation: np.ndarray, info: dict[str, Any], rng: np.random.Generator) -> int:
@@ -27,9 +27,10 @@ class SingleAgentEnv(gym.Env):
 
     ## Description
 
-    The learner controls ``role`` (``"pursuer"`` or ``"evader"``); ``opponent``
-    drives the other robot (uniformly random by default, drawing from this env's
-    generator, so ``reset(seed=...)`` fixes both).
+    The learner controls ``role`` (``"pursuer"`` or ``"evader"``: the first robot of
+    that team, or an agent name such as ``"pursuer_1"``); ``opponent`` drives every
+    other robot, teammates included (uniformly random by default, drawing from this
+    env's generator, so ``reset(seed=...)`` fixes them all).
 
     ## Action Space
 
@@ -39,26 +40,27 @@ class SingleAgentEnv(gym.Env):
     ## Observation Space
 
     ``MultiDiscrete([W, H, 4, n_z])``: the learner's own ``(x cell, y cell,
-    heading bin, sensor z)``, as in the two-player env.
+    heading bin, sensor z)``, as in the multi-agent env.
 
     ## Rewards
 
-    The learner's reward from the two-player env: pursuer -1 per step, +2
-    while its sensor sees the evader, +100 at capture; the evader the opposite.
+    The learner's reward from the multi-agent env: pursuer -1 per step, +2
+    while its sensor sees an evader, +100 per capture; an evader the opposite.
 
     ## Starting State
 
-    As the two-player env: both robots at random spawn cell centres with
-    random headings, never within capture distance.
+    As the multi-agent env: every robot at a random spawn cell centre of its team
+    with a random heading, no pursuer within capture distance of an evader.
 
     ## Episode End
 
-    Termination at capture; truncation after ``max_steps`` steps.
+    Termination when the learner's episode ends by capture (an evader: its own
+    capture; a pursuer: the last evader's); truncation after ``max_steps`` steps.
 
     ## Arguments
 
-    * ``role``: ``"pursuer"`` or ``"evader"``.
-    * ``opponent``: ``policy(observation, info, rng) -> action`` for the other robot.
+    * ``role``: ``"pursuer"``, ``"evader"`` or an agent name.
+    * ``opponent``: ``policy(observation, info, rng) -> action``, called for each other robot.
     * every other keyword goes to :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`.
 
     ```python
@@ -71,30 +73,36 @@ class SingleAgentEnv(gym.Env):
     metadata = PursuitEvasionEnv.metadata
 
     def __init__(self, role: str = "pursuer", opponent: OpponentPolicy | None = None, **kwargs: Any) -> None:
-        if role not in AGENTS:
-            raise ValueError(f"role must be one of {AGENTS}, got {role!r}")
-        self.role = role
-        self.other = AGENTS[1 - AGENTS.index(role)]
-        self.opponent = opponent or random_policy
         self.game = PursuitEvasionEnv(**kwargs)
+        agents = self.game.possible_agents
+        if role in TEAMS:
+            role = f"{role}_0"
+        if role not in agents:
+            raise ValueError(f"role must be 'pursuer', 'evader' or one of {agents}, got {role!r}")
+        self.role = role
+        self.others = [a for a in agents if a != role]
+        self.opponent = opponent or random_policy
         self.render_mode = self.game.render_mode
         self.observation_space = self.game.observation_space(role)
         self.action_space = self.game.action_space(role)
-        self._other_obs: np.ndarray | None = None
-        self._other_info: dict[str, Any] = {}
+        self._obs: dict[str, np.ndarray] = {}
+        self._infos: dict[str, dict[str, Any]] = {}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        obs, infos = self.game.reset(seed=seed, options=options)
-        self._other_obs, self._other_info = obs[self.other], infos[self.other]
-        return obs[self.role], infos[self.role]
+        self._obs, self._infos = self.game.reset(seed=seed, options=options)
+        return self._obs[self.role], self._infos[self.role]
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        other_action = self.opponent(self._other_obs, self._other_info, self.game.np_random)
-        obs, rewards, terms, truncs, infos = self.game.step({self.role: action, self.other: other_action})
-        self._other_obs, self._other_info = obs[self.other], infos[self.other]
+        actions = {self.role: action}
+        for other in self.others:
+            if other in self.game.agents:
+                actions[other] = self.opponent(self._obs[other], self._infos[other], self.game.np_random)
+        obs, rewards, terms, truncs, infos = self.game.step(actions)
+        self._obs.update(obs)
+        self._infos.update(infos)
         return obs[self.role], rewards[self.role], terms[self.role], truncs[self.role], infos[self.role]
 
     def render(self) -> np.ndarray | None:

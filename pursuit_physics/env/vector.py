@@ -1,4 +1,4 @@
-"""A Gymnasium vector env over the batched world: K games in one pymunk space, one learner role."""
+"""A Gymnasium vector env over the batched world: K games in pymunk spaces, one learning agent."""
 
 from __future__ import annotations
 
@@ -11,19 +11,21 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..constants import AGENTS, CAPTURE_DISTANCE, DEFAULT_MAP, MAX_STEPS, N_ACTIONS, ROBOT_RADIUS, SUBSTEPS
+from ..constants import DEFAULT_MAP, N_ACTIONS, TEAMS
 from ..maps import Map
-from .core import Game
+from .config import GameConfig
+from .core import Game, restart_games
 from .parallel import RENDER_FPS
 
 __all__ = ["BatchedOpponent", "PursuitEvasionVectorEnv"]
 
 BatchedOpponent = Callable[[np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
-"""``policy(observations (K, 4), poses (K, 2, 3), rng) -> actions (K,)`` for the other robot of every game."""
+"""``policy(observations (K, R - 1, 4), poses (K, R, 3), rng) -> actions (K, R - 1)`` for the other
+robots of every game, in agent order (``(K,)`` is accepted when there is one other robot)."""
 
 
 def _random_opponent(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    return rng.integers(N_ACTIONS, size=len(obs))
+    return rng.integers(N_ACTIONS, size=obs.shape[:2])
 
 
 class PursuitEvasionVectorEnv(VectorEnv):
@@ -34,8 +36,9 @@ class PursuitEvasionVectorEnv(VectorEnv):
     The batched form of :class:`~pursuit_physics.env.single.SingleAgentEnv`: the K
     games live in pymunk spaces of 32 games each, and one ``step`` advances them all
     with one batched physics update per space (in ``workers`` processes if asked).
-    The learner controls ``role`` in every game; a batched ``opponent`` policy drives
-    the other robot (uniformly random by default).
+    The learner controls ``role`` in every game (``"pursuer"`` or ``"evader"``: the first
+    robot of that team, or an agent name); a batched ``opponent`` policy drives the other
+    robots (uniformly random by default).
 
     ## Action Space
 
@@ -49,16 +52,16 @@ class PursuitEvasionVectorEnv(VectorEnv):
 
     ## Rewards
 
-    The learner's per-step reward of the two-player game (see
+    The learner's per-step reward of the game (see
     :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`).
 
     ## Starting State
 
-    Every game starts as the two-player env does, from this env's generator.
+    Every game starts as the multi-agent env does, from this env's generator.
 
     ## Episode End and autoreset
 
-    Termination at capture, truncation at ``max_steps``, per game.
+    Termination when the learner's episode ends by capture, truncation at ``max_steps``, per game.
     ``metadata["autoreset_mode"]`` is ``NEXT_STEP`` (Gymnasium's default): the
     step *after* a game ends resets that game, returns its first observation
     with reward 0 and ``False`` flags, and ignores the action given for it.
@@ -66,10 +69,10 @@ class PursuitEvasionVectorEnv(VectorEnv):
     ## Arguments
 
     * ``num_envs``: K.
-    * ``role``: ``"pursuer"`` or ``"evader"``.
-    * ``opponent``: batched policy of the other robot.
-    * ``map``, ``robot_radius``, ``substeps``, ``max_steps``, ``capture_distance``,
-      ``sensor``, ``occlusion``: as the two-player env.
+    * ``role``: ``"pursuer"``, ``"evader"`` or an agent name.
+    * ``opponent``: batched policy of the other robots (see ``BatchedOpponent``).
+    * ``map``, ``config`` and every game setting (``pursuers``, ``evaders``, ``sensor``, ...):
+      as :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`.
     * ``workers``: processes that step the physics (the results do not depend on it);
       ``close()`` stops them.
     * ``render_mode``: ``None`` or ``"rgb_array"`` (``render()`` returns one frame per game).
@@ -89,37 +92,50 @@ class PursuitEvasionVectorEnv(VectorEnv):
         role: str = "pursuer",
         opponent: BatchedOpponent | None = None,
         map: str | Path | Map = DEFAULT_MAP,  # noqa: A002 - the documented argument name
-        robot_radius: float = ROBOT_RADIUS,
-        substeps: int = SUBSTEPS,
-        max_steps: int = MAX_STEPS,
-        capture_distance: float = CAPTURE_DISTANCE,
-        sensor: str = "binary",
-        occlusion: bool = False,
+        *,
+        config: GameConfig | None = None,
         workers: int | str = 1,
         render_mode: str | None = None,
+        **settings: Any,
     ) -> None:
-        self._settings = {k: v for k, v in locals().items() if k != "self"}  # what a copy is built from
-        if role not in AGENTS:
-            raise ValueError(f"role must be one of {AGENTS}, got {role!r}")
+        # what a copy is built from
+        self._settings = {
+            "num_envs": num_envs,
+            "role": role,
+            "opponent": opponent,
+            "map": map,
+            "config": config,
+            "workers": workers,
+            "render_mode": render_mode,
+            **settings,
+        }
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if config is not None and settings:
+            raise ValueError(f"give a config or settings, not both (got {sorted(settings)})")
+        config = config if config is not None else GameConfig.make(map, **settings)
+        if role in TEAMS:
+            role = f"{role}_0"
+        if role not in config.agents:
+            raise ValueError(f"role must be 'pursuer', 'evader' or one of {list(config.agents)}, got {role!r}")
         self.render_mode = render_mode
         self._renderer: Any = None
         self.num_envs = int(num_envs)
+        self.config = config
         self.role = role
-        self.me = AGENTS.index(role)
+        self.me = config.agents.index(role)
+        self._others = np.array([i for i in range(config.n_agents) if i != self.me])
         self.opponent = opponent or _random_opponent
-        self.game = Game.from_settings(
-            map, self.num_envs, robot_radius, substeps, max_steps, capture_distance, sensor, occlusion, workers=workers
-        )
+        self.game = Game(config, self.num_envs, workers=workers)
         self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.np_random = np.random.default_rng()
-        self._obs = np.zeros((self.num_envs, 2, 4), dtype=np.int64)
+        self._started = False
+        self._obs = np.zeros((self.num_envs, config.n_agents, 4), dtype=np.int64)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._captured = np.zeros(self.num_envs, dtype=bool)
 
@@ -130,34 +146,37 @@ class PursuitEvasionVectorEnv(VectorEnv):
             # One generator for all K games (they share one world); a list of seeds seeds it jointly.
             self.np_random = np.random.default_rng(seed)
         self._obs = self.game.reset(self.np_random)
+        self._started = True
         self._needs_reset[:] = False
         self._captured[:] = False
         return self._obs[:, self.me].copy(), self._infos()
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("step() called before reset()")
         actions = np.asarray(actions)
         if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
             raise ValueError(f"actions must be {self.num_envs} integers, got {actions!r}")
         if actions.min() < 0 or actions.max() >= N_ACTIONS:
             raise ValueError(f"actions must be in [0, {N_ACTIONS}), got {actions!r}")
-        both = np.empty((self.num_envs, 2), dtype=np.int64)
-        both[:, self.me] = actions
-        both[:, 1 - self.me] = self.opponent(self._obs[:, 1 - self.me], self.game.poses, self.np_random)
+        every = np.empty((self.num_envs, self.config.n_agents), dtype=np.int64)
+        every[:, self.me] = actions
+        others = self.opponent(self._obs[:, self._others], self.game.poses, self.np_random)
+        every[:, self._others] = np.asarray(others).reshape(self.num_envs, len(self._others))
         restart = np.flatnonzero(self._needs_reset)
-        both[restart] = 0  # their actions are ignored: these games start anew after this step
-        result = self.game.step(both)
+        every[restart] = 0  # their actions are ignored: these games start anew after this step
+        result = self.game.step(every)
         rewards = result.rewards[:, self.me].copy()
-        terminated = result.captured.copy()
+        terminated = result.terminated[:, self.me].copy()
         truncated = result.truncated.copy()
-        obs = result.obs
+        obs = restart_games(self.game, self.np_random, restart, result.obs)
         if len(restart):
-            obs = obs.copy()
-            obs[restart] = self.game.reset(self.np_random, restart)[restart]
             rewards[restart] = 0.0
             terminated[restart] = False
             truncated[restart] = False
         self._obs = obs
         self._captured = terminated
+        # the learner's episode ends at its own termination (or every robot's truncation)
         self._needs_reset = terminated | truncated
         return obs[:, self.me].copy(), rewards, terminated, truncated, self._infos()
 
@@ -177,13 +196,18 @@ class PursuitEvasionVectorEnv(VectorEnv):
 
             self._renderer = Renderer(self.game.map, sensor=self.game.sensor, robot_radius=self.game.world.robot_radius)
         poses = self.game.poses
-        sensed, _ = self.game.sensor.sensed(poses, self.game.world.line_of_sight)
+        _, sensed, _ = self.game.observe()
+        captured = ~self.game.in_play
         frames = []
         for g in range(self.num_envs):
             self._renderer.reset()  # no trails: one frame per game, from one shared renderer
             frames.append(
                 self._renderer.draw(
-                    poses[g], sensed=sensed[g], captured=bool(self._captured[g]), step=int(self.game.steps[g])
+                    poses[g],
+                    sensed=sensed[g],
+                    captured=captured[g],
+                    step=int(self.game.steps[g]),
+                    teams=self.config.teams,
                 )
             )
         return tuple(frames)
@@ -198,6 +222,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
         return {
             "settings": self._settings,
             "world": self.game.world.snapshot(),
+            "in_play": self.game.in_play.copy(),
+            "started": self._started,
             "rng_state": self.np_random.bit_generator.state,
             "obs": self._obs.copy(),
             "needs_reset": self._needs_reset.copy(),
@@ -207,6 +233,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["settings"])
         self.game.world.restore(state["world"])
+        self.game.in_play[:] = state["in_play"]
+        self._started = state["started"]
         self.np_random.bit_generator.state = state["rng_state"]
         self._obs = state["obs"]
         self._needs_reset = state["needs_reset"]

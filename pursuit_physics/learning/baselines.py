@@ -1,14 +1,15 @@
-"""Policies for evaluation and videos: learned (greedy), random, and scripted chase and flee.
+"""Team policies for evaluation and videos: learned (greedy), random, and scripted chase and flee.
 
-Every policy maps the batched state of K games to ``(K,)`` actions:
-``policy(obs, poses, rng)`` with ``obs`` the agent's ``(K, 4)`` observations and
-``poses`` the ``(K, 2, 3)`` true poses (only the scripted baselines look at them).
+Every policy chooses the actions of one team's robots in the batched state of K games:
+``policy(obs, poses, in_play, rng)`` with ``obs`` the members' ``(K, n, 4)`` observations,
+``poses`` every robot's ``(K, R, 3)`` true pose and ``in_play`` ``(K, R)`` the robots still in
+the game (only the scripted baselines look at those two); it returns ``(K, n)`` actions.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -28,7 +29,7 @@ __all__ = [
     "random_policy",
 ]
 
-Policy = Callable[[np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
+Policy = Callable[[np.ndarray, np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
 
 PURSUER_POLICIES = ("learned", "random", "chase")
 EVADER_POLICIES = ("learned", "random", "flee")
@@ -93,58 +94,103 @@ def _drive(current: np.ndarray, wanted: int | None) -> int:
     return int(Action.TURN_LEFT)  # a half turn: start it to the left
 
 
-def random_policy(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def random_policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Uniformly random actions."""
-    return rng.integers(N_ACTIONS, size=len(obs))
+    return rng.integers(N_ACTIONS, size=obs.shape[:2])
 
 
-def greedy_policy(table: np.ndarray) -> Policy:
-    """The greedy policy of a Q-table; ties broken by the caller's generator."""
+def greedy_policy(tables: np.ndarray | Sequence[np.ndarray], epsilon: float = 0.0) -> Policy:
+    """The greedy policy of Q-tables, one per team member (or one table for all of them); ties
+    broken by the caller's generator. With ``epsilon`` > 0, epsilon-greedy."""
 
-    flat = table.reshape(-1, table.shape[-1])
-    strides = state_strides(table.shape[:-1])
+    def flat(table: np.ndarray) -> np.ndarray:
+        return table.reshape(-1, table.shape[-1])
 
-    def policy(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        return greedy_actions(flat[np.asarray(obs, dtype=np.int64) @ strides], rng)
+    per_member = [flat(t) for t in ([tables] if isinstance(tables, np.ndarray) else tables)]
+    strides = state_strides(_state_shape(tables))
 
-    return policy
-
-
-def _path_policy(game_map: Map, me: int, goal: Callable[[GridPaths, tuple, tuple], np.ndarray]) -> Policy:
-    """A scripted policy for robot ``me`` that follows the shortest grid path to a goal.
-
-    ``goal(paths, my_cell, other_cell)`` gives the path lengths to the goal from every cell.
-    """
-    paths = GridPaths(game_map)
-
-    def policy(obs: np.ndarray, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        mine = cells(poses[:, me, :2], game_map.width, game_map.height)
-        other = cells(poses[:, 1 - me, :2], game_map.width, game_map.height)
-        headings = heading_bins(poses[:, me, 2])
-        out = np.empty(len(poses), dtype=np.int64)
-        for g in range(len(poses)):
-            here = tuple(mine[g])
-            dist = goal(paths, here, tuple(other[g]))
-            wanted = paths.step_towards(here, dist)
-            if wanted is None and dist[here] == 0 and me == PURSUER:
-                wanted = int(headings[g])  # in the evader's cell: drive at it
-            out[g] = _drive(headings[g], wanted)
+    def policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.int64)
+        out = np.empty(obs.shape[:2], dtype=np.int64)
+        for j in range(obs.shape[1]):
+            out[:, j] = greedy_actions(per_member[min(j, len(per_member) - 1)][obs[:, j] @ strides], rng)
+            if epsilon > 0:
+                explore = rng.random(len(out)) < epsilon
+                out[explore, j] = rng.integers(N_ACTIONS, size=int(explore.sum()))
         return out
 
     return policy
 
 
-def chase_policy(game_map: Map) -> Policy:
-    """A pursuer that knows where the evader is and follows the shortest grid path to it
-    (the Greedy policy of Kim et al., cited by the paper)."""
-    return _path_policy(game_map, PURSUER, lambda paths, here, evader: paths.distances(evader))
+def _state_shape(tables: np.ndarray | Sequence[np.ndarray]) -> tuple[int, ...]:
+    table = tables if isinstance(tables, np.ndarray) else tables[0]
+    return table.shape[:-1]
 
 
-def flee_policy(game_map: Map) -> Policy:
-    """An evader that heads for the reachable cell farthest by path from the pursuer."""
+def _path_policy(
+    game_map: Map,
+    team: np.ndarray,
+    others: np.ndarray,
+    goal: Callable[[GridPaths, tuple, list[tuple]], np.ndarray],
+    drive_at_goal: bool,
+) -> Policy:
+    """A scripted policy for the robots ``team`` that each follow the shortest grid path to a goal.
 
-    def farthest(paths: GridPaths, here: tuple, pursuer: tuple) -> np.ndarray:
+    ``goal(paths, my_cell, other_cells)`` gives the path lengths to the goal from every cell, given
+    the cells of the ``others`` still in the game (never empty when called).
+    """
+    paths = GridPaths(game_map)
+    w, h = game_map.width, game_map.height
+
+    def policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        mine = cells(poses[:, team, :2], w, h)
+        theirs = cells(poses[:, others, :2], w, h)
+        headings = heading_bins(poses[:, team, 2])
+        out = np.full((len(poses), len(team)), int(Action.STOP), dtype=np.int64)
+        for g in range(len(poses)):
+            left = [tuple(c) for c, alive in zip(theirs[g].tolist(), in_play[g, others], strict=True) if alive]
+            if not left:
+                continue
+            for j in range(len(team)):
+                here = tuple(mine[g, j])
+                dist = goal(paths, here, left)
+                wanted = paths.step_towards(here, dist)
+                if wanted is None and dist[here] == 0 and drive_at_goal:
+                    wanted = int(headings[g, j])  # in the goal's cell: drive at it
+                out[g, j] = _drive(headings[g, j], wanted)
+        return out
+
+    return policy
+
+
+def _nearest(paths: GridPaths, here: tuple, others: list[tuple]) -> tuple:
+    """The cell among ``others`` nearest to ``here`` by path (the first one when none is reachable)."""
+    if len(others) == 1:
+        return others[0]
+    lengths = [paths.distances(o)[here] for o in others]
+    reachable = [(d, i) for i, d in enumerate(lengths) if d >= 0]
+    return others[min(reachable)[1]] if reachable else others[0]
+
+
+def chase_policy(game_map: Map, pursuers: np.ndarray | None = None, evaders: np.ndarray | None = None) -> Policy:
+    """Pursuers that know where the evaders are: each follows the shortest grid path to the nearest
+    evader still free (the Greedy policy of Kim et al., cited by the paper). ``pursuers`` and
+    ``evaders`` are the robot indices of the teams (default: robot 0 against robot 1)."""
+    pursuers = np.array([PURSUER]) if pursuers is None else np.asarray(pursuers)
+    evaders = np.array([EVADER]) if evaders is None else np.asarray(evaders)
+    return _path_policy(
+        game_map, pursuers, evaders, lambda paths, here, free: paths.distances(_nearest(paths, here, free)), True
+    )
+
+
+def flee_policy(game_map: Map, evaders: np.ndarray | None = None, pursuers: np.ndarray | None = None) -> Policy:
+    """Evaders that each head for the reachable cell farthest by path from their nearest pursuer."""
+    evaders = np.array([EVADER]) if evaders is None else np.asarray(evaders)
+    pursuers = np.array([PURSUER]) if pursuers is None else np.asarray(pursuers)
+
+    def farthest(paths: GridPaths, here: tuple, chasers: list[tuple]) -> np.ndarray:
+        pursuer = _nearest(paths, here, chasers)
         score = np.where(paths.distances(here) >= 0, paths.distances(pursuer), -1)
         return paths.distances(np.unravel_index(int(np.argmax(score)), score.shape))
 
-    return _path_policy(game_map, EVADER, farthest)
+    return _path_policy(game_map, evaders, pursuers, farthest, False)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from ..config import ConfigError, check_float, check_int, check_workers, parse_workers
@@ -13,19 +12,22 @@ from ..constants import (
     EPISODES,
     LEARNING_RATE,
     MAX_STEPS,
+    MAX_TEAM,
     ROBOT_RADIUS,
     SUBSTEPS,
 )
-from ..discrete import SENSOR_MODELS
-from ..maps import MAX_CELLS
+from ..env.config import GAME_SETTINGS, GameConfig, check_game_settings
+from ..maps import Map
 
-__all__ = ["MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "EvalConfig", "TrainConfig"]
+__all__ = ["check_teams", "teams_of", "MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "EvalConfig", "TrainConfig"]
 
 MAX_EPISODES = 1_000_000_000
 """Most episodes a run trains (the paper: 100,000)."""
 MAX_EPISODE_STEPS = 1_000_000
 """Longest episode (the paper: 999 steps)."""
 MAX_SEED = 2**63 - 1
+LEARNERS = ("q", "sarsa")
+"""Learning rules of ``train --learner``."""
 
 
 @dataclass
@@ -34,6 +36,14 @@ class TrainConfig:
 
     map: str = DEFAULT_MAP
     """bundled map name or path to a map file"""
+    pursuers: int = 1
+    """robots of the pursuing team"""
+    evaders: int = 1
+    """robots of the evading team"""
+    share_tables: bool = False
+    """one Q-table per team, learning from all its members, instead of one per agent"""
+    learner: str = "q"
+    """the learning rule: q (Q-learning, the paper's) or sarsa"""
     episodes: int = EPISODES
     """episodes to train (the paper: 100,000)"""
     lr: float = LEARNING_RATE
@@ -54,7 +64,7 @@ class TrainConfig:
     max_steps: int = MAX_STEPS
     """steps after which an episode is truncated (the paper: 999)"""
     capture_distance: float = CAPTURE_DISTANCE
-    """capture when the robots' centres are this close, in cells (the paper's code: 1.5)"""
+    """an evader is captured when a pursuer's centre is this close, in cells (the paper's code: 1.5)"""
     robot_radius: float = ROBOT_RADIUS
     """robot radius in cells"""
     substeps: int = SUBSTEPS
@@ -74,8 +84,6 @@ class TrainConfig:
         check_int(self, "seed", 0, MAX_SEED)
         check_int(self, "envs", 1, 4096)
         check_workers(self)
-        check_int(self, "max_steps", 1, MAX_EPISODE_STEPS)
-        check_int(self, "substeps", 2, 1000)
         check_int(self, "checkpoint_every", 1, MAX_EPISODES)
         if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
             raise ConfigError("map", f"expected a map name or path, got {self.map!r}")
@@ -84,13 +92,22 @@ class TrainConfig:
         check_float(self, "epsilon_start", 0.0, 1.0)
         check_float(self, "epsilon_end", 0.0, 1.0)
         check_float(self, "epsilon_decay", 0.0, 1.0)
-        check_float(self, "robot_radius", 0.05, 0.5 - 1e-9)
-        # more than the robots' diameter (else they would touch before capture); the map bounds it further
-        check_float(self, "capture_distance", 2 * float(self.robot_radius), MAX_CELLS * math.sqrt(2), low_open=True)
-        if self.sensor not in SENSOR_MODELS:
-            raise ConfigError("sensor", f"must be one of {', '.join(SENSOR_MODELS)}, got {self.sensor!r}")
-        if not isinstance(self.occlusion, bool):
-            raise ConfigError("occlusion", f"must be true or false, got {self.occlusion!r}")
+        if self.learner not in LEARNERS:
+            raise ConfigError("learner", f"must be one of {', '.join(LEARNERS)}, got {self.learner!r}")
+        if not isinstance(self.share_tables, bool):
+            raise ConfigError("share_tables", f"must be true or false, got {self.share_tables!r}")
+        # the game's own checks, those that need no map (the map is checked when loaded)
+        check_game_settings(self.game_settings())
+        if self.max_steps > MAX_EPISODE_STEPS:
+            raise ConfigError("max_steps", f"must be in [1, {MAX_EPISODE_STEPS}], got {self.max_steps}")
+
+    def game_settings(self) -> dict:
+        """The settings of this job that are game settings (see :class:`GameConfig`), by name."""
+        return {name: getattr(self, name) for name in GAME_SETTINGS if hasattr(self, name)}
+
+    def game(self, game_map: Map) -> GameConfig:
+        """The game these settings play on ``game_map`` (validated: ConfigError names a bad setting)."""
+        return GameConfig(game_map, **self.game_settings())
 
 
 @dataclass
@@ -107,11 +124,29 @@ class EvalConfig:
     """processes that step the physics, or auto (results do not depend on it)"""
     bootstrap: int = 2000
     """bootstrap resamples for the 95% interval of the median steps"""
+    pursuers: int = 0
+    """pursuers in the evaluated games (0: the run's); a learned pursuer beyond the trained team plays by the
+    table of its last trained member"""
+    evaders: int = 0
+    """evaders in the evaluated games (0: the run's), as --pursuers"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""
+        check_teams(self)
         check_int(self, "episodes", 1, 10_000_000)
         check_int(self, "seed", 0, MAX_SEED)
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "bootstrap", 100, 1_000_000)
+
+
+def check_teams(cfg: object) -> None:
+    """Team-size overrides of a job on a run: 0 (the run's) or a team size."""
+    check_int(cfg, "pursuers", 0, MAX_TEAM)
+    check_int(cfg, "evaders", 0, MAX_TEAM)
+
+
+def teams_of(cfg: object, game: GameConfig) -> GameConfig:
+    """``game`` with the job's team-size overrides, if any."""
+    changes = {name: getattr(cfg, name) for name in ("pursuers", "evaders") if getattr(cfg, name)}
+    return game.replace(**changes) if changes else game

@@ -1,4 +1,4 @@
-"""Evaluation without learning: every pairing of pursuer and evader policies, with bootstrap intervals."""
+"""Evaluation without learning: every pairing of pursuer and evader team policies, with bootstrap intervals."""
 
 from __future__ import annotations
 
@@ -13,10 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import AGENTS, EVADER, PURSUER
-from ..env.core import EpisodeSlots, Game, StepResult
-from ..maps import Map
-from ..world import PhysicsWorkers, resolve_workers
+from ..config import ConfigError
+from ..constants import EVADER, PURSUER, TEAMS
+from ..env.config import GameConfig
+from ..env.core import Game, Rollout, RolloutStep
+from ..world import resolve_workers
 from . import runs
 from .baselines import (
     EVADER_POLICIES,
@@ -27,9 +28,10 @@ from .baselines import (
     greedy_policy,
     random_policy,
 )
-from .config import EvalConfig, TrainConfig
+from .config import EvalConfig, TrainConfig, teams_of
+from .learner import seat_layout
 
-__all__ = ["Episodes", "evaluate_run", "make_game", "make_policies", "play_episodes", "summarize"]
+__all__ = ["Episodes", "evaluate_run", "make_policies", "play_episodes", "summarize", "team_tables"]
 
 log = logging.getLogger(__name__)
 
@@ -40,32 +42,36 @@ class Episodes:
 
     steps: np.ndarray
     captured: np.ndarray
-    returns: np.ndarray  # (n, 2)
+    """every evader was captured"""
+    returns: np.ndarray
+    """``(n, R)`` every agent's return"""
+    evaders_captured: np.ndarray
+    teams: np.ndarray
+    """``(R,)`` team of each agent"""
 
 
-def make_game(config: TrainConfig, game_map: Map, n_games: int, workers: int | PhysicsWorkers = 1) -> Game:
-    """A batched game with a run's physical and sensor settings (see :class:`Game` for ``workers``)."""
-    c = config
-    return Game.from_settings(
-        game_map,
-        n_games,
-        c.robot_radius,
-        c.substeps,
-        c.max_steps,
-        c.capture_distance,
-        c.sensor,
-        c.occlusion,
-        workers=workers,
-    )
+def team_tables(game: GameConfig, tables: dict[str, np.ndarray], team: int) -> list[np.ndarray]:
+    """The tables a team's members play by, in member order: each agent's own, or the team's. A
+    member beyond the trained team (a game with more robots than the run) plays by the table of
+    the team's last trained member."""
+    name = TEAMS[team]
+    if f"{name}s" in tables:
+        return [tables[f"{name}s"]] * len(game.team_agents(team))
+    trained = sorted(int(k.rsplit("_", 1)[1]) for k in tables if k.startswith(f"{name}_"))
+    return [tables[f"{name}_{min(i, trained[-1])}"] for i in range(len(game.team_agents(team)))]
 
 
-def make_policies(game_map: Map, tables: dict[str, np.ndarray] | None) -> dict[str, dict[str, Policy]]:
-    """The available policies per role (``learned`` only when ``tables`` are given)."""
-    pursuer: dict[str, Policy] = {"random": random_policy, "chase": chase_policy(game_map)}
-    evader: dict[str, Policy] = {"random": random_policy, "flee": flee_policy(game_map)}
+def make_policies(
+    game: GameConfig, tables: dict[str, np.ndarray] | None, epsilon: float = 0.0
+) -> dict[str, dict[str, Policy]]:
+    """The available policies per team (``learned`` only when ``tables``, by learner name, are
+    given; epsilon-greedy with ``epsilon``)."""
+    pursuers, evaders = game.team_agents(PURSUER), game.team_agents(EVADER)
+    pursuer: dict[str, Policy] = {"random": random_policy, "chase": chase_policy(game.map, pursuers, evaders)}
+    evader: dict[str, Policy] = {"random": random_policy, "flee": flee_policy(game.map, evaders, pursuers)}
     if tables is not None:
-        pursuer["learned"] = greedy_policy(tables["pursuer"])
-        evader["learned"] = greedy_policy(tables["evader"])
+        pursuer["learned"] = greedy_policy(team_tables(game, tables, PURSUER), epsilon)
+        evader["learned"] = greedy_policy(team_tables(game, tables, EVADER), epsilon)
     return {"pursuer": pursuer, "evader": evader}
 
 
@@ -75,41 +81,42 @@ def play_episodes(
     evader: Policy,
     episodes: int,
     rng: np.random.Generator,
-    on_step: Callable[[Game, StepResult | None, np.ndarray], None] | None = None,
+    on_step: Callable[[RolloutStep], None] | None = None,
 ) -> Episodes:
-    """Play ``episodes`` episodes over the game's K games; ``on_step(game, result, returns)`` sees every step
-    (``result`` is None right after a reset of all games)."""
+    """Play ``episodes`` episodes over the game's K games, the pursuers by one policy and the evaders
+    by another; ``on_step(step)`` sees every step."""
     env_rng, pursuer_rng, evader_rng = (np.random.default_rng(s) for s in rng.bit_generator.seed_seq.spawn(3))
-    obs = game.reset(env_rng)
-    slots = EpisodeSlots(game.n_games, episodes)
-    out_steps, out_captured, out_returns = [], [], []
-    actions = np.zeros((game.n_games, 2), dtype=np.int64)
-    if on_step is not None:
-        on_step(game, None, slots.returns)
-    while not slots.all_finished:
-        poses = game.poses
-        actions[:, PURSUER] = pursuer(obs[:, PURSUER], poses, pursuer_rng)
-        actions[:, EVADER] = evader(obs[:, EVADER], poses, evader_rng)
-        actions[~slots.active] = 0
-        result = game.step(actions, slots.active)
-        done = slots.record(result)
+    rollout = Rollout(game, env_rng, episodes)
+    pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
+    finished = []
+    actions = np.zeros((game.n_games, game.config.n_agents), dtype=np.int64)
+    while not rollout.all_finished:
+        obs, poses, in_play = rollout.obs, game.poses, game.in_play
+        actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, pursuer_rng)
+        actions[:, evaders] = evader(obs[:, evaders], poses, in_play, evader_rng)
+        actions[~rollout.slots.active] = 0
+        step = rollout.step(actions)
         if on_step is not None:
-            on_step(game, result, slots.returns)
-        obs = result.obs
-        for g in done.tolist():
-            out_steps.append(int(game.steps[g]))
-            out_captured.append(bool(result.captured[g]))
-            out_returns.append(slots.returns[g].copy())
-        restart = slots.release(done)
-        if len(restart):
-            obs = obs.copy()
-            obs[restart] = game.reset(env_rng, restart)[restart]
-    return Episodes(np.array(out_steps), np.array(out_captured), np.array(out_returns).reshape(-1, 2))
+            on_step(step)
+        if len(step.finished.games):
+            finished.append(step.finished)
+
+    def column(name: str) -> np.ndarray:
+        return np.concatenate([getattr(f, name) for f in finished])
+
+    return Episodes(
+        column("steps").astype(np.int64),
+        column("captured").astype(bool),
+        column("returns").reshape(-1, game.config.n_agents),
+        column("evaders_captured").astype(np.int64),
+        game.teams,
+    )
 
 
 def summarize(ep: Episodes, rng: np.random.Generator, bootstrap: int = 2000) -> dict[str, Any]:
-    """Capture rate, median steps (uncaptured episodes count as their full length) with a 95% bootstrap
-    interval, and mean returns."""
+    """Capture rate (episodes in which every evader was captured), median steps (others count as
+    their full length) with a 95% bootstrap interval, mean returns (of a team: its members' mean)
+    and the mean number of evaders captured."""
     steps = ep.steps.astype(np.float64)
     samples = rng.choice(steps, size=(bootstrap, len(steps)), replace=True)
     medians = np.median(samples, axis=1)
@@ -119,25 +126,28 @@ def summarize(ep: Episodes, rng: np.random.Generator, bootstrap: int = 2000) -> 
         "capture_rate": float(ep.captured.mean()),
         "median_steps": float(np.median(steps)),
         "median_steps_ci": [float(lo), float(hi)],
-        "pursuer_return_mean": float(ep.returns[:, PURSUER].mean()),
-        "evader_return_mean": float(ep.returns[:, EVADER].mean()),
+        "pursuer_return_mean": float(ep.returns[:, ep.teams == PURSUER].mean(axis=1).mean()),
+        "evader_return_mean": float(ep.returns[:, ep.teams == EVADER].mean(axis=1).mean()),
+        "pursuers": int((ep.teams == PURSUER).sum()),
+        "evaders": int((ep.teams == EVADER).sum()),
+        "evaders_captured_mean": float(ep.evaders_captured.mean()),
     }
 
 
 def evaluate(
-    config: TrainConfig,
-    game_map: Map,
+    game_config: GameConfig,
     tables: dict[str, np.ndarray] | None,
     eval_config: EvalConfig,
     pairings: list[tuple[str, str]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Play every pairing (or the given ones) on the same start states; return one result per pairing."""
+    """Play every pairing of team policies (or the given ones) on the same start states; return one
+    result per pairing."""
     eval_config.validate()
-    policies = make_policies(game_map, tables)
+    policies = make_policies(game_config, tables)
     if pairings is None:
         pairings = [(p, e) for p in PURSUER_POLICIES for e in EVADER_POLICIES]
     k = min(eval_config.envs, eval_config.episodes)
-    game = make_game(config, game_map, k, resolve_workers(eval_config.workers, k))
+    game = Game(game_config, k, workers=resolve_workers(eval_config.workers, k))
     try:
         return _play_pairings(game, policies, pairings, eval_config)
     finally:
@@ -164,17 +174,33 @@ def _play_pairings(
     return results
 
 
+def run_tables(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[str, np.ndarray]:
+    """A run folder's final tables, checked against the game it was trained in."""
+    loaded = runs.load_qtables(run_dir)
+    game_map = game.map
+    if loaded["grid"] != (game_map.width, game_map.height) or (
+        loaded["map_sha256"] and loaded["map_sha256"] != game_map.content_hash()
+    ):
+        raise runs.RunError(f"{run_dir / runs.QTABLES}: trained on another map than {config.map!r} is now")
+    expected = [seat.name for seat in seat_layout(game, config.share_tables)]
+    if sorted(loaded["tables"]) != sorted(expected):
+        raise runs.RunError(
+            f"{run_dir / runs.QTABLES}: holds tables {sorted(loaded['tables'])}, the run's settings need {expected}"
+        )
+    return loaded["tables"]
+
+
 def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]:
     """Evaluate a run folder's tables against the baselines; write ``eval.csv`` and ``eval.json`` into it."""
     saved = runs.read_config(run_dir)
     config: TrainConfig = saved["config"]
-    tables = runs.load_qtables(run_dir)
-    game_map = runs.run_map(run_dir, saved)
-    if tables["grid"] != (game_map.width, game_map.height) or (
-        tables["map_sha256"] and tables["map_sha256"] != game_map.content_hash()
-    ):
-        raise runs.RunError(f"{run_dir / runs.QTABLES}: trained on another map than {config.map!r} is now")
-    results = evaluate(config, game_map, {a: tables[a] for a in AGENTS}, eval_config)
+    game = runs.run_game(run_dir, saved)
+    tables = run_tables(run_dir, game, config)
+    try:
+        game = teams_of(eval_config, game)
+    except ConfigError as exc:
+        raise ConfigError(exc.field, f"{exc.message} (on map {game.map.name})") from None
+    results = evaluate(game, tables, eval_config)
     payload = {"run": str(run_dir), "seed": eval_config.seed, "results": results}
     runs.atomic_write(run_dir / "eval.json", (json.dumps(payload, indent=2) + "\n").encode())
     runs.atomic_write(run_dir / "eval.csv", results_csv(results).encode())
@@ -195,6 +221,9 @@ def results_csv(results: list[dict[str, Any]]) -> str:
             "median_steps_ci_high",
             "pursuer_return_mean",
             "evader_return_mean",
+            "pursuers",
+            "evaders",
+            "evaders_captured_mean",
         ]
     )
     for r in results:
@@ -209,6 +238,9 @@ def results_csv(results: list[dict[str, Any]]) -> str:
                 r["median_steps_ci"][1],
                 f"{r['pursuer_return_mean']:.2f}",
                 f"{r['evader_return_mean']:.2f}",
+                r["pursuers"],
+                r["evaders"],
+                f"{r['evaders_captured_mean']:.3f}",
             ]
         )
     return buffer.getvalue()

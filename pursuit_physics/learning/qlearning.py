@@ -9,7 +9,7 @@ import numpy as np
 
 from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
 
-__all__ = ["EpsilonSchedule", "QLearner", "greedy_actions", "state_strides"]
+__all__ = ["EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
 
 
 def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
@@ -54,7 +54,9 @@ class EpsilonSchedule:
 
 
 class QLearner:
-    """One agent's Q-table over its discrete state ``(x, y, heading, z)`` and 6 actions.
+    """One agent's (or a team's) Q-table over its discrete state ``(x, y, heading, z)`` and 6 actions.
+
+    Implements :class:`~pursuit_physics.learning.learner.Learner` (off-policy).
 
     Args:
         state_shape: ``(W, H, 4, n_z)``.
@@ -63,6 +65,8 @@ class QLearner:
         rng: this learner's own generator (exploration and greedy tie-breaks).
         n_actions: number of actions.
     """
+
+    on_policy = False
 
     def __init__(
         self,
@@ -103,7 +107,19 @@ class QLearner:
             actions[explore] = self.rng.integers(self.n_actions, size=n)
         return actions
 
-    def targets(self, rewards: np.ndarray, next_obs: np.ndarray, terminal: np.ndarray) -> np.ndarray:
+    def state(self) -> dict[str, np.ndarray]:
+        return {"table": self.table}
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        self.table[...] = state["table"]
+
+    def targets(
+        self,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminal: np.ndarray,
+        next_actions: np.ndarray | None = None,
+    ) -> np.ndarray:
         """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal`` (capture)."""
         bootstrap = self._flat[self.state_index(next_obs)].max(axis=1)
         return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)
@@ -115,6 +131,7 @@ class QLearner:
         rewards: np.ndarray,
         next_obs: np.ndarray,
         terminal: np.ndarray,
+        next_actions: np.ndarray | None = None,
     ) -> None:
         """``Q[s, a] += lr * (target - Q[s, a])`` for a batch of K transitions.
 
@@ -124,7 +141,7 @@ class QLearner:
         ``Q = (1 - lr)^n Q + sum_i lr (1 - lr)^(n - i) target_i``. With one
         transition per batch (K = 1) this is the paper's sequential update.
         """
-        target = self.targets(rewards, next_obs, terminal)
+        target = self.targets(rewards, next_obs, terminal, next_actions)
         flat = self.state_index(obs) * self.n_actions + np.asarray(actions, dtype=np.int64)
         values = self.table.reshape(-1)
         if len(flat) == 1 or len(np.unique(flat)) == len(flat):
@@ -141,3 +158,26 @@ class QLearner:
         mixed = np.bincount(group, weights=weights * target[order], minlength=len(starts))
         entries = keys[starts]
         values[entries] = (1.0 - self.lr) ** counts * values[entries] + mixed
+
+
+class SarsaLearner(QLearner):
+    """On-policy tabular SARSA: the target bootstraps from the action the agent takes next,
+    ``r + gamma * Q(s', a')``; where the episode ended by truncation (no next action, ``-1``)
+    it bootstraps from ``max_a' Q(s', a')``. Otherwise as :class:`QLearner`."""
+
+    on_policy = True
+
+    def targets(
+        self,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminal: np.ndarray,
+        next_actions: np.ndarray | None = None,
+    ) -> np.ndarray:
+        if next_actions is None:
+            raise ValueError("SARSA needs the next actions")
+        q = self._flat[self.state_index(next_obs)]
+        next_actions = np.asarray(next_actions, dtype=np.int64)
+        taken = q[np.arange(len(q)), np.maximum(next_actions, 0)]
+        bootstrap = np.where(next_actions >= 0, taken, q.max(axis=1))
+        return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)

@@ -3,9 +3,14 @@
 A run folder holds:
 
 * ``config.json``: every setting, the map (path and content hash), package versions, seed.
-* ``metrics.csv``: one row per episode.
+* ``metrics.csv``: one row per episode: its number, every agent's return, its length, whether
+  every evader was captured, how many were, and the epsilon it was played with.
 * ``checkpoint.npz``: tables, every generator state and the episode count (atomic).
-* ``qtables.npz``: both final tables plus metadata, read with ``allow_pickle=False``.
+* ``qtables.npz``: the final table of every learner (named by agent, ``pursuer_0``, or by
+  team with shared tables, ``pursuers``) plus metadata, read with ``allow_pickle=False``.
+
+Format 1 folders (one pursuer and one evader, tables named ``pursuer`` and ``evader``) are
+read as their format 2 equivalent.
 """
 
 from __future__ import annotations
@@ -26,25 +31,29 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..constants import AGENTS, N_HEADINGS, Action
+from ..constants import N_HEADINGS, Action, agent_names
 from ..discrete import SENSOR_MODELS, Sensor
+from ..env.config import GameConfig
 from ..files import atomic_write, storage_error
 from ..maps import MAX_CELLS, Map
 from .config import TrainConfig
 
 __all__ = [
-    "METRICS_FIELDS",
     "Checkpoint",
     "RunError",
     "atomic_write",
     "load_qtables",
     "read_checkpoint",
     "read_config",
+    "metrics_fields",
     "read_metrics",
 ]
 
-FORMAT = 1
-METRICS_FIELDS = ("episode", "pursuer_return", "evader_return", "steps", "captured", "epsilon")
+FORMAT = 2
+_NEW_IN_2 = {"pursuers": 1, "evaders": 1, "share_tables": False, "learner": "q"}
+"""Settings format 1 run configs lack, and the value they had then."""
+_LEGACY_NAMES = {"pursuer": "pursuer_0", "evader": "evader_0"}
+"""Format 1 table and column names, and what they are now."""
 CONFIG = "config.json"
 METRICS = "metrics.csv"
 CHECKPOINT = "checkpoint.npz"
@@ -80,13 +89,16 @@ def is_run(folder: Path) -> bool:
     return (folder / CONFIG).is_file()
 
 
-def write_config(folder: Path, config: TrainConfig, game_map: Map) -> None:
+def write_config(folder: Path, config: TrainConfig, game: GameConfig) -> None:
+    game_map = game.map
     data = {
         "format": FORMAT,
         "kind": _MARKER,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "config": dataclasses.asdict(config),
         "seed": config.seed,
+        "game": game.settings(),
+        "agents": list(game.agents),
         "map": {
             "name": game_map.name,
             "path": str(game_map.source.resolve()) if game_map.source else None,
@@ -117,6 +129,9 @@ def read_config(folder: Path) -> dict[str, Any]:
     for key in settings:
         if key not in names:
             raise RunError(f"{path}: config.{key}: unknown setting")
+    if data.get("format") == 1:
+        settings = {**_NEW_IN_2, **settings}
+        data["config"] = settings
     for key in names:
         if key not in settings:
             raise RunError(f"{path}: config.{key}: missing setting")
@@ -136,7 +151,7 @@ def read_config(folder: Path) -> dict[str, Any]:
 def run_map(folder: Path, saved: dict[str, Any]) -> Map:
     """The map a run was trained on: its ``map`` setting, or the absolute path recorded when that
     setting was a relative path from elsewhere; either way it must still hash as it did."""
-    from ..env.core import resolve_map
+    from ..env.config import resolve_map
     from ..maps import MapError
 
     config: TrainConfig = saved["config"]
@@ -152,19 +167,39 @@ def run_map(folder: Path, saved: dict[str, Any]) -> Map:
     return game_map
 
 
+def run_game(folder: Path, saved: dict[str, Any]) -> GameConfig:
+    """The game a run was trained in (its map as :func:`run_map` finds it)."""
+    try:
+        return saved["config"].game(run_map(folder, saved))
+    except ConfigError as exc:
+        raise RunError(f"{folder / CONFIG}: config.{exc}") from None
+
+
 # --------------------------------------------------------------------------- metrics
 
 
-def write_metrics_header(folder: Path) -> None:
-    atomic_write(folder / METRICS, (",".join(METRICS_FIELDS) + "\n").encode())
+def metrics_fields(agents: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The columns of ``metrics.csv`` for a game's agents."""
+    return ("episode", *(f"{a}_return" for a in agents), "steps", "captured", "evaders_captured", "epsilon")
+
+
+def run_agents(config: TrainConfig) -> tuple[str, ...]:
+    return agent_names(config.pursuers, config.evaders)
+
+
+def write_metrics_header(folder: Path, fields: tuple[str, ...]) -> None:
+    atomic_write(folder / METRICS, (",".join(fields) + "\n").encode())
 
 
 def append_metrics(folder: Path, rows: np.ndarray) -> None:
-    """Append rows ``(n, 6)`` and fsync."""
+    """Append rows (as :func:`metrics_fields` orders them) and fsync."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    for episode, p_ret, e_ret, steps, captured, eps in rows.tolist():
-        writer.writerow([int(episode), f"{p_ret:g}", f"{e_ret:g}", int(steps), int(captured), f"{eps:.6f}"])
+    for row in rows.tolist():
+        episode, *returns, steps, captured, caught, eps = row
+        writer.writerow(
+            [int(episode), *(f"{r:g}" for r in returns), int(steps), int(captured), int(caught), f"{eps:.6f}"]
+        )
     try:
         with open(folder / METRICS, "a", encoding="utf-8") as f:
             f.write(buffer.getvalue())
@@ -174,8 +209,17 @@ def append_metrics(folder: Path, rows: np.ndarray) -> None:
         raise storage_error(folder / METRICS, exc) from None
 
 
-def _metrics_lines(path: Path) -> list[str]:
-    """The lines of ``metrics.csv`` after its header, which must be ours."""
+def _legacy_header(fields: list[str]) -> list[str]:
+    """A format 1 header in today's names (no evaders_captured column: see _metrics_rows)."""
+    return [
+        f"{_LEGACY_NAMES[f[: -len('_return')]]}_return" if f in ("pursuer_return", "evader_return") else f
+        for f in fields
+    ]
+
+
+def _metrics_lines(path: Path, fields: tuple[str, ...] | None = None) -> tuple[tuple[str, ...], list[str]]:
+    """The columns and the lines after the header of ``metrics.csv``; the header must be ours
+    (``fields``, when given)."""
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
@@ -185,30 +229,52 @@ def _metrics_lines(path: Path) -> list[str]:
     except UnicodeDecodeError as exc:
         raise RunError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines(keepends=True)
-    if not lines or lines[0].rstrip("\r\n") != ",".join(METRICS_FIELDS):
-        raise RunError(f"{path}:1: expected the header {','.join(METRICS_FIELDS)}")
-    return lines[1:]
+    header = lines[0].rstrip("\r\n").split(",") if lines else []
+    if header == ["episode", "pursuer_return", "evader_return", "steps", "captured", "epsilon"]:
+        header = _legacy_header(header)  # format 1
+    agents = [h[: -len("_return")] for h in header[1:-4]]
+    ours = metrics_fields(agents)
+    legacy = ours[:-2] + ours[-1:]
+    if fields is not None and tuple(header) not in (fields, fields[:-2] + fields[-1:]):
+        raise RunError(f"{path}:1: expected the header {','.join(fields)}")
+    if (
+        not agents
+        or tuple(header) not in (ours, legacy)
+        or agents
+        != list(
+            agent_names(sum(a.startswith("pursuer_") for a in agents), sum(a.startswith("evader_") for a in agents))
+        )
+    ):
+        raise RunError(f"{path}:1: not a metrics header: {','.join(header)[:120]}")
+    return tuple(header), lines[1:]
 
 
-def _metrics_rows(path: Path, lines: list[str], max_steps: int | None = None) -> np.ndarray:
+def _metrics_rows(path: Path, fields: tuple[str, ...], lines: list[str], max_steps: int | None = None) -> np.ndarray:
     """Parse and check metric rows: ``episode`` counts 0, 1, 2, ... in file order, returns are
-    finite, ``steps`` a whole number >= 1 (at most ``max_steps``), ``captured`` 0 or 1, ``epsilon`` in [0, 1]."""
-    rows = np.zeros((len(lines), len(METRICS_FIELDS)))
+    finite, ``steps`` a whole number >= 1 (at most ``max_steps``), ``captured`` 0 or 1,
+    ``evaders_captured`` a whole number, ``epsilon`` in [0, 1]. Rows of a format 1 file (no
+    ``evaders_captured``) get it from ``captured``."""
+    legacy = "evaders_captured" not in fields
+    width = len(fields)
+    rows = np.zeros((len(lines), width + legacy))
+    n_evaders = sum(f.startswith("evader_") for f in fields)
     for i, line in enumerate(lines):
         where = f"{path}:{i + 2}"
         values = line.rstrip("\r\n").split(",")
-        if len(values) != len(METRICS_FIELDS):
-            raise RunError(f"{where}: expected {len(METRICS_FIELDS)} columns, got {len(values)}")
-        for j, (name, value) in enumerate(zip(METRICS_FIELDS, values, strict=True)):
+        if len(values) != width:
+            raise RunError(f"{where}: expected {width} columns, got {len(values)}")
+        for j, (name, value) in enumerate(zip(fields, values, strict=True)):
             try:
-                rows[i, j] = float(value)
+                rows[i, j if not (legacy and name == "epsilon") else width] = float(value)
             except ValueError:
                 raise RunError(f"{where}: {name}: not a number: {value[:20]!r}") from None
-        episode, p_ret, e_ret, steps, captured, epsilon = rows[i]
+        if legacy:
+            rows[i, width - 1] = rows[i, width - 2]  # evaders_captured: the one evader was, or not
+        episode, *returns, steps, captured, caught, epsilon = rows[i]
         if episode != i:
             got = _number_text(episode)
             raise RunError(f"{where}: episode: expected {i} (rows are numbered 0, 1, 2, ...), got {got}")
-        if not (np.isfinite(p_ret) and np.isfinite(e_ret)):
+        if not np.isfinite(returns).all():
             raise RunError(f"{where}: returns must be finite")
         if not (steps >= 1 and steps.is_integer() and (max_steps is None or steps <= max_steps)):
             raise RunError(
@@ -216,6 +282,11 @@ def _metrics_rows(path: Path, lines: list[str], max_steps: int | None = None) ->
             )
         if captured not in (0.0, 1.0):
             raise RunError(f"{where}: captured: expected 0 or 1, got {_number_text(captured)}")
+        if not (caught.is_integer() and 0 <= caught <= n_evaders) or (captured == 1.0) != (caught == n_evaders):
+            raise RunError(
+                f"{where}: evaders_captured: expected a whole number in [0, {n_evaders}] that is {n_evaders} "
+                f"exactly when captured is 1, got {_number_text(caught)}"
+            )
         if not 0.0 <= epsilon <= 1.0:
             raise RunError(f"{where}: epsilon: expected a number in [0, 1], got {_number_text(epsilon)}")
     return rows
@@ -226,27 +297,30 @@ def _number_text(x: float) -> str:
     return f"{x:g}"
 
 
-def truncate_metrics(folder: Path, episodes: int, max_steps: int | None = None) -> None:
+def truncate_metrics(folder: Path, fields: tuple[str, ...], episodes: int, max_steps: int | None = None) -> None:
     """Keep the header and the first ``episodes`` rows (what the last checkpoint covers), which must
     be complete and valid; rows after them (an unfinished round's) are dropped."""
     path = folder / METRICS
-    lines = _metrics_lines(path) if path.is_file() or episodes else []
+    header, lines = _metrics_lines(path, fields) if path.is_file() or episodes else (fields, [])
+    if header != fields:
+        raise RunError(f"{path}:1: a format 1 metrics file: resume the run with the version that started it")
     kept = [line for line in lines[:episodes] if line.endswith("\n")]
     if len(kept) < episodes:
         raise RunError(f"{path}: has {len(kept)} complete rows, the checkpoint covers {episodes}")
-    _metrics_rows(path, kept, max_steps)
-    header = ",".join(METRICS_FIELDS) + "\n"
-    atomic_write(path, (header + "".join(kept)).encode())
+    _metrics_rows(path, fields, kept, max_steps)
+    atomic_write(path, (",".join(fields) + "\n" + "".join(kept)).encode())
 
 
 def read_metrics(folder: Path) -> dict[str, np.ndarray]:
-    """``metrics.csv`` as columns, every row checked (see the README for the row order)."""
+    """``metrics.csv`` as columns (:func:`metrics_fields`), every row checked (see the README for
+    the row order)."""
     path = folder / METRICS
-    lines = _metrics_lines(path)
+    header, lines = _metrics_lines(path)
     if lines and not lines[-1].endswith("\n"):
         lines = lines[:-1]  # a row being written when the file was read
-    data = _metrics_rows(path, lines)
-    return {name: data[:, i] for i, name in enumerate(METRICS_FIELDS)}
+    data = _metrics_rows(path, header, lines)
+    agents = [h[: -len("_return")] for h in header[1:] if h.endswith("_return")]
+    return {name: data[:, i] for i, name in enumerate(metrics_fields(agents))}
 
 
 # --------------------------------------------------------------------------- tables and checkpoints
@@ -258,7 +332,9 @@ class Checkpoint:
 
     episodes_done: int
     tables: dict[str, np.ndarray]
+    """the table of every learner, by seat name"""
     rng_states: dict[str, dict[str, Any]]
+    """``env`` and every learner's generator state"""
     config_hash: str
 
 
@@ -273,7 +349,8 @@ def _read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
 
 
 def write_checkpoint(folder: Path, checkpoint: Checkpoint) -> None:
-    arrays = {f"table_{agent}": checkpoint.tables[agent] for agent in AGENTS}
+    arrays = {f"table_{name}": table for name, table in checkpoint.tables.items()}
+    arrays["learners"] = np.array(list(checkpoint.tables))
     arrays["episodes_done"] = np.array(checkpoint.episodes_done, dtype=np.int64)
     arrays["rng_states"] = np.array(json.dumps(checkpoint.rng_states))
     arrays["config_hash"] = np.array(checkpoint.config_hash)
@@ -296,17 +373,37 @@ def _check_table(path: Path, key: str, table: np.ndarray, shape: tuple[int, ...]
         raise RunError(f"{path}: {key}: holds non-finite values")
 
 
-def read_checkpoint(folder: Path, state_shape: tuple[int, ...], config: TrainConfig | None = None) -> Checkpoint:
-    """The checkpoint of a run, checked field by field; with ``config``, ``episodes_done`` must also be
-    where a round of that run ends (a multiple of ``checkpoint_every``, or the episode budget)."""
+def _tables(path: Path, data: dict[str, np.ndarray], learners: list[str], prefix: str) -> dict[str, np.ndarray]:
+    """The learners' tables of an npz, format 1 names read as today's."""
+    legacy = {v: k for k, v in _LEGACY_NAMES.items()}
+    out = {}
+    for name in learners:
+        key = f"{prefix}{name}"
+        if key not in data and f"{prefix}{legacy.get(name, '?')}" in data:
+            key = f"{prefix}{legacy[name]}"
+        if key not in data:
+            raise RunError(
+                f"{path}: {prefix}{name}: no table for learner {name!r} (keys: {', '.join(sorted(data))})"[:300]
+            )
+        out[name] = data[key]
+    return out
+
+
+def read_checkpoint(
+    folder: Path, state_shape: tuple[int, ...], config: TrainConfig | None = None, learners: list[str] | None = None
+) -> Checkpoint:
+    """The checkpoint of a run, checked field by field: a table of ``state_shape`` x 6 for each of
+    ``learners`` (default: one pursuer and one evader); with ``config``, ``episodes_done`` must
+    also be where a round of that run ends (a multiple of ``checkpoint_every``, or the budget)."""
     path = folder / CHECKPOINT
+    learners = learners or ["pursuer_0", "evader_0"]
     data = _read_npz(path, "checkpoint")
-    required = {"table_pursuer", "table_evader", "episodes_done", "rng_states", "config_hash", "kind"}
+    required = {"episodes_done", "rng_states", "config_hash", "kind"}
     if not required <= set(data) or data["kind"].dtype.kind != "U" or str(data["kind"]) != f"{_MARKER} checkpoint":
         raise RunError(f"{path}: not a pursuit_physics checkpoint (keys: {', '.join(sorted(data))[:200]})")
-    tables = {agent: data[f"table_{agent}"] for agent in AGENTS}
-    for agent, table in tables.items():
-        _check_table(path, f"table_{agent}", table, state_shape + (len(Action),))
+    tables = _tables(path, data, learners, "table_")
+    for name, table in tables.items():
+        _check_table(path, f"table_{name}", table, state_shape + (len(Action),))
     episodes_done = int(_scalar(path, data, "episodes_done", "iu", "a whole number"))
     if config is not None:
         budget, every = config.episodes, config.checkpoint_every
@@ -324,7 +421,10 @@ def read_checkpoint(folder: Path, state_shape: tuple[int, ...], config: TrainCon
         raise RunError(f"{path}: rng_states: corrupt generator states: {exc}") from None
     if not isinstance(rng_states, dict):
         raise RunError(f"{path}: rng_states: expected a mapping of generator states")
-    for name in ("env", *AGENTS):
+    legacy = {v: k for k, v in _LEGACY_NAMES.items()}
+    for name in ("env", *learners):
+        if name not in rng_states and legacy.get(name) in rng_states:
+            rng_states[name] = rng_states.pop(legacy[name])
         if name not in rng_states:
             raise RunError(f"{path}: rng_states.{name}: missing generator state")
         try:
@@ -335,7 +435,9 @@ def read_checkpoint(folder: Path, state_shape: tuple[int, ...], config: TrainCon
 
 
 def write_qtables(folder: Path, tables: dict[str, np.ndarray], game_map: Map, sensor: str, config_hash: str) -> None:
-    arrays: dict[str, np.ndarray] = {agent: tables[agent] for agent in AGENTS}
+    """The final tables, one per learner (by seat name), with what they are tables of."""
+    arrays: dict[str, np.ndarray] = dict(tables)
+    arrays["learners"] = np.array(list(tables))
     arrays["grid"] = np.array([game_map.width, game_map.height], dtype=np.int64)
     arrays["sensor"] = np.array(sensor)
     arrays["actions"] = np.array([a.name.lower() for a in Action])
@@ -349,12 +451,13 @@ def write_qtables(folder: Path, tables: dict[str, np.ndarray], game_map: Map, se
 
 def load_qtables(path: str | Path) -> dict[str, Any]:
     """Read a ``qtables.npz`` (a run folder or the file), checked field by field; a corrupt or foreign
-    file raises :class:`RunError` naming the field."""
+    file raises :class:`RunError` naming the field. Returns ``tables`` (by learner name),
+    ``grid``, ``sensor`` and ``map_sha256``."""
     path = Path(path)
     if path.is_dir():
         path = path / QTABLES
     data = _read_npz(path, "Q-table file")
-    required = {"pursuer", "evader", "grid", "sensor", "actions", "kind"}
+    required = {"grid", "sensor", "actions", "kind"}
     if not required <= set(data) or data["kind"].dtype.kind != "U" or str(data["kind"]) != f"{_MARKER} qtables":
         raise RunError(f"{path}: not a pursuit_physics Q-table file (keys: {', '.join(sorted(data))[:200]})")
     grid = data["grid"]
@@ -364,14 +467,16 @@ def load_qtables(path: str | Path) -> dict[str, Any]:
     if sensor not in SENSOR_MODELS:
         raise RunError(f"{path}: sensor: expected one of {', '.join(SENSOR_MODELS)}, got {sensor[:40]!r}")
     map_sha256 = str(_scalar(path, data, "map_sha256", "U", "a string")) if "map_sha256" in data else ""
+    if "learners" in data:
+        names = data["learners"]
+        if names.dtype.kind != "U" or names.ndim != 1 or not 1 <= len(names) <= 64:
+            raise RunError(f"{path}: learners: expected a list of learner names")
+        learners = [str(n) for n in names]
+    else:  # format 1
+        learners = ["pursuer_0", "evader_0"]
     w, h = (int(v) for v in grid)
     expected = (w, h, N_HEADINGS, Sensor(sensor).n_values, len(Action))
-    for agent in AGENTS:
-        _check_table(path, agent, data[agent], expected)
-    return {
-        "pursuer": data["pursuer"],
-        "evader": data["evader"],
-        "grid": (w, h),
-        "sensor": sensor,
-        "map_sha256": map_sha256,
-    }
+    tables = _tables(path, data, learners, "")
+    for name, table in tables.items():
+        _check_table(path, name, table, expected)
+    return {"tables": tables, "grid": (w, h), "sensor": sensor, "map_sha256": map_sha256}

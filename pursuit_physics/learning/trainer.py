@@ -1,4 +1,4 @@
-"""Training: both agents learn at once, by independent Q-learning, over K batched games.
+"""Training: every agent learns at once, by independent Q-learning (or one table per team), over K batched games.
 
 Training runs in *rounds* of ``checkpoint_every`` episodes. Each round starts
 from a freshly built physics world and ends when all of its episodes have
@@ -28,18 +28,21 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import AGENTS, EVADER, PURSUER, Action
-from ..discrete import Sensor
-from ..env.core import EpisodeSlots, check_rules, resolve_map
+from ..constants import Action
+from ..env.config import GameConfig, resolve_map
+from ..env.core import Game, Rollout, RolloutStep
 from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
 from ..world import PhysicsWorkers, resolve_workers
 from . import runs
 from .config import TrainConfig
-from .evaluate import make_game
-from .qlearning import EpsilonSchedule, QLearner
+from .learner import Learner, Seat, seat_layout
+from .qlearning import EpsilonSchedule, QLearner, SarsaLearner
 
-__all__ = ["TrainResult", "Trainer", "config_hash", "train"]
+__all__ = ["LEARNING_RULES", "TrainResult", "Trainer", "config_hash", "train"]
+
+LEARNING_RULES = {"q": QLearner, "sarsa": SarsaLearner}
+"""The learner class of each ``--learner`` value."""
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +67,8 @@ class TrainResult:
 
 
 class Trainer:
-    """Independent Q-learners for the pursuer and the evader, trained on a batched :class:`Game`.
+    """The run's learners (one per agent, or one per team with ``share_tables``), trained on a
+    batched :class:`~pursuit_physics.env.core.Game` through the rollout loop.
 
     Args:
         config: the run's settings.
@@ -76,19 +80,21 @@ class Trainer:
         self.config = config
         game_map = game_map if game_map is not None else resolve_map(config.map, config.robot_radius)
         # every rule checked here, before a run folder is touched (the games are built per round)
-        self.map = check_rules(game_map, config.robot_radius, config.max_steps, config.capture_distance)
-        self.sensor = Sensor(config.sensor, config.occlusion)
+        self.game_config = config.game(game_map)
+        self.map = self.game_config.map
         self.schedule = EpsilonSchedule(
             config.epsilon_start, config.epsilon_end, int(round(config.epsilon_decay * config.episodes))
         )
-        env_seed, pursuer_seed, evader_seed = np.random.SeedSequence(config.seed).spawn(3)
+        self.seats = seat_layout(self.game_config, config.share_tables)
+        env_seed, *seat_seeds = np.random.SeedSequence(config.seed).spawn(1 + len(self.seats))
         self.env_rng = np.random.default_rng(env_seed)
-        shape = (self.map.width, self.map.height, 4, self.sensor.n_values)
-        self.learners = {
-            "pursuer": QLearner(shape, config.lr, config.gamma, np.random.default_rng(pursuer_seed)),
-            "evader": QLearner(shape, config.lr, config.gamma, np.random.default_rng(evader_seed)),
+        self.state_shape = self.game_config.shape
+        rule = LEARNING_RULES[config.learner]
+        self.learners: dict[str, Learner] = {
+            seat.name: rule(self.state_shape, config.lr, config.gamma, np.random.default_rng(seed))
+            for seat, seed in zip(self.seats, seat_seeds, strict=True)
         }
-        self.state_shape = shape
+        self.metrics_fields = runs.metrics_fields(self.game_config.agents)
         self.episodes_done = 0
         self.env_steps = 0
         self.hash = config_hash(config)
@@ -109,25 +115,39 @@ class Trainer:
 
     # ------------------------------------------------------------------ state
 
+    def tables(self) -> dict[str, np.ndarray]:
+        """Every learner's table, by seat name."""
+        return {name: learner.state()["table"] for name, learner in self.learners.items()}
+
     def checkpoint(self) -> runs.Checkpoint:
         return runs.Checkpoint(
             episodes_done=self.episodes_done,
-            tables={a: self.learners[a].table for a in AGENTS},
+            tables=self.tables(),
             rng_states={
                 "env": self.env_rng.bit_generator.state,
-                **{a: self.learners[a].rng.bit_generator.state for a in AGENTS},
+                **{name: learner.rng.bit_generator.state for name, learner in self.learners.items()},
             },
             config_hash=self.hash,
         )
 
     def restore(self, checkpoint: runs.Checkpoint) -> None:
-        for agent in AGENTS:
-            self.learners[agent].table[...] = checkpoint.tables[agent]
-            self.learners[agent].rng.bit_generator.state = checkpoint.rng_states[agent]
+        for name, learner in self.learners.items():
+            learner.load_state({"table": checkpoint.tables[name]})
+            learner.rng.bit_generator.state = checkpoint.rng_states[name]
         self.env_rng.bit_generator.state = checkpoint.rng_states["env"]
         self.episodes_done = checkpoint.episodes_done
 
     # ------------------------------------------------------------------ training
+
+    def _choose(self, seat: Seat, rollout: Rollout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A seat's exploring actions for its agents that act next: ``(games, agents, actions)``,
+        member after member (the order of the seat's batch)."""
+        acting = rollout.acting
+        games = [np.flatnonzero(acting[:, a]) for a in seat.agents]
+        agents = [np.full(len(g), a) for g, a in zip(games, seat.agents, strict=True)]
+        games_, agents_ = (games[0], agents[0]) if len(games) == 1 else (np.concatenate(games), np.concatenate(agents))
+        epsilon = self.schedule(rollout.slots.episode_of[games_])
+        return games_, agents_, self.learners[seat.name].act(rollout.obs[games_, agents_], epsilon)
 
     def run_round(self, n_episodes: int, on_episodes: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
         """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows.
@@ -137,50 +157,63 @@ class Trainer:
         k = min(self.config.envs, n_episodes)
         if self._workers is None and self._n_workers > 1:
             self._workers = PhysicsWorkers(self._n_workers)
-        game = make_game(self.config, self.map, k, self._workers or 1)
-        slots = EpisodeSlots(k, n_episodes, first=self.episodes_done)
-        obs = game.reset(self.env_rng)
-        rows = np.zeros((n_episodes, len(runs.METRICS_FIELDS)))
-        pursuer, evader = self.learners["pursuer"], self.learners["evader"]
-        actions = np.zeros((k, 2), dtype=np.int64)
-        while not slots.all_finished:
-            idx = np.flatnonzero(slots.active)
-            epsilon = self.schedule(slots.episode_of[idx])
+        game = Game(self.game_config, k, workers=self._workers or 1)
+        rollout = Rollout(game, self.env_rng, n_episodes, first=self.episodes_done)
+        rows = np.zeros((n_episodes, len(self.metrics_fields)))
+        actions = np.zeros((k, self.game_config.n_agents), dtype=np.int64)
+        chosen = {seat.name: self._choose(seat, rollout) for seat in self.seats}
+        while not rollout.all_finished:
             actions[:] = Action.STOP
-            actions[idx, PURSUER] = pursuer.act(obs[idx, PURSUER], epsilon)
-            actions[idx, EVADER] = evader.act(obs[idx, EVADER], epsilon)
-            result = game.step(actions, slots.active)
-            terminal = result.captured[idx]
-            for agent, learner in ((PURSUER, pursuer), (EVADER, evader)):
-                learner.update(
-                    obs[idx, agent], actions[idx, agent], result.rewards[idx, agent], result.obs[idx, agent], terminal
+            for games, agents, acts in chosen.values():
+                actions[games, agents] = acts
+            step = rollout.step(actions)
+            result = step.result
+            for seat in self.seats:
+                learner = self.learners[seat.name]
+                games, agents, acts = chosen[seat.name]
+                transition = (
+                    step.obs[games, agents],
+                    acts,
+                    result.rewards[games, agents],
+                    result.obs[games, agents],
+                    result.terminated[games, agents],
                 )
-            self.env_steps += len(idx)
-            obs = result.obs
-            done = slots.record(result)
-            if len(done):
-                first_row = slots.finished
-                for i, g in enumerate(done.tolist()):
-                    row = first_row + i
-                    rows[row] = (
-                        self.episodes_done + row,
-                        slots.returns[g, PURSUER],
-                        slots.returns[g, EVADER],
-                        game.steps[g],
-                        result.captured[g],
-                        self.schedule(slots.episode_of[g]),
-                    )
+                if learner.on_policy:  # chooses first, then learns from the choice
+                    chosen[seat.name] = self._choose(seat, rollout)
+                    learner.update(*transition, next_actions=self._next_actions(step, chosen[seat.name], games, agents))
+                else:  # the paper's order: learns, then chooses with the updated table
+                    learner.update(*transition)
+                    chosen[seat.name] = self._choose(seat, rollout)
+            self.env_steps += int(step.acting.any(axis=1).sum())
+            ended = step.finished
+            if len(ended.games):
+                first_row = rollout.slots.finished - len(ended.games)
+                block = rows[first_row : first_row + len(ended.games)]
+                block[:, 0] = self.episodes_done + first_row + np.arange(len(ended.games))
+                block[:, 1:-4] = ended.returns
+                block[:, -4] = ended.steps
+                block[:, -3] = ended.captured
+                block[:, -2] = ended.evaders_captured
+                block[:, -1] = self.schedule(ended.episodes)
                 if on_episodes is not None:
-                    on_episodes(rows[first_row : first_row + len(done)])
-                restart = slots.release(done)
-                if len(restart):
-                    obs = obs.copy()
-                    obs[restart] = game.reset(self.env_rng, restart)[restart]
+                    on_episodes(block)
         self.episodes_done += n_episodes
         return rows
 
+    @staticmethod
+    def _next_actions(
+        step: RolloutStep, chosen: tuple[np.ndarray, np.ndarray, np.ndarray], games: np.ndarray, agents: np.ndarray
+    ) -> np.ndarray:
+        """For each transition ``(games[i], agents[i])``, the action chosen next in the same episode,
+        or -1 where the agent's episode ended with it."""
+        next_games, next_agents, next_acts = chosen
+        table = np.full(step.acting.shape, -1, dtype=np.int64)
+        table[next_games, next_agents] = next_acts
+        table[step.finished.games] = -1  # those games restarted: their next actions are a new episode's
+        return table[games, agents]
 
-def _start_run(run_dir: Path, config: TrainConfig, game_map: Map, force: bool) -> None:
+
+def _start_run(run_dir: Path, config: TrainConfig, game: GameConfig, fields: tuple[str, ...], force: bool) -> None:
     """Create the run folder with its config and metrics header. The new folder is written beside
     ``run_dir`` first and renamed into place, so ``--force`` replaces an old run only once the new
     one has started, and a failure (a full disk, a read-only file system) leaves the old one whole."""
@@ -201,8 +234,8 @@ def _start_run(run_dir: Path, config: TrainConfig, game_map: Map, force: bool) -
         raise storage_error(run_dir, exc, "cannot create the run folder") from None
     try:
         os.chmod(staging, 0o777 & ~current_umask())  # mkdtemp makes 0700 folders
-        runs.write_config(staging, config, game_map)
-        runs.write_metrics_header(staging)
+        runs.write_config(staging, config, game)
+        runs.write_metrics_header(staging, fields)
         if run_dir.is_dir():  # an old run (with --force) or an empty folder
             old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{run_dir.name}.old-"))
             os.replace(run_dir, old)
@@ -237,21 +270,23 @@ def train(
     with trainer:  # stops the physics workers however training ends
         if resume:
             if (run_dir / runs.CHECKPOINT).exists():
-                checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape, config)
+                checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape, config, list(trainer.learners))
                 if checkpoint.config_hash != trainer.hash:
                     raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
                 trainer.restore(checkpoint)
-            runs.truncate_metrics(run_dir, trainer.episodes_done, config.max_steps)
+            runs.truncate_metrics(run_dir, trainer.metrics_fields, trainer.episodes_done, config.max_steps)
             if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
                 log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
                 return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
             log.info("resuming %s at episode %d of %d", run_dir, trainer.episodes_done, config.episodes)
         else:
-            _start_run(run_dir, config, trainer.map, force)
+            _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force)
             log.info(
-                "training %s on %s: %d episodes, %d game(s) at once",
+                "training %s on %s, %d pursuer(s) against %d evader(s): %d episodes, %d game(s) at once",
                 run_dir,
                 trainer.map.name,
+                config.pursuers,
+                config.evaders,
                 config.episodes,
                 config.envs,
             )
@@ -262,8 +297,8 @@ def train(
         start_steps = trainer.env_steps
 
         def show(rows: np.ndarray) -> None:
-            recent_steps.extend(rows[:, 3].tolist())
-            recent_capture.extend(rows[:, 4].tolist())
+            recent_steps.extend(rows[:, -4].tolist())
+            recent_capture.extend(rows[:, -3].tolist())
             if bar is not None:
                 bar.update(len(rows))
                 bar.set_postfix(
@@ -313,9 +348,7 @@ def train(
         if bar is not None:
             bar.close()
         try:
-            runs.write_qtables(
-                run_dir, {a: trainer.learners[a].table for a in AGENTS}, trainer.map, config.sensor, trainer.hash
-            )
+            runs.write_qtables(run_dir, trainer.tables(), trainer.map, config.sensor, trainer.hash)
         except OSError as exc:
             raise StorageError(
                 f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "

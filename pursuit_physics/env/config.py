@@ -1,0 +1,281 @@
+"""The game's settings: one frozen :class:`GameConfig`, validated once, shared by every env, the
+trainer, evaluation, rendering and the run folders."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError
+from ..constants import (
+    CAPTURE_DISTANCE,
+    DEFAULT_MAP,
+    EVADER,
+    MAX_STEPS,
+    MAX_TEAM,
+    N_HEADINGS,
+    PURSUER,
+    REWARD_CAPTURE,
+    REWARD_SENSED,
+    REWARD_STEP,
+    ROBOT_RADIUS,
+    SUBSTEPS,
+    agent_names,
+)
+from ..discrete import SENSOR_MODELS, Sensor
+from ..maps import MAX_CELLS, Map, load_map
+from ..world import Drive
+
+__all__ = ["GAME_SETTINGS", "GameConfig", "Rewards", "check_game_settings", "resolve_map"]
+
+
+def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) -> Map:
+    """A :class:`Map` from a bundled name, a path or a Map, at the robots' clearance."""
+    if isinstance(game_map, Map):
+        return game_map.with_clearance(robot_radius)
+    if isinstance(game_map, str | Path):
+        return load_map(game_map, robot_radius=robot_radius)
+    raise ConfigError("map", f"must be a name, a path or a Map, got {type(game_map).__name__}")
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """Per-step rewards, each a ``(pursuer, evader)`` pair (the paper's by default).
+
+    Each agent's reward comes from its own sensor: ``step`` every step, plus ``sensed`` while it
+    senses an opponent. A captured evader gets ``capture[1]`` instead, and in a step in which
+    evaders are captured every pursuer gets ``capture[0]`` for each of them instead (a team
+    reward: the pursuer whose centre came close and the others alike).
+    """
+
+    step: tuple[float, float] = REWARD_STEP
+    sensed: tuple[float, float] = REWARD_SENSED
+    capture: tuple[float, float] = REWARD_CAPTURE
+
+    def __post_init__(self) -> None:
+        for name in ("step", "sensed", "capture"):
+            value = getattr(self, name)
+            try:
+                pair = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise ConfigError(f"rewards.{name}", f"expected (pursuer, evader) numbers, got {value!r}") from None
+            if len(pair) != 2 or not all(math.isfinite(v) and abs(v) <= 1e9 for v in pair):
+                raise ConfigError(f"rewards.{name}", f"expected two finite numbers, got {value!r}")
+            object.__setattr__(self, name, pair)
+
+
+def _check_number(name: str, value: Any, low: float, high: float, low_open: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ConfigError(name, f"expected a finite number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(name, f"expected a finite number, got {value!r}")
+    if not (low < value if low_open else low <= value) or value > high:
+        raise ConfigError(name, f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {value:g}")
+    return value
+
+
+def _check_whole(name: str, value: Any, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ConfigError(name, f"expected a whole number, got {value!r}")
+    if not low <= int(value) <= high:
+        raise ConfigError(name, f"must be in [{low}, {high}], got {value}")
+    return int(value)
+
+
+@dataclass(frozen=True, eq=False)
+class GameConfig:
+    """Everything that defines a game: the map, the teams, the robots, the sensor and the rules.
+
+    Build one with :meth:`make` from plain settings (a map name or path, the sensor by name), as the
+    envs take them as keyword arguments; constructing it directly validates it the same way. Bad
+    values raise :class:`~pursuit_physics.config.ConfigError` (a ValueError) naming the setting.
+    """
+
+    map: Map
+    """the map, at the robots' clearance"""
+    pursuers: int = 1
+    """robots of the pursuing team"""
+    evaders: int = 1
+    """robots of the evading team"""
+    robot_radius: float = ROBOT_RADIUS
+    """robot radius in cells"""
+    substeps: int = SUBSTEPS
+    """physics steps per action"""
+    max_steps: int = MAX_STEPS
+    """steps after which an episode is truncated (the paper: 999)"""
+    capture_distance: float = CAPTURE_DISTANCE
+    """an evader is captured when a pursuer's centre is this close to its own (the paper's code: 1.5)"""
+    sensor: str = "binary"
+    """sensor model: binary (the paper's) or range (distance in 5 bins)"""
+    occlusion: bool = False
+    """walls block the sensor (the paper: they do not)"""
+    drive: Drive = field(default_factory=Drive)
+    """the robots' drive"""
+    rewards: Rewards = field(default_factory=Rewards)
+    """the reward table"""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.map, Map):
+            raise ConfigError("map", f"expected a Map (GameConfig.make loads names and paths), got {self.map!r}")
+        set_ = object.__setattr__
+        for name, value in check_game_settings({f.name: getattr(self, f.name) for f in _FIELDS}).items():
+            set_(self, name, value)
+        game_map = self.map.with_clearance(self.robot_radius)
+        set_(self, "map", game_map)
+        self._check_spawns(game_map)
+        # derived once: what every step needs
+        set_(self, "_agents", agent_names(self.pursuers, self.evaders))
+        teams = np.array([PURSUER] * self.pursuers + [EVADER] * self.evaders)
+        set_(self, "_teams", teams)
+        set_(self, "_opponents", teams[:, None] != teams[None, :])
+
+    def _check_spawns(self, game_map: Map) -> None:
+        """Enough spawn cells for each team, and some pursuer and evader cells farther apart than
+        the capture distance (else the robots would start captured)."""
+        for team, count in (("pursuer", self.pursuers), ("evader", self.evaders)):
+            if len(game_map.spawn[team]) < count:
+                raise ConfigError(
+                    f"{team}s",
+                    f"{count} robots need as many {team} spawn cells, map {game_map.name} has "
+                    f"{len(game_map.spawn[team])} free for robots of radius {self.robot_radius:g}",
+                )
+        cells = set(game_map.spawn["pursuer"]) | set(game_map.spawn["evader"])
+        if len(cells) < self.pursuers + self.evaders:
+            raise ConfigError(
+                "pursuers",
+                f"map {game_map.name} has {len(cells)} spawn cells for {self.pursuers + self.evaders} robots",
+            )
+        if not _spawn_apart(game_map, self.capture_distance):
+            raise ConfigError(
+                "capture_distance",
+                f"no pursuer and evader spawn cells of map {game_map.name} are more than "
+                f"{self.capture_distance:g} apart (the robots would start captured)",
+            )
+
+    @classmethod
+    def make(cls, map: str | Path | Map = DEFAULT_MAP, **settings: Any) -> GameConfig:  # noqa: A002
+        """A config from plain settings: ``map`` a bundled name, a path or a :class:`Map`, the others
+        as the fields (``rewards`` may also be a mapping of its fields). An unknown setting is
+        refused with the nearest known name."""
+        for key in settings:
+            if key not in GAME_SETTINGS:
+                hint = difflib.get_close_matches(key, GAME_SETTINGS, n=1)
+                more = f"; did you mean {hint[0]!r}?" if hint else f" (known: {', '.join(GAME_SETTINGS)})"
+                raise ConfigError(key, f"unknown game setting{more}")
+        radius = _check_number("robot_radius", settings.get("robot_radius", ROBOT_RADIUS), 0.05, 0.5 - 1e-9)
+        rewards = settings.get("rewards")
+        if isinstance(rewards, dict):
+            settings["rewards"] = Rewards(**rewards)
+        if settings.get("drive") is None:
+            settings.pop("drive", None)
+        return cls(resolve_map(map, radius), **settings)
+
+    # ------------------------------------------------------------------ derived
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        """``pursuer_0, ..., evader_0, ...``: the order of every robot axis."""
+        return self._agents  # type: ignore[attr-defined]
+
+    @property
+    def n_agents(self) -> int:
+        return self.pursuers + self.evaders
+
+    @property
+    def teams(self) -> np.ndarray:
+        """``(R,)`` team index of each robot (``PURSUER`` or ``EVADER``)."""
+        return self._teams  # type: ignore[attr-defined]
+
+    @property
+    def opponents(self) -> np.ndarray:
+        """``(R, R)`` bool: robot ``i`` and robot ``j`` are on different teams."""
+        return self._opponents  # type: ignore[attr-defined]
+
+    def team_agents(self, team: int | str) -> np.ndarray:
+        """Robot indices of a team (``0``/``"pursuer"`` or ``1``/``"evader"``)."""
+        index = team if isinstance(team, int) else ("pursuer", "evader").index(team)
+        return np.flatnonzero(self.teams == index)
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        """Each agent's discrete state dimensions ``(W, H, 4, n_z)``: its Q-table is this x 6."""
+        return (self.map.width, self.map.height, N_HEADINGS, self.sensor_model.n_values)
+
+    @property
+    def sensor_model(self) -> Sensor:
+        return Sensor(self.sensor, self.occlusion)
+
+    def replace(self, **changes: Any) -> GameConfig:
+        """A copy with some settings changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def settings(self) -> dict[str, Any]:
+        """The settings as plain JSON values (the map by name; the drive and rewards as mappings)."""
+        out: dict[str, Any] = {"map": self.map.name}
+        for f in dataclasses.fields(self):
+            if f.name != "map":
+                value = getattr(self, f.name)
+                out[f.name] = dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
+        return out
+
+
+_FIELDS = [f for f in dataclasses.fields(GameConfig) if f.name != "map"]
+GAME_SETTINGS: tuple[str, ...] = tuple(f.name for f in _FIELDS)
+"""The keyword settings every env takes besides ``map`` (the fields of :class:`GameConfig`)."""
+
+
+def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """Check the settings of a game that do not need its map (any subset of :data:`GAME_SETTINGS`);
+    return them normalized (plain ints, floats and bools). Raises :class:`ConfigError` naming the
+    first bad one. The job configs check their game settings with this, before any map is loaded."""
+    out = dict(settings)
+    checks = {
+        "pursuers": lambda v: _check_whole("pursuers", v, 1, MAX_TEAM),
+        "evaders": lambda v: _check_whole("evaders", v, 1, MAX_TEAM),
+        "robot_radius": lambda v: _check_number("robot_radius", v, 0.05, 0.5 - 1e-9),
+        "substeps": lambda v: _check_whole("substeps", v, 2, 1000),
+        "max_steps": lambda v: _check_whole("max_steps", v, 1, 1_000_000),
+    }
+    for name, check in checks.items():
+        if name in out:
+            out[name] = check(out[name])
+    if "capture_distance" in out:
+        # more than the robots' diameter, else they would touch before capture
+        low = 2 * out.get("robot_radius", ROBOT_RADIUS)
+        out["capture_distance"] = _check_number(
+            "capture_distance", out["capture_distance"], low, MAX_CELLS * math.sqrt(2), low_open=True
+        )
+    if "sensor" in out and out["sensor"] not in SENSOR_MODELS:
+        raise ConfigError("sensor", f"must be one of {', '.join(SENSOR_MODELS)}, got {out['sensor']!r}")
+    if "occlusion" in out:
+        if not isinstance(out["occlusion"], bool | np.bool_):
+            raise ConfigError("occlusion", f"must be true or false, got {out['occlusion']!r}")
+        out["occlusion"] = bool(out["occlusion"])
+    if "drive" in out and not isinstance(out["drive"], Drive):
+        raise ConfigError("drive", f"expected a Drive, got {out['drive']!r}")
+    if "rewards" in out and not isinstance(out["rewards"], Rewards):
+        raise ConfigError("rewards", f"expected a Rewards, got {out['rewards']!r}")
+    return out
+
+
+def _spawn_apart(game_map: Map, distance: float) -> bool:
+    """Whether some pursuer and evader spawn cells are more than ``distance`` apart.
+
+    The largest distance between two point sets is reached between corners of their convex
+    hulls, so only those are compared: a few hundred cells on any map, not cells x cells.
+    """
+    import cv2
+
+    def hull(cells: list[tuple[int, int]]) -> np.ndarray:
+        points = np.array(cells, dtype=np.float32).reshape(-1, 1, 2)
+        return cv2.convexHull(points).reshape(-1, 2).astype(np.float64)
+
+    p, e = hull(game_map.spawn["pursuer"]), hull(game_map.spawn["evader"])
+    return bool((np.linalg.norm(p[:, None, :] - e[None, :, :], axis=2) > distance).any())

@@ -1,0 +1,435 @@
+"""The physics itself: games tiled in pymunk spaces, and the robots' drive.
+
+Each game is a copy of the map's wall segments and R differential-drive
+robots, tiled far enough apart that games never touch. State is kept as numpy
+arrays with a leading K axis and a robot axis; a single game is K = 1.
+
+The drive follows pymunk's ``examples/tank.py``: each robot is a dynamic
+circle, joined to a kinematic *control body* by a PivotJoint and a GearJoint
+whose finite ``max_force`` emulates wheel friction. The control body is moved
+exactly along the commanded motion; the joints drag the robot after it, and
+the contact solver pushes back where walls (or the other robot) are in the
+way, so robots slide along walls and never pass through them.
+
+Why the joints correct position errors fully (``error_bias = 0``): pymunk
+integrates positions *before* it solves constraints, so with a pure velocity
+joint a robot started from rest lags its control body by one substep (0.90
+cells instead of 1.00 for a forward). With full error correction the robot
+catches up in the second substep and lands on the control body at the end of
+the action, so in free space one ``forward`` moves exactly one cell.
+
+Why the walls are 0.2 cells thick (``WALL_RADIUS`` either side of the
+segment) and the drive's catch-up is gentle (``max_bias`` 0.5, ``max_force``
+10): pymunk detects a contact only after a substep has moved the robot, so a
+robot at one cell per time unit can overlap a wall by a tenth of a cell before
+the solver pushes back, and a strong catch-up pull around a corner overlaps it
+by more. The thickness takes that overlap, so a robot's centre never comes
+closer than its radius to a wall's centre line; the gentle catch-up still
+absorbs the one-substep lag within an action.
+
+Why the control body sits at the turning centre for arcs: a kinematic body
+has a constant velocity during an action, so a true arc cannot be driven by
+its velocity alone. Instead the control body is placed at the arc's
+instantaneous centre of rotation and spun; the pivot's anchor on it is the
+robot's offset from that centre, which then traces the arc exactly.
+
+Why 5 solver iterations (``SOLVER_ITERATIONS``): measured by
+``scripts/bench_physics.py``, they keep every tested invariant (forward, turns,
+arcs, wall and robot clearance) with the margins of 20 iterations at 0.6 times
+the cost. They do not fully converge, so results depend on the solver's order.
+
+Why a world of many games holds several spaces (``games_per_space``, default
+32): a game's floating-point result depends on everything in its space (the
+order in which the solver meets contacts follows the space's spatial index),
+so games are grouped into spaces of a fixed size, and a game's trajectory
+depends only on its own space. The spaces can then be stepped in this process
+or split between worker processes (``workers``) with the same results, and
+small spaces keep the broad phase cheap (one space of 1024 games costs 2-3x
+more per game than 32 spaces of 32).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import pairwise
+from typing import Any
+
+import numpy as np
+import pymunk
+
+from ..constants import ACTION_COMPONENTS, QUARTER_TURN, SOLVER_ITERATIONS, WALL_RADIUS
+from ..maps import Map
+from . import _pymunk
+
+__all__ = ["Drive", "SpaceSpec", "tile_offsets", "wrap_angle"]
+
+WALL_CATEGORY = 0b01
+ROBOT_CATEGORY = 0b10
+WALL_FILTER = pymunk.ShapeFilter(categories=WALL_CATEGORY)
+WALL_QUERY = pymunk.ShapeFilter(mask=WALL_CATEGORY)
+"""Segment queries against walls only (the sensor's occlusion test)."""
+ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
+
+_GAP = 4.0  # cells of empty space between tiled games, more than any robot can reach
+
+
+def wrap_angle(theta: np.ndarray | float) -> np.ndarray:
+    """Angles wrapped into ``[-pi, pi)``."""
+    return (np.asarray(theta) + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Differential drive of one robot.
+
+    Attributes:
+        cell_speed: cells per time unit of an action's linear component 1.
+        turn_rate: radians per time unit of an action's angular component 1 (a quarter turn).
+        wheel_base: distance between the two wheels, in cells.
+        max_wheel_speed: the wheels' speed limit, in cells per time unit; faster
+            commands are scaled down keeping the ratio of the two wheels.
+        mass: robot mass.
+        max_force: the drive's force limit (wheel friction); walls and the other
+            robot push back against it.
+        max_torque: the drive's torque limit.
+        max_bias: fastest correction of a position error, in cells per time unit.
+        friction: robot surface friction (walls have 0.2; pymunk multiplies them).
+    """
+
+    cell_speed: float = 1.0
+    turn_rate: float = QUARTER_TURN
+    wheel_base: float = 0.5
+    max_wheel_speed: float = 1.5
+    mass: float = 1.0
+    max_force: float = 10.0
+    max_torque: float = 5.0
+    max_bias: float = 0.5
+    friction: float = 0.5
+
+    def body_velocities(self) -> np.ndarray:
+        """``(N_ACTIONS, 2)`` array of (linear, angular) body velocity per action, after wheel limits."""
+        lin = ACTION_COMPONENTS[:, 0] * self.cell_speed
+        ang = ACTION_COMPONENTS[:, 1] * self.turn_rate
+        left = lin - ang * self.wheel_base / 2
+        right = lin + ang * self.wheel_base / 2
+        fastest = np.maximum(np.abs(left), np.abs(right))
+        scale = np.where(fastest > self.max_wheel_speed, self.max_wheel_speed / np.maximum(fastest, 1e-12), 1.0)
+        left, right = left * scale, right * scale
+        return np.stack([(left + right) / 2, (right - left) / self.wheel_base], axis=1)
+
+
+def tile_offsets(game_map: Map, n_games: int) -> np.ndarray:
+    """``(n_games, 2)`` world-space origins of games tiled on a square grid, far enough apart never to touch."""
+    cols = math.ceil(math.sqrt(n_games))
+    pitch = np.array([game_map.width + _GAP, game_map.height + _GAP])
+    index = np.arange(n_games)
+    return np.stack([index % cols, index // cols], axis=1) * pitch
+
+
+def _in_ranges(games: np.ndarray, bounds: list[int]) -> list[np.ndarray]:
+    """For each contiguous range ``[bounds[i], bounds[i + 1])`` of games, the mask of ``games`` in it."""
+    return [(games >= a) & (games < b) for a, b in pairwise(bounds)]
+
+
+def _action_table(drive: Drive) -> np.ndarray:
+    """``(N_ACTIONS, 3)`` per action: signed turning radius (0 on the spot or straight), the control
+    body's linear speed (straight moves only) and its angular speed (turns and arcs only)."""
+    velocity = drive.body_velocities()
+    lin, ang = velocity[:, 0], velocity[:, 1]
+    straight = np.abs(ang) <= 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        radius = np.where(straight, 0.0, lin / ang)
+    return np.stack([radius, np.where(straight, lin, 0.0), np.where(straight, 0.0, ang)], axis=1)
+
+
+@dataclass(frozen=True)
+class SpaceSpec:
+    """What one pymunk space of games is built from (sent as is to a worker process)."""
+
+    map: Map
+    offsets: np.ndarray
+    """``(n, 2)`` world-space origin of each of its games."""
+    robots: int
+    """robots per game"""
+    robot_radius: float
+    substeps: int
+    drive: Drive
+    iterations: int = SOLVER_ITERATIONS
+
+
+class _Space:
+    """Some games tiled in one pymunk space: the physics itself (see :class:`World` for the public face).
+
+    Robots are numbered game-major: robot ``r`` of game ``g`` is ``g * R + r`` in the flat arrays.
+    A robot taken out of its game (:meth:`remove`) leaves the space; its pose stays as it was.
+    """
+
+    def __init__(self, spec: SpaceSpec) -> None:
+        self.n_games = n = len(spec.offsets)
+        self.n_robots = spec.robots
+        self.offsets = spec.offsets
+        self.robot_radius = spec.robot_radius
+        self.substeps = spec.substeps
+        self.dt = 1.0 / spec.substeps
+        self.drive = spec.drive
+        self._action_table = _action_table(spec.drive)
+
+        self.space = pymunk.Space()
+        self.space.iterations = spec.iterations
+        self.space.collision_slop = 0.005  # the default (0.1) is a third of a robot at our scale
+        self._pointer = _pymunk.space_pointer(self.space)
+        self._batch = _pymunk.BodyBatch(self.space)
+
+        static = self.space.static_body
+        for offset in spec.offsets:
+            for (ax, ay), (bx, by) in spec.map.walls:
+                seg = pymunk.Segment(
+                    static, (ax + offset[0], ay + offset[1]), (bx + offset[0], by + offset[1]), WALL_RADIUS
+                )
+                seg.friction = 0.2
+                seg.elasticity = 0.0
+                seg.filter = WALL_FILTER
+                self.space.add(seg)
+
+        r = spec.robots
+        self._moment = pymunk.moment_for_circle(spec.drive.mass, 0, spec.robot_radius)
+        self.robots: list[pymunk.Body | None] = [None] * (n * r)
+        self.controls: list[pymunk.Body | None] = [None] * (n * r)
+        self.pivots: list[pymunk.PivotJoint | None] = [None] * (n * r)
+        self._parts: list[list[object]] = [[] for _ in range(n * r)]
+        self.present = np.zeros(n * r, dtype=bool)
+        """``(n * R,)`` the robot is in the space."""
+        self._anchor_radius = np.zeros(n * r)
+        self._robot_ids = np.zeros(n * r, dtype=np.uintp)
+        self._control_ids = np.zeros(n * r, dtype=np.uintp)
+        self._flat_poses = np.zeros((n * r, 3))
+        self._state = np.zeros((0, _pymunk.BODY_FLOATS))
+        # Placeholder poses, apart; the world's owner places the robots.
+        start = np.zeros((n, r, 3))
+        start[:, :, 0] = 0.5 + np.arange(r)
+        start[:, :, 1] = 0.5
+        self.set_poses(start, np.arange(n))
+
+    def _build_robots(self, g: int, poses: np.ndarray) -> None:
+        """Create game ``g``'s robots at rest at ``poses`` ``(R, 3)`` (map coordinates)."""
+        first = g * self.n_robots
+        old = [p for i in range(first, first + self.n_robots) if self.present[i] for p in self._parts[i]]
+        if old:
+            self.space.remove(*old)
+        parts = []
+        for agent in range(self.n_robots):
+            x, y, theta = poses[agent]
+            position = (x + self.offsets[g, 0], y + self.offsets[g, 1])
+            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            body = pymunk.Body(self.drive.mass, self._moment)
+            body.position = control.position = position
+            body.angle = control.angle = theta
+            shape = pymunk.Circle(body, self.robot_radius)
+            shape.friction = self.drive.friction
+            shape.elasticity = 0.0
+            shape.filter = ROBOT_FILTER
+            pivot = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+            pivot.error_bias = 0.0  # correct position errors fully each substep (see module doc)
+            pivot.max_bias = self.drive.max_bias
+            pivot.max_force = self.drive.max_force
+            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+            gear.error_bias = 0.0
+            gear.max_bias = 4 * self.drive.turn_rate
+            gear.max_force = self.drive.max_torque
+            i = first + agent
+            self._parts[i] = [control, body, shape, pivot, gear]
+            parts += self._parts[i]
+            self.robots[i], self.controls[i], self.pivots[i] = body, control, pivot
+            self._robot_ids[i], self._control_ids[i] = body.id, control.id
+        # One add for the whole game, in robot order: the bodies' iteration order, and so the
+        # solver's, is then the same whatever the game's history.
+        self.space.add(*parts)
+        _pymunk.untrack_new_bodies(self.space)
+        self.present[first : first + self.n_robots] = True
+        self._anchor_radius[first : first + self.n_robots] = 0.0
+
+    def _index_rows(self) -> None:
+        """Rows of the batch state for every present robot and its control body, in iteration order."""
+        body_ids = self._batch.body_ids()
+        order = np.argsort(body_ids)
+        sorted_ids = body_ids[order]
+        self._live = np.flatnonzero(self.present)
+        self._all_live = len(self._live) == len(self.present)
+        self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids[self._live])]
+        self._control_rows = order[np.searchsorted(sorted_ids, self._control_ids[self._live])]
+        self._n_bodies = len(body_ids)
+
+    def _read(self) -> None:
+        self._state = self._batch.read(self._n_bodies)
+        live = self._state[self._robot_rows][:, [1, 2, 0]]  # x, y, angle of each present robot
+        theta = live[:, 2]
+        theta += math.pi  # wrapped into [-pi, pi) in place, as wrap_angle does
+        np.remainder(theta, 2 * math.pi, out=theta)
+        theta -= math.pi
+        if self._all_live:
+            flat = live
+        else:
+            flat = self._flat_poses.copy()  # the absent keep the pose they left with
+            flat[self._live] = live
+        self._flat_poses = flat
+        poses = flat.reshape(self.n_games, self.n_robots, 3).copy()
+        poses[..., :2] -= self.offsets[:, None, :]
+        self.poses = poses
+
+    def velocities(self) -> np.ndarray:
+        out = np.zeros((self.n_games * self.n_robots, 3))
+        out[self._live] = self._state[self._robot_rows][:, 3:6]
+        return out.reshape(self.n_games, self.n_robots, 3)
+
+    def set_poses(self, poses: np.ndarray, games: np.ndarray) -> None:
+        for g, pose in zip(games.tolist(), poses, strict=True):
+            self._build_robots(g, pose)
+        self._index_rows()
+        self._read()
+
+    def remove(self, games: np.ndarray, robots: np.ndarray) -> None:
+        """Take robot ``robots[i]`` of game ``games[i]`` out of the space (until its game's next placement)."""
+        flat = np.asarray(games) * self.n_robots + np.asarray(robots)
+        gone = [i for i in flat.tolist() if self.present[i]]
+        if not gone:
+            return
+        self.space.remove(*(p for i in gone for p in self._parts[i]))
+        self.present[gone] = False
+        self._index_rows()
+        self._read()
+
+    def snapshot(self) -> tuple[np.ndarray, ...]:
+        """The games' state as pymunk exposes it: robot and control bodies (angle, position,
+        velocity, angular velocity) of the present robots, each pivot's anchor radius, and which
+        robots are present."""
+        return (
+            self.poses.copy(),
+            self._state[self._robot_rows].copy(),
+            self._state[self._control_rows].copy(),
+            self._anchor_radius.copy(),
+            self.present.copy(),
+        )
+
+    def restore(self, snapshot: tuple[np.ndarray, ...]) -> None:
+        """Rebuild the robots and put back a :meth:`snapshot` (joint and contact impulses start anew)."""
+        poses, robots, controls, radius, present = snapshot
+        self.set_poses(poses, np.arange(self.n_games))
+        absent = np.flatnonzero(~present)
+        self.remove(absent // self.n_robots, absent % self.n_robots)
+        self._state[self._robot_rows] = robots
+        self._state[self._control_rows] = controls
+        self._batch.write(self._state)
+        self._set_anchor(radius[self._live])
+        self._read()
+
+    def _set_anchor(self, radius: np.ndarray) -> None:
+        """Put each present pivot's control-side anchor at the robot's offset from its turning centre."""
+        changed = np.flatnonzero(self._anchor_radius[self._live] != radius)
+        if len(changed):
+            values = radius[changed]
+            robots = self._live[changed]
+            self._anchor_radius[robots] = values
+            pivots = self.pivots
+            for i, r in zip(robots.tolist(), values.tolist(), strict=True):
+                _pymunk.set_pivot_anchor_a(pivots[i], 0.0, -r)
+
+    def step(self, actions: np.ndarray) -> None:
+        """Apply ``(n, R)`` actions (those of absent robots are ignored) for one time unit."""
+        robot = self._state[self._robot_rows]  # (live, 6): angle, x, y, vx, vy, w
+        theta = robot[:, 0]
+        flat = actions.reshape(-1)
+        row = self._action_table[flat if self._all_live else flat[self._live]]  # radius, linear, angular speed
+        r, lin = row[:, 0], row[:, 1]
+        cos, sin = np.cos(theta), np.sin(theta)
+        control = robot  # a fresh copy (fancy indexing): fill it in place
+        # The turning centre, r to the left of the robot (the robot itself when r = 0); a straight
+        # move slides the control body, a turn or an arc spins it about the turning centre.
+        control[:, 1] += r * -sin
+        control[:, 2] += r * cos
+        control[:, 3] = lin * cos
+        control[:, 4] = lin * sin
+        control[:, 5] = row[:, 2]
+        self._state[self._control_rows] = control
+        self._batch.write(self._state)
+        self._set_anchor(r)
+        native, space, dt = _pymunk.native_step, self._pointer, self.dt
+        for _ in range(self.substeps):
+            native(space, dt)
+        self._read()
+
+    def line_of_sight(self, games: np.ndarray, observers: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """Whether the segment from robot ``observers[i]`` to robot ``targets[i]`` of game ``games[i]``
+        is free of walls (cast against the wall shapes that collide)."""
+        rows = self._flat_poses
+        first = np.asarray(games) * self.n_robots
+        starts = rows[first + observers, :2].tolist()
+        ends = rows[first + targets, :2].tolist()
+        query = self.space.segment_query_first
+        return np.array(
+            [query(tuple(a), tuple(b), 0.0, WALL_QUERY) is None for a, b in zip(starts, ends, strict=True)],
+            dtype=bool,
+        )
+
+
+class _Spaces:
+    """The spaces of a contiguous range of games, stepped one after the other.
+
+    The in-process world holds one of these for all its games; each worker process one for its share.
+    """
+
+    def __init__(self, specs: list[SpaceSpec]) -> None:
+        self.spaces = [_Space(spec) for spec in specs]
+        self.bounds = [0]
+        """Where each space's games start, and the end of the last."""
+        for space in self.spaces:
+            self.bounds.append(self.bounds[-1] + space.n_games)
+        self._gather()
+
+    def _gather(self) -> None:
+        # Each space makes a new poses array at every read, so one space's array can be handed on as is.
+        if len(self.spaces) == 1:
+            self.poses = self.spaces[0].poses
+        else:
+            self.poses = np.concatenate([s.poses for s in self.spaces])
+
+    def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
+        """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
+        for i, (space, (a, b)) in enumerate(zip(self.spaces, pairwise(self.bounds), strict=True)):
+            if moving is None or moving[i]:
+                space.step(actions[a:b])
+        self._gather()
+        return self.poses
+
+    def set_poses(self, poses: np.ndarray, games: np.ndarray) -> np.ndarray:
+        for space, start, mine in zip(self.spaces, self.bounds[:-1], _in_ranges(games, self.bounds), strict=True):
+            if mine.any():
+                space.set_poses(poses[mine], games[mine] - start)
+        self._gather()
+        return self.poses
+
+    def remove(self, games: np.ndarray, robots: np.ndarray) -> np.ndarray:
+        for space, start, mine in zip(self.spaces, self.bounds[:-1], _in_ranges(games, self.bounds), strict=True):
+            if mine.any():
+                space.remove(games[mine] - start, robots[mine])
+        self._gather()
+        return self.poses
+
+    def line_of_sight(self, games: np.ndarray, observers: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        clear = np.ones(len(games), dtype=bool)
+        for space, start, mine in zip(self.spaces, self.bounds[:-1], _in_ranges(games, self.bounds), strict=True):
+            if mine.any():
+                clear[mine] = space.line_of_sight(games[mine] - start, observers[mine], targets[mine])
+        return clear
+
+    def velocities(self) -> np.ndarray:
+        return np.concatenate([s.velocities() for s in self.spaces])
+
+    def snapshot(self) -> list[Any]:
+        return [s.snapshot() for s in self.spaces]
+
+    def restore(self, snapshots: list[Any]) -> np.ndarray:
+        for space, snapshot in zip(self.spaces, snapshots, strict=True):
+            space.restore(snapshot)
+        self._gather()
+        return self.poses

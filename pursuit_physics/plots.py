@@ -80,9 +80,7 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
     ax.plot(episode[window - 1 :], rate, color="tab:purple", lw=1.6, label=f"{window}-episode mean")
     ax2 = ax.twinx()
     ax2.plot(episode, metrics["epsilon"], color="0.5", lw=1, ls="--", label="epsilon")
-    ax.set(
-        xlabel="episode", ylabel="capture rate (every evader)", title="Capture rate over training", ylim=(0, 1.02)
-    )
+    ax.set(xlabel="episode", ylabel="capture rate (every evader)", title="Capture rate over training", ylim=(0, 1.02))
     ax2.set(ylabel="exploration rate epsilon", ylim=(0, 1.02))
     lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
     ax.legend(lines, [ln.get_label() for ln in lines], loc="lower right")

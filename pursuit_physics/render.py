@@ -268,7 +268,11 @@ class Renderer:
                 at = (centre[0] // 16 + r_px // 16 + 2, centre[1] // 16 - r_px // 16)
                 cv2.putText(img, str(index[i]), at, cv2.FONT_HERSHEY_SIMPLEX, self.scale / 60, colour, 1, cv2.LINE_AA)
         if over:
-            mid = tuple(self._px(poses[:, :2].mean(axis=0)))
+            # between the last evader and its nearest pursuer (one against one: the two robots)
+            evader = poses[np.flatnonzero(teams == 1)[-1], :2]
+            chasers = poses[teams == 0, :2]
+            nearest = chasers[np.argmin(np.linalg.norm(chasers - evader, axis=1))]
+            mid = tuple(self._px(np.stack([nearest, evader]).mean(axis=0)))
             cv2.drawMarker(
                 img,
                 (mid[0] // 16, mid[1] // 16),

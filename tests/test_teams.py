@@ -2,6 +2,7 @@
 one-against-one game unchanged by all of it."""
 
 import hashlib
+import json
 import math
 
 import gymnasium as gym
@@ -156,24 +157,30 @@ def test_one_against_one_env_and_occluding_range_sensor_are_unchanged_by_teams()
     assert (_digest(rows), _digest(tables["pursuer_0"], tables["evader_0"])) == ONE_AGAINST_ONE["occlusion"]
 
 
-def test_two_learned_pursuers_catch_a_random_evader_in_half_the_steps_of_two_random_ones(tmp_path):
-    # measured: at 4,000 episodes 2 seeds of 3 pass (the co-learning evader wins the third);
-    # at 8,000 the learned pair needs 24-29 median steps where two random pursuers need 102
-    config = TrainConfig(
-        map="small", pursuers=2, episodes=8000, envs=32, lr=0.1, max_steps=300, checkpoint_every=8000, seed=1
-    )
-    train(config, tmp_path / "run", progress=False)
-    tables = load_qtables(tmp_path / "run")["tables"]
-    assert sorted(tables) == ["evader_0", "pursuer_0", "pursuer_1"]
-    results = evaluate(
+def _learned_and_random(config: TrainConfig, run_dir):
+    """Train ``config``; return its learned pursuers' and random pursuers' eval rows against a random
+    evader (200 episodes each), and the run's tables."""
+    train(config, run_dir, progress=False)
+    tables = load_qtables(run_dir)["tables"]
+    learned, baseline = evaluate(
         Trainer(config).game_config,
         tables,
         EvalConfig(episodes=200, seed=3),
         pairings=[("learned", "random"), ("random", "random")],
     )
-    learned, baseline = results
+    return learned, baseline, tables
+
+
+def test_two_learned_pursuers_catch_a_random_evader_in_half_the_steps_of_two_random_ones(tmp_path):
+    # measured: at 4,000 episodes 2 seeds of 3 pass (the co-learning evader wins the third);
+    # at 8,000 the learned pair needs 24 and 29 median steps (seeds 3, 1) where two random pursuers need 102
+    config = TrainConfig(
+        map="small", pursuers=2, episodes=8000, envs=32, lr=0.1, max_steps=300, checkpoint_every=8000, seed=1
+    )
+    learned, baseline, tables = _learned_and_random(config, tmp_path / "run")
+    assert sorted(tables) == ["evader_0", "pursuer_0", "pursuer_1"]
     assert learned["pursuers"] == 2 and learned["evaders"] == 1
-    assert learned["median_steps"] <= baseline["median_steps"] / 2, results
+    assert learned["median_steps"] <= baseline["median_steps"] / 2, (learned, baseline)
 
 
 def test_shared_tables_one_per_team_and_metrics_per_agent(tmp_path):
@@ -188,7 +195,6 @@ def test_shared_tables_one_per_team_and_metrics_per_agent(tmp_path):
         "episode,pursuer_0_return,pursuer_1_return,evader_0_return,evader_1_return,"
         "steps,captured,evaders_captured,epsilon"
     )
-    # a team's members compose into one batch per step: the same as a learner fed both at once
     results = evaluate(Trainer(config).game_config, tables, EvalConfig(episodes=16, envs=8, bootstrap=100))
     assert {r["evaders"] for r in results} == {2} and all(0 <= r["evaders_captured_mean"] <= 2 for r in results)
 
@@ -196,13 +202,24 @@ def test_shared_tables_one_per_team_and_metrics_per_agent(tmp_path):
 def test_sarsa_fits_the_learner_protocol_and_learns(tmp_path):
     config = TrainConfig(map="small", learner="sarsa", episodes=3000, envs=32, lr=0.1, max_steps=300, seed=1)
     config.checkpoint_every = 3000
-    train(config, tmp_path / "run", progress=False)
-    tables = load_qtables(tmp_path / "run")["tables"]
-    results = evaluate(
-        Trainer(config).game_config,
-        tables,
-        EvalConfig(episodes=200, seed=3),
-        pairings=[("learned", "random"), ("random", "random")],
-    )
-    learned, baseline = results
-    assert learned["median_steps"] < baseline["median_steps"], results
+    learned, baseline, _ = _learned_and_random(config, tmp_path / "run")
+    assert learned["median_steps"] < baseline["median_steps"], (learned, baseline)
+
+
+def test_cli_trains_evaluates_and_renders_teams(tmp_path, capsys):
+    from pursuit_physics.cli import main
+
+    run = tmp_path / "run"
+    flags = ["--map", "open", "--pursuers", "2", "--evaders", "2", "--episodes", "12", "--envs", "4"]
+    assert main(["train", *flags, "--max-steps", "40", "--out", str(run), "--quiet"]) == 0
+    assert main(["eval", str(run), "--episodes", "8", "--envs", "4", "--pursuers", "3"]) == 0
+    rows = json.loads((run / "eval.json").read_text())["results"]
+    assert {(r["pursuers"], r["evaders"]) for r in rows} == {(3, 2)}
+    videos = tmp_path / "videos"
+    assert main(["render", str(run), "--episodes", "1", "--format", "png", "--out", str(videos), "--quiet"]) == 0
+    frames = sorted(next(videos.iterdir()).glob("frame_*.png"))
+    assert 2 <= len(frames) <= 41
+    capsys.readouterr()
+    assert main(["train", "--map", "small", "--pursuers", "3", "--out", str(tmp_path / "bad")]) == 2
+    assert "--pursuers: 3 robots need as many pursuer spawn cells" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -47,19 +47,31 @@ def step_rewards(
     opponent. A captured evader gets -100; in a step with captures every pursuer gets +100 per
     captured evader, instead of its step and sensor rewards.
     """
-    rewards = rewards or _DEFAULT_REWARDS
     teams = _PAIR if teams is None else teams
-    sensed = np.asarray(sensed, dtype=bool)
     captured = np.asarray(captured, dtype=bool)
     if captured.ndim == 1:  # one pursuer and one evader: the game's capture flag
         captured = np.stack([np.zeros_like(captured), captured], axis=1)
+    return _score(
+        _reward_vectors(rewards or _DEFAULT_REWARDS, teams), np.asarray(sensed, dtype=bool), captured, in_play
+    )
+
+
+def _reward_vectors(rewards: Rewards, teams: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per robot: step reward, sensor bonus, capture reward, and whether it is an evader."""
     step, bonus, capture = (np.array(getattr(rewards, name))[teams] for name in ("step", "sensed", "capture"))
+    return step, bonus, capture, teams == EVADER
+
+
+def _score(
+    vectors: tuple[np.ndarray, ...], sensed: np.ndarray, captured: np.ndarray, in_play: np.ndarray | None
+) -> np.ndarray:
+    step, bonus, capture, evader = vectors
     out = step + np.where(sensed, bonus, 0.0)
-    evader = teams == EVADER
     caught = captured & evader
-    out = np.where(caught, capture, out)
-    n_caught = caught.sum(axis=1, keepdims=True)
-    out = np.where((n_caught > 0) & ~evader, capture * n_caught, out)
+    if caught.any():
+        out = np.where(caught, capture, out)
+        n_caught = caught.sum(axis=1, keepdims=True)
+        out = np.where((n_caught > 0) & ~evader, capture * n_caught, out)
     if in_play is not None:
         out = np.where(in_play, out, 0.0)
     return out
@@ -142,6 +154,8 @@ class Game:
         self._spawn = [spawn[t] for t in self.teams]
         self.in_play = np.ones((n_games, config.n_agents), dtype=bool)
         """``(K, R)`` the agents still in their game's current episode (captured evaders are not)."""
+        self._rewards = _reward_vectors(config.rewards, self.teams)
+        self._pursuer_mask = self.teams == PURSUER
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
@@ -211,7 +225,7 @@ class Game:
         ``active`` ``(K,)`` marks the games in play, when some are not (see :meth:`World.step`);
         actions of agents out of the game are ignored.
         """
-        before = self.in_play.copy()
+        before = self.in_play  # replaced below, never changed in place
         self.world.step(actions, active)
         obs, sensed, distance, pair_distance = self._observe()
         chased = pair_distance[:, self._pursuers][:, :, self._evaders].min(axis=1)  # (K, M) nearest pursuer
@@ -222,13 +236,14 @@ class Game:
         in_play = before & ~caught
         captured = before[:, self._evaders].any(axis=1) & ~in_play[:, self._evaders].any(axis=1)
         truncated = ~captured & (self.world.steps >= self.max_steps)
-        terminated = caught | (captured[:, None] & before & (self.teams == PURSUER))
-        rewards = step_rewards(sensed, caught, self.teams, before, self.config.rewards)
+        terminated = caught | (captured[:, None] & before & self._pursuer_mask)
+        rewards = _score(self._rewards, sensed, caught, before)
         self.in_play = in_play
         # A captured evader leaves the world while its game goes on; a finished game keeps its
         # robots until its next reset rebuilds them all.
-        games, robots = np.nonzero(caught & ~captured[:, None])
-        if len(games):
+        leaving = caught & ~captured[:, None]
+        if leaving.any():
+            games, robots = np.nonzero(leaving)
             self.world.remove(games, robots)
             obs, sensed, distance, _ = self._observe()  # the others no longer sense it
         return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import logging
 import os
 import re
@@ -185,6 +186,104 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_exploit(args: argparse.Namespace) -> int:
+    from .learning import RunError
+    from .learning.exploit import ExploitConfig, exploit_run, exploit_table
+
+    config = _job_config(args, ExploitConfig)
+    run_dir = Path(args.run)
+    try:
+        result = exploit_run(run_dir, config, progress=not args.quiet)
+    except ConfigError as exc:
+        raise UsageError(f"{run_dir / 'config.json'}: {exc}") from None
+    except (RunError, MapError) as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        return 130
+    print(exploit_table(result))
+    print(f"wrote {run_dir / f'exploit_{config.against}.json'}")
+    return 0
+
+
+def _grid_flags(parser: argparse.ArgumentParser) -> None:
+    """Every train setting as a sweep flag taking one value or comma-separated values (a grid)."""
+    from .learning import TrainConfig
+    from .learning.sweep import NOT_GRIDDED
+
+    docs = field_docs(TrainConfig)
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in NOT_GRIDDED:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        help_text = f"{docs.get(f.name, '')} (default: {f.default}; comma-separated values: a grid)".replace("%", "%%")
+        kwargs: dict[str, Any] = {"nargs": "?", "const": "true"} if isinstance(f.default, bool) else {}
+        parser.add_argument(flag, dest=f"grid_{f.name}", default=argparse.SUPPRESS, metavar="V[,V...]",
+                            help=help_text, **kwargs)  # fmt: skip
+
+
+def _grid_values(args: argparse.Namespace) -> tuple[dict[str, list[Any]], dict[str, Any]]:
+    """The sweep's grid (flags given several values) and base settings (flags given one)."""
+    from .learning import TrainConfig
+
+    grid: dict[str, list[Any]] = {}
+    base: dict[str, Any] = {}
+    for f in dataclasses.fields(TrainConfig):
+        text = getattr(args, f"grid_{f.name}", None)
+        if text is None:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        values = []
+        for item in str(text).split(","):
+            item = item.strip()
+            try:
+                if isinstance(f.default, bool):
+                    if item.lower() not in ("true", "false", "1", "0"):
+                        raise ValueError
+                    values.append(item.lower() in ("true", "1"))
+                else:
+                    values.append(f.metadata.get("parse", type(f.default))(item))
+            except ValueError:
+                raise UsageError(f"{flag}: not a {type(f.default).__name__}: {item!r}") from None
+        if len(set(map(str, values))) != len(values):
+            raise UsageError(f"{flag}: a value is given twice")
+        if len(values) == 1:
+            base[f.name] = values[0]
+        else:
+            grid[f.name] = values
+    return grid, base
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .learning import RunError
+    from .learning.sweep import SweepConfig, run_sweep
+
+    config = _job_config(args, SweepConfig)
+    grid, base = _grid_values(args)
+    out = Path(args.out)
+    _check_output(out, folder=True)
+    try:
+        summary = run_sweep(out, grid, base, config, progress=not args.quiet)
+    except ConfigError as exc:
+        raise UsageError(exc.flag) from None
+    except (RunError, MapError) as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        log.warning("interrupted: run the same command again to resume the sweep")
+        return 130
+    for s in summary["settings"]:
+        learned = next((m for m in s["metrics"] if m["pursuer"] == "learned" and m["evader"] == "random"
+                        and m["metric"] == "median_steps"), None)  # fmt: skip
+        what = json.dumps(s["setting"]) if s["setting"] else "(base settings)"
+        if learned:
+            lo, hi = learned["ci"]
+            print(f"{what}: learned pursuer vs random evader, median steps {learned['mean']:.1f} "
+                  f"(95% CI {lo:.1f}-{hi:.1f}, {learned['n']} seeds)")  # fmt: skip
+        else:
+            print(f"{what}: {len(s['seeds'])} seeds")
+    print(f"wrote {out / 'summary.json'} and {out / 'summary.csv'}")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from .learning import RunError
     from .plots import plot_run
@@ -192,7 +291,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if not 1 <= args.width <= 100_001 or args.width % 2 == 0:
         raise UsageError(f"--width: must be an odd number in [1, 100001], got {args.width}")
     try:
-        paths = plot_run(Path(args.run), args.width)
+        from .learning.sweep import is_sweep
+        from .plots import plot_sweep
+
+        paths = (plot_sweep if is_sweep(Path(args.run)) else plot_run)(Path(args.run), args.width)
     except RunError as exc:
         raise UsageError(str(exc)) from None
     for path in paths:
@@ -255,8 +357,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser(
         "train",
-        help="train a pursuer and an evader against each other",
-        description="Independent Q-learning for both agents on a physics world.",
+        help="train pursuers and evaders against each other (or against a frozen side)",
+        description="Independent Q-learning (or SARSA, or one table per team) for every agent on a physics world.",
     )
     add_dataclass_flags(train, TrainConfig)
     train.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
@@ -265,15 +367,44 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=cmd_train)
 
-    ev = sub.add_parser("eval", help="evaluate a run's greedy policies against random and scripted baselines")
+    ev = sub.add_parser("eval", help="evaluate a run's learned policies against random and scripted baselines")
     ev.add_argument("run", help="run folder")
     add_dataclass_flags(ev, EvalConfig)
     ev.set_defaults(func=cmd_eval)
 
-    plot = sub.add_parser("plot", help="draw a run's learning curves into RUN/plots/")
+    from .learning.sweep import SweepConfig
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="train and evaluate a grid of settings over several seeds; summarize with 95%% confidence intervals",
+        description="Every train flag takes one value or comma-separated values (a grid): each setting of the "
+        "grid is trained and evaluated once per seed, each trial an ordinary run folder under --out. Running "
+        "the same command again resumes the sweep.",
+    )
+    sweep.add_argument("--out", required=True, help="the sweep's folder")
+    add_dataclass_flags(sweep, SweepConfig)
+    _grid_flags(sweep)
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=cmd_sweep)
+
+    plot = sub.add_parser("plot", help="draw a run's (or a sweep's) learning curves into RUN/plots/")
     plot.add_argument("run", help="run folder")
     plot.add_argument("--width", type=int, default=101, help="median filter width in episodes (default 101)")
     plot.set_defaults(func=cmd_plot)
+
+    from .learning.exploit import ExploitConfig
+
+    exploit = sub.add_parser(
+        "exploit",
+        help="train a best response against one frozen side of a run and measure what it gains",
+        description="Freeze a run's learned pursuers or evaders, train a fresh learner for the other side against "
+        "them, evaluate it and the run's own agents of that side from the same start states, and write "
+        "RUN/exploit_<against>.json.",
+    )
+    exploit.add_argument("run", help="run folder")
+    add_dataclass_flags(exploit, ExploitConfig)
+    exploit.add_argument("--quiet", action="store_true", help="no progress bar")
+    exploit.set_defaults(func=cmd_exploit)
 
     from .record import RenderConfig
 

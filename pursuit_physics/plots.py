@@ -1,4 +1,5 @@
-"""Learning curves of a run (the paper's Figures 4 and 5), drawn with matplotlib's Agg backend."""
+"""Learning curves of a run or of a sweep over seeds (the paper's Figures 4 and 5), drawn with matplotlib's Agg
+backend."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from .learning import runs
 
-__all__ = ["median_filter", "plot_run"]
+__all__ = ["median_filter", "plot_run", "plot_sweep"]
 
 
 def median_filter(values: np.ndarray, width: int = 101) -> np.ndarray:
@@ -54,10 +55,8 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(9, 4.8))
     for name, colour in (("pursuer", "tab:red"), ("evader", "tab:blue")):
-        # a team's return: its members' mean (one member: the agent's own)
-        members = [v for k, v in metrics.items() if k.startswith(f"{name}_") and k.endswith("_return")]
-        values = np.mean(members, axis=0)
-        label = name if len(members) == 1 else f"{name}s, mean of {len(members)}"
+        values, members = team_return(metrics, name)
+        label = name if members == 1 else f"{name}s, mean of {members}"
         ax.scatter(episode, values, color=colour, **point)
         ax.plot(episode, median_filter(values, width), color=colour, lw=1.6, label=f"{label} ({width}-episode median)")
     ax.axhline(0, color="0.4", lw=0.8)
@@ -85,5 +84,68 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
     lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
     ax.legend(lines, [ln.get_label() for ln in lines], loc="lower right")
     written.append(_save(fig, out_dir / "capture_rate.png"))
+    plt.close(fig)
+    return written
+
+
+def team_return(metrics: dict[str, np.ndarray], team: str) -> tuple[np.ndarray, int]:
+    """A team's return per episode (its members' mean; one member: the agent's own) and its size."""
+    members = [v for k, v in metrics.items() if k.startswith(f"{team}_") and k.endswith("_return")]
+    return np.mean(members, axis=0), len(members)
+
+
+def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
+    """Figures 4 and 5 of a sweep, into ``SWEEP/plots/``: per setting (one colour each), the mean over
+    seeds of each seed's ``width``-episode running median, with a band of its 95% Student-t interval."""
+    from .learning.sweep import read_sweep, setting_name, t_interval
+
+    description, trials = read_sweep(sweep_dir)
+    groups: dict[str, list] = {}
+    for trial in trials:
+        groups.setdefault(setting_name(trial.setting), []).append(trial)
+    curves: dict[str, dict[str, list[np.ndarray]]] = {}
+    for name, group in groups.items():
+        for trial in group:
+            if not (trial.folder / runs.METRICS).is_file():
+                continue
+            metrics = runs.read_metrics(trial.folder)
+            if len(metrics["episode"]) == 0:
+                continue
+            per = curves.setdefault(name, {"pursuer": [], "evader": [], "steps": []})
+            per["pursuer"].append(median_filter(team_return(metrics, "pursuer")[0], width))
+            per["evader"].append(median_filter(team_return(metrics, "evader")[0], width))
+            per["steps"].append(median_filter(metrics["steps"], width))
+    if not curves:
+        raise runs.RunError(f"{sweep_dir}: no trial has episodes yet")
+    plt = _figure()
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    out_dir = sweep_dir / "plots"
+
+    def band(ax, series: list[np.ndarray], colour: str, label: str, ls: str = "-") -> None:  # noqa: ANN001
+        n = min(len(s) for s in series)  # seeds resumed to different points: their common part
+        stack = np.stack([s[:n] for s in series])
+        mean = stack.mean(axis=0)
+        if len(series) > 1:
+            lo, hi = np.array([t_interval(stack[:, i])[1] for i in range(0, n, max(1, n // 400))]).T
+            x = np.arange(0, n, max(1, n // 400))
+            ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
+        ax.plot(np.arange(n), mean, color=colour, lw=1.6, ls=ls, label=f"{label} ({len(series)} seeds)")
+
+    written = []
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for i, (name, per) in enumerate(curves.items()):
+        band(ax, per["pursuer"], colours[i % len(colours)], f"{name}: pursuer")
+        band(ax, per["evader"], colours[i % len(colours)], f"{name}: evader", ls="--")
+    ax.axhline(0, color="0.4", lw=0.8)
+    ax.set(xlabel="episode", ylabel=f"return ({width}-episode median)", title="Returns, mean over seeds (paper Fig. 4)")
+    ax.legend(loc="best", fontsize="small")
+    written.append(_save(fig, out_dir / "returns.png"))
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for i, (name, per) in enumerate(curves.items()):
+        band(ax, per["steps"], colours[i % len(colours)], name)
+    ax.set(xlabel="episode", ylabel=f"steps ({width}-episode median)", title="Steps, mean over seeds (paper Fig. 5)")
+    ax.legend(loc="best", fontsize="small")
+    written.append(_save(fig, out_dir / "steps.png"))
     plt.close(fig)
     return written

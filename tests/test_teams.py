@@ -223,3 +223,37 @@ def test_cli_trains_evaluates_and_renders_teams(tmp_path, capsys):
     assert main(["train", "--map", "small", "--pursuers", "3", "--out", str(tmp_path / "bad")]) == 2
     assert "--pursuers: 3 robots need as many pursuer spawn cells" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_format_1_run_folders_still_evaluate_plot_and_render(tmp_path):
+    """A run folder of the version before teams: tables pursuer/evader, no team settings, six columns."""
+    from pursuit_physics.cli import main
+
+    run = tmp_path / "old"
+    train(TrainConfig(map="small", episodes=20, envs=4, max_steps=60, seed=1), run, progress=False)
+    config = json.loads((run / "config.json").read_text())
+    config["format"] = 1
+    for key in ("pursuers", "evaders", "share_tables", "learner", "pursuer_policy", "evader_policy", "frozen_epsilon"):
+        del config["config"][key]
+    del config["game"], config["agents"]
+    (run / "config.json").write_text(json.dumps(config))
+    with np.load(run / "qtables.npz", allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files if k != "learners"}
+    arrays["pursuer"], arrays["evader"] = arrays.pop("pursuer_0"), arrays.pop("evader_0")
+    arrays["format"] = np.array(1)
+    np.savez_compressed(run / "qtables.npz", **arrays)
+    lines = (run / "metrics.csv").read_text().splitlines()
+    old = ["episode,pursuer_return,evader_return,steps,captured,epsilon"]
+    old += [",".join(row[:5] + row[6:]) for row in (line.split(",") for line in lines[1:])]
+    (run / "metrics.csv").write_text("\n".join(old) + "\n")
+    assert main(["eval", str(run), "--episodes", "4", "--envs", "4"]) == 0
+    assert main(["plot", str(run)]) == 0
+    out = tmp_path / "videos"
+    assert (
+        main(
+            ["render", str(run), "--episodes", "1", "--format", "png", "--pick", "any", "--size", "96"]
+            + ["--out", str(out), "--quiet"]
+        )
+        == 0
+    )
+    assert len(list(out.iterdir())) == 1

@@ -1,4 +1,4 @@
-"""Team policies for evaluation and videos: learned (greedy), random, and scripted chase and flee.
+"""Team policies for evaluation and videos: learned (greedy or epsilon-greedy), random, and scripted chase and flee.
 
 Every policy chooses the actions of one team's robots in the batched state of K games:
 ``policy(obs, poses, in_play, rng)`` with ``obs`` the members' ``(K, n, 4)`` observations,
@@ -16,7 +16,8 @@ import numpy as np
 from ..constants import EVADER, N_ACTIONS, PURSUER, Action
 from ..discrete import cells, heading_bins
 from ..maps import Map
-from .qlearning import greedy_actions, state_strides
+from .learner import Learner
+from .qlearning import QLearner
 
 __all__ = [
     "EVADER_POLICIES",
@@ -26,6 +27,7 @@ __all__ = [
     "chase_policy",
     "flee_policy",
     "greedy_policy",
+    "learned_policy",
     "random_policy",
 ]
 
@@ -99,21 +101,16 @@ def random_policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: 
     return rng.integers(N_ACTIONS, size=obs.shape[:2])
 
 
-def greedy_policy(tables: np.ndarray | Sequence[np.ndarray], epsilon: float = 0.0) -> Policy:
-    """The greedy policy of Q-tables, one per team member (or one table for all of them); ties
-    broken by the caller's generator. With ``epsilon`` > 0, epsilon-greedy."""
-
-    def flat(table: np.ndarray) -> np.ndarray:
-        return table.reshape(-1, table.shape[-1])
-
-    per_member = [flat(t) for t in ([tables] if isinstance(tables, np.ndarray) else tables)]
-    strides = state_strides(_state_shape(tables))
+def learned_policy(learners: Sequence[Learner], epsilon: float = 0.0) -> Policy:
+    """The learned policy of a team: member ``j`` plays by ``learners[j]`` (the same learner for
+    every member with shared tables), greedy or, with ``epsilon`` > 0, epsilon-greedy; ties and
+    exploration drawn from the caller's generator."""
 
     def policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.int64)
         out = np.empty(obs.shape[:2], dtype=np.int64)
         for j in range(obs.shape[1]):
-            out[:, j] = greedy_actions(per_member[min(j, len(per_member) - 1)][obs[:, j] @ strides], rng)
+            out[:, j] = learners[j].greedy(obs[:, j], rng)
             if epsilon > 0:
                 explore = rng.random(len(out)) < epsilon
                 out[explore, j] = rng.integers(N_ACTIONS, size=int(explore.sum()))
@@ -122,9 +119,10 @@ def greedy_policy(tables: np.ndarray | Sequence[np.ndarray], epsilon: float = 0.
     return policy
 
 
-def _state_shape(tables: np.ndarray | Sequence[np.ndarray]) -> tuple[int, ...]:
-    table = tables if isinstance(tables, np.ndarray) else tables[0]
-    return table.shape[:-1]
+def greedy_policy(tables: np.ndarray | Sequence[np.ndarray], epsilon: float = 0.0) -> Policy:
+    """:func:`learned_policy` of Q-tables, one per team member (or one table for a lone agent)."""
+    tables = [tables] if isinstance(tables, np.ndarray) else list(tables)
+    return learned_policy([QLearner.from_table(t) for t in tables], epsilon)
 
 
 def _path_policy(

@@ -44,6 +44,12 @@ class TrainConfig:
     """one Q-table per team, learning from all its members, instead of one per agent"""
     learner: str = "q"
     """the learning rule: q (Q-learning, the paper's) or sarsa"""
+    pursuer_policy: str = "learn"
+    """how the pursuers play: learn, or frozen as random, chase or learned:RUN (the final pursuers of run RUN)"""
+    evader_policy: str = "learn"
+    """how the evaders play: learn, or frozen as random, flee or learned:RUN"""
+    frozen_epsilon: float = 0.0
+    """exploration rate of a frozen learned:RUN side (0: greedy)"""
     episodes: int = EPISODES
     """episodes to train (the paper: 100,000)"""
     lr: float = LEARNING_RATE
@@ -94,12 +100,26 @@ class TrainConfig:
         check_float(self, "epsilon_decay", 0.0, 1.0)
         if self.learner not in LEARNERS:
             raise ConfigError("learner", f"must be one of {', '.join(LEARNERS)}, got {self.learner!r}")
+        for team, baseline in (("pursuer", "chase"), ("evader", "flee")):
+            name = f"{team}_policy"
+            value = getattr(self, name)
+            if not isinstance(value, str) or not (
+                value in ("learn", "random", baseline) or (value.startswith("learned:") and len(value) > 8)
+            ):
+                raise ConfigError(name, f"must be learn, random, {baseline} or learned:RUN, got {value!r}")
+        if self.pursuer_policy != "learn" and self.evader_policy != "learn":
+            raise ConfigError("evader_policy", "one side must learn (--pursuer-policy and --evader-policy are frozen)")
+        check_float(self, "frozen_epsilon", 0.0, 1.0)
         if not isinstance(self.share_tables, bool):
             raise ConfigError("share_tables", f"must be true or false, got {self.share_tables!r}")
         # the game's own checks, those that need no map (the map is checked when loaded)
         check_game_settings(self.game_settings())
         if self.max_steps > MAX_EPISODE_STEPS:
             raise ConfigError("max_steps", f"must be in [1, {MAX_EPISODE_STEPS}], got {self.max_steps}")
+
+    def policy_of(self, team: str) -> str:
+        """How a team plays in this run (``learn`` or a frozen policy)."""
+        return getattr(self, f"{team}_policy")
 
     def game_settings(self) -> dict:
         """The settings of this job that are game settings (see :class:`GameConfig`), by name."""
@@ -124,6 +144,8 @@ class EvalConfig:
     """processes that step the physics, or auto (results do not depend on it)"""
     bootstrap: int = 2000
     """bootstrap resamples for the 95% interval of the median steps"""
+    epsilon: float = 0.0
+    """learned policies explore with this probability (0: greedy; the paper trains at 0.05)"""
     pursuers: int = 0
     """pursuers in the evaluated games (0: the run's); a learned pursuer beyond the trained team plays by the
     table of its last trained member"""
@@ -138,6 +160,7 @@ class EvalConfig:
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "bootstrap", 100, 1_000_000)
+        check_float(self, "epsilon", 0.0, 1.0)
 
 
 def check_teams(cfg: object) -> None:

@@ -6,7 +6,7 @@ import csv
 import io
 import json
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,13 +25,14 @@ from .baselines import (
     Policy,
     chase_policy,
     flee_policy,
-    greedy_policy,
+    learned_policy,
     random_policy,
 )
 from .config import EvalConfig, TrainConfig, teams_of
-from .learner import seat_layout
+from .learner import Learner, seat_layout
+from .qlearning import LEARNING_RULES, QLearner
 
-__all__ = ["Episodes", "evaluate_run", "make_policies", "play_episodes", "summarize", "team_tables"]
+__all__ = ["Episodes", "evaluate_run", "make_policies", "play_episodes", "run_learners", "summarize", "team_learners"]
 
 log = logging.getLogger(__name__)
 
@@ -50,28 +51,35 @@ class Episodes:
     """``(R,)`` team of each agent"""
 
 
-def team_tables(game: GameConfig, tables: dict[str, np.ndarray], team: int) -> list[np.ndarray]:
-    """The tables a team's members play by, in member order: each agent's own, or the team's. A
-    member beyond the trained team (a game with more robots than the run) plays by the table of
-    the team's last trained member."""
+def team_learners(game: GameConfig, learners: dict[str, Learner], team: int) -> list[Learner]:
+    """The learners a team's members play by, in member order: each agent's own, or the team's. A
+    member beyond the trained team (a game with more robots than the run) plays by the learner
+    of the team's last trained member."""
     name = TEAMS[team]
-    if f"{name}s" in tables:
-        return [tables[f"{name}s"]] * len(game.team_agents(team))
-    trained = sorted(int(k.rsplit("_", 1)[1]) for k in tables if k.startswith(f"{name}_"))
-    return [tables[f"{name}_{min(i, trained[-1])}"] for i in range(len(game.team_agents(team)))]
+    if f"{name}s" in learners:
+        return [learners[f"{name}s"]] * len(game.team_agents(team))
+    trained = sorted(int(k.rsplit("_", 1)[1]) for k in learners if k.startswith(f"{name}_"))
+    return [learners[f"{name}_{min(i, trained[-1])}"] for i in range(len(game.team_agents(team)))]
+
+
+def as_learners(learners: Mapping[str, Learner | np.ndarray]) -> dict[str, Learner]:
+    """Learners by name; a bare table becomes the Q-learner holding it."""
+    return {k: QLearner.from_table(v) if isinstance(v, np.ndarray) else v for k, v in learners.items()}
 
 
 def make_policies(
-    game: GameConfig, tables: dict[str, np.ndarray] | None, epsilon: float = 0.0
+    game: GameConfig, learners: Mapping[str, Learner | np.ndarray] | None, epsilon: float = 0.0
 ) -> dict[str, dict[str, Policy]]:
-    """The available policies per team (``learned`` only when ``tables``, by learner name, are
-    given; epsilon-greedy with ``epsilon``)."""
+    """The available policies per team (``learned`` only when ``learners`` (or their tables), by
+    name, are given; epsilon-greedy with ``epsilon``)."""
     pursuers, evaders = game.team_agents(PURSUER), game.team_agents(EVADER)
     pursuer: dict[str, Policy] = {"random": random_policy, "chase": chase_policy(game.map, pursuers, evaders)}
     evader: dict[str, Policy] = {"random": random_policy, "flee": flee_policy(game.map, evaders, pursuers)}
-    if tables is not None:
-        pursuer["learned"] = greedy_policy(team_tables(game, tables, PURSUER), epsilon)
-        evader["learned"] = greedy_policy(team_tables(game, tables, EVADER), epsilon)
+    if learners is not None:
+        learners = as_learners(learners)
+        for team, policies in ((PURSUER, pursuer), (EVADER, evader)):
+            if any(_is_team(name, team) for name in learners):  # a side frozen as a baseline has none
+                policies["learned"] = learned_policy(team_learners(game, learners, team), epsilon)
     return {"pursuer": pursuer, "evader": evader}
 
 
@@ -136,16 +144,21 @@ def summarize(ep: Episodes, rng: np.random.Generator, bootstrap: int = 2000) -> 
 
 def evaluate(
     game_config: GameConfig,
-    tables: dict[str, np.ndarray] | None,
+    learners: Mapping[str, Learner | np.ndarray] | None,
     eval_config: EvalConfig,
     pairings: list[tuple[str, str]] | None = None,
 ) -> list[dict[str, Any]]:
     """Play every pairing of team policies (or the given ones) on the same start states; return one
     result per pairing."""
     eval_config.validate()
-    policies = make_policies(game_config, tables)
+    policies = make_policies(game_config, learners, eval_config.epsilon)
     if pairings is None:
-        pairings = [(p, e) for p in PURSUER_POLICIES for e in EVADER_POLICIES]
+        pairings = [
+            (p, e)
+            for p in PURSUER_POLICIES
+            for e in EVADER_POLICIES
+            if p in policies["pursuer"] and e in policies["evader"]
+        ]
     k = min(eval_config.envs, eval_config.episodes)
     game = Game(game_config, k, workers=resolve_workers(eval_config.workers, k))
     try:
@@ -174,20 +187,55 @@ def _play_pairings(
     return results
 
 
-def run_tables(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[str, np.ndarray]:
-    """A run folder's final tables, checked against the game it was trained in."""
+def frozen_team(game: GameConfig, team: int, spec: str, epsilon: float = 0.0) -> tuple[Policy, dict[str, np.ndarray]]:
+    """The policy of a team that does not learn (``random``, ``chase``, ``flee`` or ``learned:RUN``)
+    and the tables it plays by (those of RUN, for ``learned:RUN``; none for the baselines)."""
+    if spec.startswith("learned:"):
+        source = Path(spec[len("learned:") :])
+        saved = runs.read_config(source)
+        learners = run_learners(source, runs.run_game(source, saved), saved["config"])
+        if not any(_is_team(name, team) for name in learners):
+            raise runs.RunError(f"{source / runs.QTABLES}: holds no learned {TEAMS[team]} (a frozen side there)")
+        learners = {k: v for k, v in learners.items() if _is_team(k, team)}
+        source_game = runs.run_game(source, saved)
+        if source_game.map.content_hash() != game.map.content_hash() or source_game.shape != game.shape:
+            raise runs.RunError(
+                f"{source}: its {TEAMS[team]}s were trained on map {source_game.map.name} with state shape "
+                f"{source_game.shape}, this game is {game.map.name} with {game.shape}"
+            )
+        tables = {k: v.state()["table"] for k, v in learners.items()}
+        return learned_policy(team_learners(game, learners, team), epsilon), tables
+    policies = make_policies(game, None)[TEAMS[team]]
+    if spec not in policies:
+        raise ConfigError(f"{TEAMS[team]}_policy", f"no {spec!r} policy for the {TEAMS[team]}s")
+    return policies[spec], {}
+
+
+def _is_team(learner_name: str, team: int) -> bool:
+    return learner_name.startswith(f"{TEAMS[team]}_") or learner_name == f"{TEAMS[team]}s"
+
+
+def run_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[str, Learner]:
+    """A run folder's final learners (its tables, checked against the game it was trained in)."""
     loaded = runs.load_qtables(run_dir)
     game_map = game.map
     if loaded["grid"] != (game_map.width, game_map.height) or (
         loaded["map_sha256"] and loaded["map_sha256"] != game_map.content_hash()
     ):
         raise runs.RunError(f"{run_dir / runs.QTABLES}: trained on another map than {config.map!r} is now")
-    expected = [seat.name for seat in seat_layout(game, config.share_tables)]
-    if sorted(loaded["tables"]) != sorted(expected):
+    expected = [
+        seat.name for seat in seat_layout(game, config.share_tables) if config.policy_of(TEAMS[seat.team]) == "learn"
+    ]
+    # a side frozen as learned:RUN keeps RUN's tables as they were: any names of that team
+    frozen = [
+        k for k in loaded["tables"] if any(_is_team(k, t) and config.policy_of(TEAMS[t]) != "learn" for t in (0, 1))
+    ]
+    if sorted(set(loaded["tables"]) - set(frozen)) != sorted(expected):
         raise runs.RunError(
             f"{run_dir / runs.QTABLES}: holds tables {sorted(loaded['tables'])}, the run's settings need {expected}"
         )
-    return loaded["tables"]
+    rule = LEARNING_RULES[config.learner]
+    return {name: rule.from_table(table) for name, table in loaded["tables"].items()}
 
 
 def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]:
@@ -195,13 +243,13 @@ def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]
     saved = runs.read_config(run_dir)
     config: TrainConfig = saved["config"]
     game = runs.run_game(run_dir, saved)
-    tables = run_tables(run_dir, game, config)
+    learners = run_learners(run_dir, game, config)
     try:
         game = teams_of(eval_config, game)
     except ConfigError as exc:
         raise ConfigError(exc.field, f"{exc.message} (on map {game.map.name})") from None
-    results = evaluate(game, tables, eval_config)
-    payload = {"run": str(run_dir), "seed": eval_config.seed, "results": results}
+    results = evaluate(game, learners, eval_config)
+    payload = {"run": str(run_dir), "seed": eval_config.seed, "epsilon": eval_config.epsilon, "results": results}
     runs.atomic_write(run_dir / "eval.json", (json.dumps(payload, indent=2) + "\n").encode())
     runs.atomic_write(run_dir / "eval.csv", results_csv(results).encode())
     return results

@@ -37,8 +37,8 @@ class Learner(Protocol):
         """Exploring actions ``(n,)``."""
         ...
 
-    def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """The learned policy's actions ``(n,)``."""
+    def greedy(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The learned policy's actions ``(n,)``; ties broken by ``rng`` (default: its own)."""
         ...
 
     def update(

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
 
-__all__ = ["EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
+__all__ = ["LEARNING_RULES", "EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
 
 
 def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
@@ -93,9 +93,17 @@ class QLearner:
         """Flat state indices of ``(K, 4)`` observations."""
         return np.asarray(obs, dtype=np.int64) @ self._strides
 
-    def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions ``(K,)``; ties are broken uniformly at random by this learner's generator."""
-        return greedy_actions(self._flat[self.state_index(obs)], self.rng)
+    def greedy(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Greedy actions ``(K,)``; ties are broken uniformly at random by ``rng`` (default: this
+        learner's generator)."""
+        return greedy_actions(self._flat[self.state_index(obs)], self.rng if rng is None else rng)
+
+    @classmethod
+    def from_table(cls, table: np.ndarray, rng: np.random.Generator | None = None) -> QLearner:
+        """A learner holding ``table`` (``state shape x actions``), e.g. a run's final one."""
+        learner = cls(table.shape[:-1], rng=rng, n_actions=table.shape[-1])
+        learner.load_state({"table": table})
+        return learner
 
     def act(self, obs: np.ndarray, epsilon: np.ndarray | float) -> np.ndarray:
         """Epsilon-greedy actions ``(K,)`` for ``(K, 4)`` observations."""
@@ -181,3 +189,7 @@ class SarsaLearner(QLearner):
         taken = q[np.arange(len(q)), np.maximum(next_actions, 0)]
         bootstrap = np.where(next_actions >= 0, taken, q.max(axis=1))
         return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)
+
+
+LEARNING_RULES: dict[str, type[QLearner]] = {"q": QLearner, "sarsa": SarsaLearner}
+"""The learner class of each ``--learner`` value."""

@@ -50,7 +50,15 @@ __all__ = [
 ]
 
 FORMAT = 2
-_NEW_IN_2 = {"pursuers": 1, "evaders": 1, "share_tables": False, "learner": "q"}
+_NEW_IN_2 = {
+    "pursuers": 1,
+    "evaders": 1,
+    "share_tables": False,
+    "learner": "q",
+    "pursuer_policy": "learn",
+    "evader_policy": "learn",
+    "frozen_epsilon": 0.0,
+}
 """Settings format 1 run configs lack, and the value they had then."""
 _LEGACY_NAMES = {"pursuer": "pursuer_0", "evader": "evader_0"}
 """Format 1 table and column names, and what they are now."""
@@ -66,8 +74,15 @@ class RunError(ValueError):
 
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """What ``np.savez_compressed`` writes, with a fixed timestamp on every member, so the same
+    arrays give the same bytes (np.savez stamps the current time into the zip)."""
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
     return buffer.getvalue()
 
 
@@ -232,7 +247,7 @@ def _metrics_lines(path: Path, fields: tuple[str, ...] | None = None) -> tuple[t
     header = lines[0].rstrip("\r\n").split(",") if lines else []
     if header == ["episode", "pursuer_return", "evader_return", "steps", "captured", "epsilon"]:
         header = _legacy_header(header)  # format 1
-    agents = [h[: -len("_return")] for h in header[1:-4]]
+    agents = [h[: -len("_return")] for h in header if h.endswith("_return")]
     ours = metrics_fields(agents)
     legacy = ours[:-2] + ours[-1:]
     if fields is not None and tuple(header) not in (fields, fields[:-2] + fields[-1:]):
@@ -390,10 +405,15 @@ def _tables(path: Path, data: dict[str, np.ndarray], learners: list[str], prefix
 
 
 def read_checkpoint(
-    folder: Path, state_shape: tuple[int, ...], config: TrainConfig | None = None, learners: list[str] | None = None
+    folder: Path,
+    state_shape: tuple[int, ...],
+    config: TrainConfig | None = None,
+    learners: list[str] | None = None,
+    generators: list[str] | None = None,
 ) -> Checkpoint:
     """The checkpoint of a run, checked field by field: a table of ``state_shape`` x 6 for each of
-    ``learners`` (default: one pursuer and one evader); with ``config``, ``episodes_done`` must
+    ``learners`` (default: one pursuer and one evader) and a state for each of ``generators``
+    (default: ``env`` and the learners'); with ``config``, ``episodes_done`` must
     also be where a round of that run ends (a multiple of ``checkpoint_every``, or the budget)."""
     path = folder / CHECKPOINT
     learners = learners or ["pursuer_0", "evader_0"]
@@ -422,7 +442,7 @@ def read_checkpoint(
     if not isinstance(rng_states, dict):
         raise RunError(f"{path}: rng_states: expected a mapping of generator states")
     legacy = {v: k for k, v in _LEGACY_NAMES.items()}
-    for name in ("env", *learners):
+    for name in generators or ("env", *learners):
         if name not in rng_states and legacy.get(name) in rng_states:
             rng_states[name] = rng_states.pop(legacy[name])
         if name not in rng_states:

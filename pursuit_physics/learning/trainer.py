@@ -28,21 +28,20 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import Action
+from ..constants import TEAMS, Action
 from ..env.config import GameConfig, resolve_map
 from ..env.core import Game, Rollout, RolloutStep
 from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
 from ..world import PhysicsWorkers, resolve_workers
 from . import runs
+from .baselines import Policy
 from .config import TrainConfig
+from .evaluate import frozen_team
 from .learner import Learner, Seat, seat_layout
-from .qlearning import EpsilonSchedule, QLearner, SarsaLearner
+from .qlearning import LEARNING_RULES, EpsilonSchedule
 
-__all__ = ["LEARNING_RULES", "TrainResult", "Trainer", "config_hash", "train"]
-
-LEARNING_RULES = {"q": QLearner, "sarsa": SarsaLearner}
-"""The learner class of each ``--learner`` value."""
+__all__ = ["TrainResult", "Trainer", "config_hash", "train"]
 
 log = logging.getLogger(__name__)
 
@@ -85,15 +84,29 @@ class Trainer:
         self.schedule = EpsilonSchedule(
             config.epsilon_start, config.epsilon_end, int(round(config.epsilon_decay * config.episodes))
         )
-        self.seats = seat_layout(self.game_config, config.share_tables)
-        env_seed, *seat_seeds = np.random.SeedSequence(config.seed).spawn(1 + len(self.seats))
+        seats = seat_layout(self.game_config, config.share_tables)
+        env_seed, *seat_seeds = np.random.SeedSequence(config.seed).spawn(1 + len(seats))
         self.env_rng = np.random.default_rng(env_seed)
         self.state_shape = self.game_config.shape
         rule = LEARNING_RULES[config.learner]
+        learning = [config.policy_of(TEAMS[seat.team]) == "learn" for seat in seats]
+        self.seats = [seat for seat, learns in zip(seats, learning, strict=True) if learns]
         self.learners: dict[str, Learner] = {
             seat.name: rule(self.state_shape, config.lr, config.gamma, np.random.default_rng(seed))
-            for seat, seed in zip(self.seats, seat_seeds, strict=True)
+            for seat, seed, learns in zip(seats, seat_seeds, learning, strict=True)
+            if learns
         }
+        # A frozen side plays a fixed policy, drawing from the generator of its team's first seat.
+        self.frozen: list[tuple[str, np.ndarray, Policy, np.random.Generator]] = []
+        self.frozen_tables: dict[str, np.ndarray] = {}
+        for team, name in enumerate(TEAMS):
+            spec = config.policy_of(name)
+            if spec != "learn":
+                policy, tables = frozen_team(self.game_config, team, spec, config.frozen_epsilon)
+                first = next(i for i, seat in enumerate(seats) if seat.team == team)
+                rng = np.random.default_rng(seat_seeds[first])
+                self.frozen.append((f"frozen_{name}s", self.game_config.team_agents(team), policy, rng))
+                self.frozen_tables.update(tables)
         self.metrics_fields = runs.metrics_fields(self.game_config.agents)
         self.episodes_done = 0
         self.env_steps = 0
@@ -119,22 +132,28 @@ class Trainer:
         """Every learner's table, by seat name."""
         return {name: learner.state()["table"] for name, learner in self.learners.items()}
 
+    @property
+    def generators(self) -> dict[str, np.random.Generator]:
+        """Every generator of the run, by name: the env's, each learner's, each frozen side's."""
+        return {
+            "env": self.env_rng,
+            **{name: learner.rng for name, learner in self.learners.items()},
+            **{name: rng for name, _, _, rng in self.frozen},
+        }
+
     def checkpoint(self) -> runs.Checkpoint:
         return runs.Checkpoint(
             episodes_done=self.episodes_done,
             tables=self.tables(),
-            rng_states={
-                "env": self.env_rng.bit_generator.state,
-                **{name: learner.rng.bit_generator.state for name, learner in self.learners.items()},
-            },
+            rng_states={name: rng.bit_generator.state for name, rng in self.generators.items()},
             config_hash=self.hash,
         )
 
     def restore(self, checkpoint: runs.Checkpoint) -> None:
         for name, learner in self.learners.items():
             learner.load_state({"table": checkpoint.tables[name]})
-            learner.rng.bit_generator.state = checkpoint.rng_states[name]
-        self.env_rng.bit_generator.state = checkpoint.rng_states["env"]
+        for name, rng in self.generators.items():
+            rng.bit_generator.state = checkpoint.rng_states[name]
         self.episodes_done = checkpoint.episodes_done
 
     # ------------------------------------------------------------------ training
@@ -166,6 +185,12 @@ class Trainer:
             actions[:] = Action.STOP
             for games, agents, acts in chosen.values():
                 actions[games, agents] = acts
+            if self.frozen:
+                playing = np.flatnonzero(rollout.slots.active)
+                for _, members, policy, rng in self.frozen:
+                    obs = rollout.obs[playing][:, members]
+                    picked = policy(obs, game.poses[playing], game.in_play[playing], rng)
+                    actions[playing[:, None], members] = picked
             step = rollout.step(actions)
             result = step.result
             for seat in self.seats:
@@ -270,7 +295,9 @@ def train(
     with trainer:  # stops the physics workers however training ends
         if resume:
             if (run_dir / runs.CHECKPOINT).exists():
-                checkpoint = runs.read_checkpoint(run_dir, trainer.state_shape, config, list(trainer.learners))
+                checkpoint = runs.read_checkpoint(
+                    run_dir, trainer.state_shape, config, list(trainer.learners), list(trainer.generators)
+                )
                 if checkpoint.config_hash != trainer.hash:
                     raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
                 trainer.restore(checkpoint)
@@ -348,7 +375,9 @@ def train(
         if bar is not None:
             bar.close()
         try:
-            runs.write_qtables(run_dir, trainer.tables(), trainer.map, config.sensor, trainer.hash)
+            # a side frozen as learned:RUN keeps RUN's tables, untouched, beside the learners'
+            tables = {**trainer.frozen_tables, **trainer.tables()}
+            runs.write_qtables(run_dir, tables, trainer.map, config.sensor, trainer.hash)
         except OSError as exc:
             raise StorageError(
                 f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "

@@ -1,0 +1,459 @@
+"""Seed sweeps: a grid of training settings x seeds, each trial an ordinary run folder (train, then
+eval), summarized as means over seeds with 95% confidence intervals.
+
+Trials run in child processes, ``--parallel`` at a time, on this machine (``local``) or through
+Ray Tune (``ray``). A trial's files do not depend on the backend, the parallelism or on being
+interrupted: each trial trains deterministically from its seed and resumes from its
+checkpoint. Every child process dies with the sweep (on Linux, through ``PR_SET_PDEATHSIG``),
+so killing the sweep, even with SIGKILL, leaves no trial running; running the same command
+again skips finished trials and resumes the others.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import itertools
+import json
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError, check_int
+from ..files import atomic_write
+from . import runs
+from .config import MAX_SEED, EvalConfig, TrainConfig
+
+__all__ = ["BACKENDS", "SweepConfig", "Trial", "parse_seeds", "run_sweep", "summarize_sweep", "t_interval"]
+
+log = logging.getLogger(__name__)
+
+BACKENDS = ("local", "ray")
+SWEEP_FILE = "sweep.json"
+_KIND = "pursuit_physics sweep"
+NOT_GRIDDED = ("seed", "workers")
+"""Train settings a sweep does not take from the grid: the seed comes from ``--seeds``, and each
+trial steps its physics in its own process (results never depend on it)."""
+
+
+@dataclass
+class SweepConfig:
+    """Settings of ``pursuit-physics sweep`` besides the grid of train settings."""
+
+    seeds: str = "0-4"
+    """seeds of every setting: a range 0-4, a list 0,3,7 or both 0-2,9"""
+    eval_episodes: int = 200
+    """episodes per eval pairing of each trial"""
+    parallel: int = 2
+    """trials run at once"""
+    backend: str = "local"
+    """local (a pool of processes here) or ray (Ray Tune; pip install 'pursuit_physics[ray]')"""
+    ray_address: str = ""
+    """address of a running Ray cluster (ray backend; default: a local Ray instance)"""
+
+    def validate(self) -> None:
+        parse_seeds(self.seeds)
+        check_int(self, "eval_episodes", 1, 10_000_000)
+        check_int(self, "parallel", 1, 1024)
+        if self.backend not in BACKENDS:
+            raise ConfigError("backend", f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.ray_address and self.backend != "ray":
+            raise ConfigError("ray_address", "only the ray backend takes a cluster address")
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"0,3,7"``; ``"0-2,9"``. Distinct, in the order given."""
+    seeds: list[int] = []
+    try:
+        for part in str(text).split(","):
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if hi else int(lo)
+            if last < first or last - first > 10_000:
+                raise ValueError
+            seeds += [s for s in range(first, last + 1) if s not in seeds]
+    except ValueError:
+        raise ConfigError("seeds", f"expected a range like 0-4 or a list like 0,3,7, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or max(seeds) > MAX_SEED:
+        raise ConfigError("seeds", f"seeds must be in [0, {MAX_SEED}], got {text!r}")
+    return seeds
+
+
+def grid_settings(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    """Every combination of the grid's values, flags in the order given, values in the order given."""
+    names = list(grid)
+    return [dict(zip(names, values, strict=True)) for values in itertools.product(*(grid[n] for n in names))]
+
+
+def setting_name(setting: dict[str, Any]) -> str:
+    """A folder name for a setting: ``lr-0.1_map-paper`` (``default`` for the empty one)."""
+    from ..cli import safe_name
+
+    parts = [f"{k}-{Path(str(v)).stem if k == 'map' else v}" for k, v in setting.items()]
+    return safe_name("_".join(parts)) if parts else "default"
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One setting at one seed: a run folder under the sweep's folder."""
+
+    setting: dict[str, Any]
+    seed: int
+    folder: Path
+
+    def train_config(self, base: dict[str, Any]) -> TrainConfig:
+        return TrainConfig(**{**base, **self.setting, "seed": self.seed, "workers": 1})
+
+    def spec(self, base: dict[str, Any], eval_episodes: int) -> dict[str, Any]:
+        """What a trial process needs, as JSON."""
+        return {
+            "folder": str(self.folder),
+            "train": dataclasses.asdict(self.train_config(base)),
+            "eval": dataclasses.asdict(EvalConfig(episodes=eval_episodes, seed=self.seed, workers=1)),
+        }
+
+
+def plan(out: Path, grid: dict[str, list[Any]], base: dict[str, Any], config: SweepConfig) -> list[Trial]:
+    """The trials of a sweep, every one checked to be a valid run (bad values fail here, before the disk)."""
+    trials = []
+    names = set()
+    for setting in grid_settings(grid):
+        name = setting_name(setting)
+        if name in names:
+            raise ConfigError("grid", f"two settings share the folder name {name!r}; give distinct values")
+        names.add(name)
+        for seed in parse_seeds(config.seeds):
+            trial = Trial(setting, seed, out / name / f"seed-{seed}")
+            trial.train_config(base).validate()
+            trials.append(trial)
+    return trials
+
+
+def _describe(grid: dict[str, list[Any]], base: dict[str, Any], config: SweepConfig) -> dict[str, Any]:
+    """What makes a sweep the same sweep (resuming it must not change it)."""
+    return {
+        "kind": _KIND,
+        "grid": grid,
+        "base": base,
+        "seeds": parse_seeds(config.seeds),
+        "eval_episodes": config.eval_episodes,
+    }
+
+
+def _claim(out: Path, description: dict[str, Any]) -> None:
+    """Create the sweep folder, or check that the one there is this same sweep."""
+    path = out / SWEEP_FILE
+    if path.is_file():
+        try:
+            found = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise runs.RunError(f"{path}: unreadable sweep file: {exc}") from None
+        if found != json.loads(json.dumps(description)):
+            changed = sorted(k for k in description if found.get(k) != json.loads(json.dumps(description[k])))
+            raise runs.RunError(
+                f"{out}: holds another sweep (its {', '.join(changed)} differ); resume it with the same "
+                f"command, or give a new --out"
+            )
+        return
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise runs.RunError(f"{out}: exists and is not a sweep folder")
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
+
+
+def _finished(trial: Trial) -> bool:
+    return (trial.folder / runs.QTABLES).is_file() and (trial.folder / "eval.json").is_file()
+
+
+# --------------------------------------------------------------------------- running trials
+
+
+def _die_with_parent() -> None:
+    """In a child: ask Linux to kill it when the process that started it dies (SIGKILL included)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the sweep's own handlers stop the children
+        pass
+
+
+def trial_command(spec: dict[str, Any]) -> list[str]:
+    return [sys.executable, "-m", "pursuit_physics.learning.sweep", json.dumps(spec)]
+
+
+def start_trial(spec: dict[str, Any]) -> subprocess.Popen:
+    """Start one trial in a child process that dies with this one."""
+    # one BLAS thread: the trials themselves are the parallelism
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    return subprocess.Popen(trial_command(spec), preexec_fn=_die_with_parent, env=env)  # noqa: PLW1509
+
+
+def run_trial_process(spec: dict[str, Any]) -> int:
+    """Run one trial in a child process that dies with this one; return its exit code."""
+    process = start_trial(spec)
+    try:
+        return process.wait()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def run_trial(spec: dict[str, Any]) -> None:
+    """Train (or resume, or skip) and evaluate one trial, in this process."""
+    from .evaluate import evaluate_run
+    from .trainer import train
+
+    folder = Path(spec["folder"])
+    config = TrainConfig(**spec["train"])
+    if not (folder / runs.QTABLES).is_file():
+        resume = (folder / runs.CONFIG).is_file()
+        train(config, folder, resume=resume, force=not resume and folder.exists(), progress=False)
+    if not (folder / "eval.json").is_file():
+        evaluate_run(folder, EvalConfig(**spec["eval"]))
+
+
+def _run_local(todo: list[dict[str, Any]], parallel: int, progress: Any) -> list[str]:
+    """Run trial processes, ``parallel`` at a time; return the folders of those that failed."""
+    pending, running, failed = list(todo), {}, []
+    try:
+        while pending or running:
+            while pending and len(running) < parallel:
+                spec = pending.pop(0)
+                running[spec["folder"]] = start_trial(spec)
+            for folder, process in list(running.items()):
+                code = process.poll()
+                if code is not None:
+                    del running[folder]
+                    if code != 0:
+                        failed.append(folder)
+                    if progress is not None:
+                        progress.update(1)
+            time.sleep(0.05)
+    finally:  # Ctrl-C or an error: stop every trial still running (they resume next time)
+        for process in running.values():
+            if process.poll() is None:
+                process.terminate()
+        for process in running.values():
+            try:
+                process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                process.kill()
+    return failed
+
+
+def _ray_trial(config: dict[str, Any]) -> dict[str, Any]:
+    """The Ray Tune trainable: one trial, in a child process of the Ray worker (the same process a
+    local sweep starts, so its files are the same)."""
+    code = run_trial_process(config["spec"])
+    return {"exit_code": code}
+
+
+def _run_ray(todo: list[dict[str, Any]], parallel: int, address: str, storage: Path) -> list[str]:
+    try:
+        import ray
+        from ray import tune
+    except ImportError:
+        raise ConfigError("backend", "the ray backend needs Ray Tune: pip install 'pursuit_physics[ray]'") from None
+    started = False
+    if not ray.is_initialized():
+        ray.init(
+            address=address or None,
+            num_cpus=None if address else parallel,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+        )
+        started = True
+    try:
+        tuner = tune.Tuner(
+            tune.with_resources(_ray_trial, {"cpu": 1}),
+            param_space={"spec": tune.grid_search(todo)},
+            tune_config=tune.TuneConfig(max_concurrent_trials=parallel),
+            run_config=tune.RunConfig(name="ray", storage_path=str(storage.resolve()), verbose=0),
+        )
+        results = tuner.fit()
+        failed = []
+        for result in results:
+            code = (result.metrics or {}).get("exit_code")
+            if result.error is not None or code != 0:
+                failed.append(result.config["spec"]["folder"])
+        return failed
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(
+    out: Path, grid: dict[str, list[Any]], base: dict[str, Any], config: SweepConfig, progress: bool = True
+) -> dict[str, Any]:
+    """Run (or resume) a sweep into ``out``; write and return its summary."""
+    config.validate()
+    trials = plan(out, grid, base, config)
+    _claim(out, _describe(grid, base, config))
+    todo = [t.spec(base, config.eval_episodes) for t in trials if not _finished(t)]
+    log.info(
+        "sweep %s: %d settings x %d seeds, %d trials to run (%d done), %d at once on %s",
+        out,
+        len(grid_settings(grid)),
+        len(parse_seeds(config.seeds)),
+        len(todo),
+        len(trials) - len(todo),
+        config.parallel,
+        config.backend,
+    )
+    if todo:
+        if config.backend == "ray":
+            failed = _run_ray(todo, config.parallel, config.ray_address, out)
+        else:
+            bar = None
+            if progress:
+                from tqdm import tqdm
+
+                bar = tqdm(total=len(todo), unit="trial", desc="sweep", dynamic_ncols=True)
+            try:
+                failed = _run_local(todo, config.parallel, bar)
+            finally:
+                if bar is not None:
+                    bar.close()
+        if failed:
+            raise runs.RunError(
+                f"{len(failed)} trial(s) failed, first {failed[0]} (its error is above); run the sweep again to retry"
+            )
+    summary = summarize_sweep(out, trials)
+    atomic_write(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    atomic_write(out / "summary.csv", summary_csv(summary).encode())
+    return summary
+
+
+# --------------------------------------------------------------------------- statistics
+
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
+         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093,
+         20: 2.086, 25: 2.060, 30: 2.042, 40: 2.021, 60: 2.000, 120: 1.980}  # fmt: skip
+
+
+def _t975(df: int) -> float:
+    """The 97.5% quantile of Student's t with ``df`` degrees of freedom (the next smaller tabled df)."""
+    if df >= 1000:
+        return 1.960
+    return _T975[max(k for k in _T975 if k <= df)]
+
+
+def t_interval(values: list[float] | np.ndarray) -> tuple[float, list[float], int]:
+    """Mean, 95% Student-t confidence interval over seeds, and n (one value: the interval is the point)."""
+    x = np.asarray(values, dtype=np.float64)
+    mean = float(x.mean())
+    if len(x) < 2:
+        return mean, [mean, mean], len(x)
+    half = _t975(len(x) - 1) * float(x.std(ddof=1)) / math.sqrt(len(x))
+    return mean, [mean - half, mean + half], len(x)
+
+
+EVAL_METRICS = ("capture_rate", "median_steps", "pursuer_return_mean", "evader_return_mean")
+TRAINING_SPLIT = 0.4
+"""The training figures are taken over the first 40% and the last 60% of the episodes (the paper's
+episodes 0-40k and 40k-100k)."""
+
+
+def training_figures(metrics: dict[str, np.ndarray]) -> dict[str, float]:
+    """Median steps and capture rate over the first 40% and the last 60% of a run's episodes."""
+    n = len(metrics["episode"])
+    cut = int(round(TRAINING_SPLIT * n))
+    out = {}
+    for part, rows in (("early", slice(0, cut)), ("late", slice(cut, n))):
+        steps, captured = metrics["steps"][rows], metrics["captured"][rows]
+        out[f"median_steps_{part}"] = float(np.median(steps)) if len(steps) else float("nan")
+        out[f"capture_rate_{part}"] = float(captured.mean()) if len(captured) else float("nan")
+    return out
+
+
+def summarize_sweep(out: Path, trials: list[Trial]) -> dict[str, Any]:
+    """Per setting, every eval row's metrics and the training figures as means over seeds with 95%
+    Student-t intervals."""
+    settings: list[dict[str, Any]] = []
+    by_setting: dict[str, list[Trial]] = {}
+    for trial in trials:
+        by_setting.setdefault(json.dumps(trial.setting, sort_keys=True), []).append(trial)
+    for group in by_setting.values():
+        evals = [json.loads((t.folder / "eval.json").read_text())["results"] for t in group]
+        metrics = []
+        for i, row in enumerate(evals[0]):
+            for name in EVAL_METRICS:
+                mean, ci, n = t_interval([rows[i][name] for rows in evals])
+                metrics.append(
+                    {"pursuer": row["pursuer"], "evader": row["evader"], "metric": name, "mean": mean, "ci": ci, "n": n}
+                )
+        figures = [training_figures(runs.read_metrics(t.folder)) for t in group]
+        training = []
+        for name in figures[0]:
+            mean, ci, n = t_interval([f[name] for f in figures])
+            training.append({"metric": name, "mean": mean, "ci": ci, "n": n})
+        settings.append(
+            {
+                "setting": group[0].setting,
+                "folder": str(group[0].folder.parent.relative_to(out)),
+                "seeds": [t.seed for t in group],
+                "metrics": metrics,
+                "training": training,
+            }
+        )
+    return {"interval": "95% Student t over seeds", "settings": settings}
+
+
+def summary_csv(summary: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["setting", "seeds", "pursuer", "evader", "metric", "mean", "ci_low", "ci_high", "n"])
+    for s in summary["settings"]:
+        name = json.dumps(s["setting"], sort_keys=True)
+        seeds = " ".join(str(x) for x in s["seeds"])
+        for m in s["metrics"]:
+            writer.writerow([name, seeds, m["pursuer"], m["evader"], m["metric"], f"{m['mean']:.6g}",
+                             f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
+        for m in s["training"]:
+            writer.writerow([name, seeds, "", "", m["metric"], f"{m['mean']:.6g}",
+                             f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
+    return buffer.getvalue()
+
+
+def read_sweep(out: Path) -> tuple[dict[str, Any], list[Trial]]:
+    """A sweep folder's description and trials (for plotting)."""
+    path = out / SWEEP_FILE
+    try:
+        description = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise runs.RunError(f"{path}: unreadable sweep file: {exc}") from None
+    if not isinstance(description, dict) or description.get("kind") != _KIND:
+        raise runs.RunError(f"{path}: not a pursuit_physics sweep")
+    trials = [
+        Trial(setting, seed, out / setting_name(setting) / f"seed-{seed}")
+        for setting in grid_settings(description["grid"])
+        for seed in description["seeds"]
+    ]
+    return description, trials
+
+
+def is_sweep(folder: Path) -> bool:
+    return (folder / SWEEP_FILE).is_file()
+
+
+if __name__ == "__main__":  # a trial process: python -m pursuit_physics.learning.sweep SPEC_JSON
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep decides when its trials stop
+    try:
+        run_trial(json.loads(sys.argv[1]))
+    except (runs.RunError, ConfigError, OSError, ValueError) as exc:
+        print(f"trial {json.loads(sys.argv[1])['folder']}: {exc}", file=sys.stderr)
+        sys.exit(1)

@@ -1,0 +1,135 @@
+"""Evaluation that shows what was learned: exploitability, exploring evaluation, fixed opponents,
+and renders that pick episodes worth watching."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pursuit_physics.cli import main
+from pursuit_physics.learning import TrainConfig, load_qtables, train
+
+
+@pytest.fixture(scope="module")
+def barely_trained(tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "barely"
+    config = TrainConfig(map="small", episodes=60, envs=16, lr=0.1, max_steps=150, seed=3, checkpoint_every=60)
+    train(config, run, progress=False)
+    return run
+
+
+def test_a_best_response_against_a_barely_trained_side_gains(barely_trained, capsys):
+    assert (
+        main(
+            ["exploit", str(barely_trained), "--against", "evader", "--episodes", "2000"]
+            + ["--eval-episodes", "200", "--quiet"]
+        )
+        == 0
+    )
+    assert "gain of the best response" in capsys.readouterr().out
+    result = json.loads((barely_trained / "exploit_evader.json").read_text())
+    assert set(result) >= {"against", "epsilon", "episodes", "eval_episodes", "learned", "best_response", "gain"}
+    assert result["against"] == "evader" and result["episodes"] == 2000 and result["epsilon"] == 0.0
+    for row in (result["learned"], result["best_response"]):
+        assert row["episodes"] == 200 and {"pursuer_return_mean", "evader_return_mean"} <= set(row)
+    gain = result["gain"]
+    assert gain["return_mean"] == pytest.approx(
+        result["best_response"]["pursuer_return_mean"] - result["learned"]["pursuer_return_mean"]
+    )
+    assert gain["ci"][0] > 0, gain  # the best response beats the barely trained pursuer, surely
+    # the best response is an ordinary run folder whose frozen evader kept the run's table
+    frozen = load_qtables(barely_trained / "exploit_evader")["tables"]["evader_0"]
+    assert np.array_equal(frozen, load_qtables(barely_trained)["tables"]["evader_0"])
+    # the same command again reuses the finished best response
+    before = (barely_trained / "exploit_evader" / "qtables.npz").read_bytes()
+    assert (
+        main(
+            ["exploit", str(barely_trained), "--against", "evader", "--episodes", "2000"]
+            + ["--eval-episodes", "200", "--quiet"]
+        )
+        == 0
+    )
+    assert (barely_trained / "exploit_evader" / "qtables.npz").read_bytes() == before
+    assert json.loads((barely_trained / "exploit_evader.json").read_text()) == result
+
+
+def test_eval_epsilon_explores_and_is_recorded(barely_trained, capsys):
+    assert main(["eval", str(barely_trained), "--episodes", "40", "--envs", "8"]) == 0
+    greedy = json.loads((barely_trained / "eval.json").read_text())
+    assert main(["eval", str(barely_trained), "--episodes", "40", "--envs", "8", "--epsilon", "0.3"]) == 0
+    exploring = json.loads((barely_trained / "eval.json").read_text())
+    assert greedy["epsilon"] == 0.0 and exploring["epsilon"] == 0.3
+    learned = [r for r in exploring["results"] if "learned" in (r["pursuer"], r["evader"])]
+    assert learned != [r for r in greedy["results"] if "learned" in (r["pursuer"], r["evader"])]
+    baselines = [r for r in exploring["results"] if "learned" not in (r["pursuer"], r["evader"])]
+    assert baselines == [r for r in greedy["results"] if "learned" not in (r["pursuer"], r["evader"])]
+    capsys.readouterr()
+    assert main(["eval", str(barely_trained), "--epsilon", "1.5"]) == 2
+    assert "--epsilon: must be in [0, 1]" in capsys.readouterr().err
+
+
+def test_a_frozen_side_does_not_learn_and_the_run_says_what_it_was(barely_trained, tmp_path, capsys):
+    run = tmp_path / "against_frozen"
+    flags = ["--map", "small", "--episodes", "40", "--envs", "8", "--max-steps", "100", "--quiet"]
+    assert main(["train", *flags, "--pursuer-policy", f"learned:{barely_trained}", "--out", str(run)]) == 0
+    config = json.loads((run / "config.json").read_text())["config"]
+    assert config["pursuer_policy"] == f"learned:{barely_trained}" and config["evader_policy"] == "learn"
+    tables = load_qtables(run)["tables"]
+    assert np.array_equal(tables["pursuer_0"], load_qtables(barely_trained)["tables"]["pursuer_0"])
+    assert not np.array_equal(tables["evader_0"], load_qtables(barely_trained)["tables"]["evader_0"])
+    # a side frozen as a baseline has no table; eval leaves out the pairings it cannot play
+    random_evader = tmp_path / "random_evader"
+    assert main(["train", *flags, "--evader-policy", "random", "--out", str(random_evader)]) == 0
+    assert sorted(load_qtables(random_evader)["tables"]) == ["pursuer_0"]
+    assert main(["eval", str(random_evader), "--episodes", "8", "--envs", "8"]) == 0
+    rows = json.loads((random_evader / "eval.json").read_text())["results"]
+    assert {r["evader"] for r in rows} == {"random", "flee"} and "learned" in {r["pursuer"] for r in rows}
+    capsys.readouterr()
+    for bad, message in (
+        (["--evader-policy", "chase"], "--evader-policy: must be learn, random, flee or learned:RUN"),
+        (["--pursuer-policy", "random", "--evader-policy", "flee"], "one side must learn"),
+        (["--pursuer-policy", f"learned:{tmp_path / 'nowhere'}"], "no such run folder"),
+    ):
+        assert main(["train", *flags, *bad, "--out", str(tmp_path / "bad")]) == 2
+        assert message in capsys.readouterr().err
+        assert not (tmp_path / "bad").exists()
+
+
+def test_render_min_steps_and_typical_captures(tmp_path):
+    run = tmp_path / "run"
+    train(
+        TrainConfig(map="small", evader_policy="random", episodes=1500, envs=32, lr=0.1, max_steps=300),
+        run,
+        progress=False,
+    )
+    out = tmp_path / "videos"
+    flags = ["--evader", "random", "--format", "png", "--size", "96", "--quiet"]
+    assert (
+        main(
+            [
+                "render",
+                str(run),
+                "--episodes",
+                "3",
+                "--pick",
+                "any",
+                "--min-steps",
+                "12",
+                *flags,
+                "--out",
+                str(out / "long"),
+            ]
+        )
+        == 0
+    )
+    written = sorted((out / "long").iterdir())
+    assert len(written) == 3
+    for folder in written:  # frame 0 is the start: an episode of n steps has n + 1 frames
+        assert len(list(folder.glob("frame_*.png"))) >= 13
+        assert int(folder.name.rsplit("_", 1)[1]) >= 12
+    # the default picks captures of typical length: never a 2-step capture, never an escape
+    assert main(["render", str(run), "--episodes", "3", *flags, "--out", str(out / "typical")]) == 0
+    names = [p.name for p in (out / "typical").iterdir()]
+    assert len(names) == 3 and all("_captured_" in n for n in names)
+    steps = [int(n.rsplit("_", 1)[1]) for n in names]
+    assert max(steps) <= 4 * min(steps)

@@ -1,0 +1,118 @@
+"""Seed sweeps: summaries that match their trials, resuming after SIGKILL, the Ray backend, grids."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pursuit_physics.cli import main
+from pursuit_physics.learning.runs import read_metrics
+
+GRID = ["--map", "small", "--episodes", "240", "--envs", "8", "--max-steps", "120", "--checkpoint-every", "60"]
+GRID += ["--lr", "0.05,0.2", "--seeds", "0-1", "--eval-episodes", "10"]
+TRIALS = [f"lr-{lr}/seed-{seed}" for lr in ("0.05", "0.2") for seed in (0, 1)]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweeps") / "reference"
+    assert main(["sweep", "--out", str(out), *GRID, "--parallel", "2", "--quiet"]) == 0
+    return out
+
+
+def _files(out: Path) -> dict[str, bytes]:
+    return {f"{t}/{name}": (out / t / name).read_bytes() for t in TRIALS for name in ("metrics.csv", "qtables.npz")}
+
+
+def _t_interval(values):
+    x = np.asarray(values, dtype=float)
+    half = {1: 12.706, 2: 4.303}[len(x) - 1] * x.std(ddof=1) / math.sqrt(len(x))
+    return x.mean(), [x.mean() - half, x.mean() + half]
+
+
+def test_summary_equals_statistics_recomputed_from_the_trials(reference):
+    summary = json.loads((reference / "summary.json").read_text())
+    assert [s["setting"] for s in summary["settings"]] == [{"lr": 0.05}, {"lr": 0.2}]
+    for s, lr in zip(summary["settings"], ("0.05", "0.2"), strict=True):
+        assert s["seeds"] == [0, 1]
+        evals = [json.loads((reference / f"lr-{lr}/seed-{seed}/eval.json").read_text())["results"] for seed in (0, 1)]
+        assert len(s["metrics"]) == 4 * len(evals[0])
+        for m in s["metrics"]:
+            rows = [next(r for r in e if (r["pursuer"], r["evader"]) == (m["pursuer"], m["evader"])) for e in evals]
+            mean, ci = _t_interval([r[m["metric"]] for r in rows])
+            assert m["mean"] == pytest.approx(mean) and m["ci"] == pytest.approx(ci) and m["n"] == 2
+        metrics = [read_metrics(reference / f"lr-{lr}/seed-{seed}") for seed in (0, 1)]
+        late = [float(np.median(m["steps"][96:])) for m in metrics]  # the last 60% of 240 episodes
+        early_capture = [float(m["captured"][:96].mean()) for m in metrics]
+        training = {t["metric"]: t for t in s["training"]}
+        assert training["median_steps_late"]["mean"] == pytest.approx(np.mean(late))
+        assert training["capture_rate_early"]["ci"] == pytest.approx(_t_interval(early_capture)[1])
+    csv_lines = (reference / "summary.csv").read_text().splitlines()
+    assert csv_lines[0] == "setting,seeds,pursuer,evader,metric,mean,ci_low,ci_high,n"
+    assert len(csv_lines) == 1 + sum(len(s["metrics"]) + len(s["training"]) for s in summary["settings"])
+    assert main(["plot", str(reference)]) == 0
+    assert (reference / "plots" / "steps.png").stat().st_size > 10_000
+
+
+def _trial_processes(out: Path) -> list[int]:
+    """Pids of running processes whose command line names the sweep folder."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                cmdline = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if str(out).encode() in cmdline and b"pursuit_physics.learning.sweep" in cmdline:
+                pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_a_sigkilled_sweep_leaves_no_trial_running_and_resumes_to_the_same_files(reference, tmp_path):
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "pursuit_physics.cli", "sweep", "--out", str(out), *GRID, "--quiet"]
+    sweep = subprocess.Popen([*command, "--parallel", "2"], stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not any(out.glob("*/seed-*/checkpoint.npz")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _trial_processes(out), "no trial was running"
+    sweep.send_signal(signal.SIGKILL)
+    sweep.wait()
+    deadline = time.monotonic() + 10
+    while _trial_processes(out) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _trial_processes(out) == []
+    assert main(["sweep", "--out", str(out), *GRID, "--parallel", "1", "--quiet"]) == 0
+    assert _files(out) == _files(reference)
+
+
+def test_a_changed_grid_is_refused(reference, capsys):
+    changed = [a if a != "0.05,0.2" else "0.05,0.3" for a in GRID]
+    assert main(["sweep", "--out", str(reference), *changed, "--quiet"]) == 2
+    assert "holds another sweep (its grid differ)" in capsys.readouterr().err
+    for bad, message in (
+        (["--seeds", "3-1"], "--seeds: expected a range"),
+        (["--lr", "0.1,x"], "--lr: not a float: 'x'"),
+        (["--lr", "0.1,0.1"], "--lr: a value is given twice"),
+        (["--backend", "spark"], "--backend: must be one of local, ray"),
+        (["--lr", "0.1,2"], "--lr: must be in (0, 1]"),
+    ):
+        assert main(["sweep", "--out", str(reference.parent / "bad"), "--map", "small", *bad, "--quiet"]) == 2
+        assert message in capsys.readouterr().err
+        assert not (reference.parent / "bad").exists()
+
+
+def test_the_ray_backend_gives_the_same_trial_files(reference, tmp_path):
+    pytest.importorskip("ray.tune")
+    out = tmp_path / "ray"
+    assert main(["sweep", "--out", str(out), *GRID, "--backend", "ray", "--parallel", "2", "--quiet"]) == 0
+    assert _files(out) == _files(reference)
+    assert json.loads((out / "summary.json").read_text()) == json.loads((reference / "summary.json").read_text())

@@ -5,7 +5,7 @@ from importlib.metadata import PackageNotFoundError, version
 import gymnasium as _gym
 
 from .constants import Action, Heading
-from .env import PursuitEvasionEnv, SingleAgentEnv
+from .env import GameConfig, PursuitEvasionEnv, SingleAgentEnv
 from .maps import Map, MapError, bundled_maps, load_map
 
 try:
@@ -15,6 +15,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 __all__ = [
     "Action",
+    "GameConfig",
     "Heading",
     "Map",
     "MapError",

@@ -101,7 +101,15 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     learners = run_learners(run_dir, game_config, saved["config"]) if needs_tables else None
     game_config = teams_of(config, game_config)
     policies = make_policies(game_config, learners)
-    pursuer, evader = policies["pursuer"][config.pursuer], policies["evader"][config.evader]
+    chosen = {}
+    for team, name in (("pursuer", config.pursuer), ("evader", config.evader)):
+        played = saved["config"].policy_of(team)
+        if name == "learned" and "learned" not in policies[team]:
+            # the run's side was frozen as a baseline: "learned" is what it played
+            log.info("the run's %ss played %s (frozen): rendering them so", team, played)
+            name = played
+        chosen[team] = policies[team][name]
+    pursuer, evader = chosen["pursuer"], chosen["evader"]
     game = Game(game_config, 1)
     renderer = Renderer(
         game_config.map, sensor=game.sensor, size=config.size, robot_radius=game_config.robot_radius, bgr=True

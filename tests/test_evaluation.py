@@ -84,6 +84,11 @@ def test_a_frozen_side_does_not_learn_and_the_run_says_what_it_was(barely_traine
     assert main(["eval", str(random_evader), "--episodes", "8", "--envs", "8"]) == 0
     rows = json.loads((random_evader / "eval.json").read_text())["results"]
     assert {r["evader"] for r in rows} == {"random", "flee"} and "learned" in {r["pursuer"] for r in rows}
+    # render's default "learned" evader is what the run's evader played: random
+    videos = tmp_path / "videos"
+    args = ["render", str(random_evader), "--episodes", "1", "--format", "png", "--pick", "any", "--size", "96"]
+    assert main([*args, "--out", str(videos), "--quiet"]) == 0
+    assert len(list(videos.iterdir())) == 1
     capsys.readouterr()
     for bad, message in (
         (["--evader-policy", "chase"], "--evader-policy: must be learn, random, flee or learned:RUN"),

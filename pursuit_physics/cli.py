@@ -170,6 +170,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setting_error(exc: ConfigError, config: Any, run_dir: Path) -> str:
+    """A bad setting met on a run: the job's own flag (a team size it overrides), else the run's config."""
+    if exc.field in ("pursuers", "evaders") and getattr(config, exc.field, 0):
+        return exc.flag
+    return f"{run_dir / 'config.json'}: {exc}"
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from .learning import EvalConfig, RunError
     from .learning.evaluate import evaluate_run, results_table
@@ -178,7 +185,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     try:
         results = evaluate_run(Path(args.run), config)
     except ConfigError as exc:
-        raise UsageError(f"{Path(args.run) / 'config.json'}: {exc}") from None
+        raise UsageError(_setting_error(exc, config, Path(args.run))) from None
     except (RunError, MapError) as exc:
         raise UsageError(str(exc)) from None
     print(results_table(results))
@@ -314,7 +321,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     try:
         paths = record_run(run_dir, out, config, progress=not args.quiet)
     except ConfigError as exc:
-        raise UsageError(f"{run_dir / 'config.json'}: {exc}") from None
+        raise UsageError(_setting_error(exc, config, run_dir)) from None
     except (RunError, MapError) as exc:
         raise UsageError(str(exc)) from None
     except VideoError as exc:

@@ -244,10 +244,7 @@ def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]
     config: TrainConfig = saved["config"]
     game = runs.run_game(run_dir, saved)
     learners = run_learners(run_dir, game, config)
-    try:
-        game = teams_of(eval_config, game)
-    except ConfigError as exc:
-        raise ConfigError(exc.field, f"{exc.message} (on map {game.map.name})") from None
+    game = teams_of(eval_config, game)
     results = evaluate(game, learners, eval_config)
     payload = {"run": str(run_dir), "seed": eval_config.seed, "epsilon": eval_config.epsilon, "results": results}
     runs.atomic_write(run_dir / "eval.json", (json.dumps(payload, indent=2) + "\n").encode())

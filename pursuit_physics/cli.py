@@ -10,7 +10,6 @@ import dataclasses
 import json
 import logging
 import os
-import re
 import sys
 import time
 import warnings
@@ -20,7 +19,7 @@ from typing import Any
 
 from . import __version__
 from .config import ConfigError, field_docs
-from .files import StorageError
+from .files import StorageError, safe_name
 from .maps import MapError, MapWarning, load_map, one_line
 
 log = logging.getLogger("pursuit_physics")
@@ -65,11 +64,6 @@ def cmd_map_show(args: argparse.Namespace) -> int:
     write_png(out, map_image(game_map, size=args.size))
     print(f"wrote {out}")
     return 0
-
-
-def safe_name(name: str) -> str:
-    """A map name made safe as a file or folder name (no separators, no leading dot)."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).lstrip(".") or "map"
 
 
 def _check_output(path: Path, folder: bool) -> None:

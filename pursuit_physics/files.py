@@ -7,10 +7,11 @@ raises :class:`StorageError`, an ``OSError`` whose one-line message names the pa
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
-__all__ = ["StorageError", "atomic_write", "current_umask", "storage_error"]
+__all__ = ["StorageError", "atomic_write", "current_umask", "safe_name", "storage_error"]
 
 
 class StorageError(OSError):
@@ -65,3 +66,8 @@ def atomic_write(path: Path, data: bytes) -> None:
         pass
     finally:
         os.close(dir_fd)
+
+
+def safe_name(name: str) -> str:
+    """A name made safe as a file or folder name (no separators, no leading dot)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).lstrip(".") or "map"

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError, check_int
-from ..files import atomic_write
+from ..files import atomic_write, safe_name
 from . import runs
 from .config import MAX_SEED, EvalConfig, TrainConfig
 
@@ -96,8 +96,6 @@ def grid_settings(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
 
 def setting_name(setting: dict[str, Any]) -> str:
     """A folder name for a setting: ``lr-0.1_map-paper`` (``default`` for the empty one)."""
-    from ..cli import safe_name
-
     parts = [f"{k}-{Path(str(v)).stem if k == 'map' else v}" for k, v in setting.items()]
     return safe_name("_".join(parts)) if parts else "default"
 

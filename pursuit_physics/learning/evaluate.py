@@ -193,11 +193,11 @@ def frozen_team(game: GameConfig, team: int, spec: str, epsilon: float = 0.0) ->
     if spec.startswith("learned:"):
         source = Path(spec[len("learned:") :])
         saved = runs.read_config(source)
-        learners = run_learners(source, runs.run_game(source, saved), saved["config"])
+        source_game = runs.run_game(source, saved)
+        learners = run_learners(source, source_game, saved["config"])
         if not any(_is_team(name, team) for name in learners):
             raise runs.RunError(f"{source / runs.QTABLES}: holds no learned {TEAMS[team]} (a frozen side there)")
         learners = {k: v for k, v in learners.items() if _is_team(k, team)}
-        source_game = runs.run_game(source, saved)
         if source_game.map.content_hash() != game.map.content_hash() or source_game.shape != game.shape:
             raise runs.RunError(
                 f"{source}: its {TEAMS[team]}s were trained on map {source_game.map.name} with state shape "

@@ -128,9 +128,14 @@ class QLearner:
         terminal: np.ndarray,
         next_actions: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal`` (capture)."""
-        bootstrap = self._flat[self.state_index(next_obs)].max(axis=1)
+        """``r + gamma * V(s')``, without the bootstrap where ``terminal`` (capture); ``V`` is
+        :meth:`bootstrap`."""
+        bootstrap = self.bootstrap(self._flat[self.state_index(next_obs)], next_actions)
         return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)
+
+    def bootstrap(self, q_next: np.ndarray, next_actions: np.ndarray | None) -> np.ndarray:
+        """The value of each next state from its table row ``q_next``: Q-learning's ``max_a' Q(s', a')``."""
+        return q_next.max(axis=1)
 
     def update(
         self,
@@ -175,20 +180,13 @@ class SarsaLearner(QLearner):
 
     on_policy = True
 
-    def targets(
-        self,
-        rewards: np.ndarray,
-        next_obs: np.ndarray,
-        terminal: np.ndarray,
-        next_actions: np.ndarray | None = None,
-    ) -> np.ndarray:
+    def bootstrap(self, q_next: np.ndarray, next_actions: np.ndarray | None) -> np.ndarray:
+        """``Q(s', a')`` of the next action taken; ``max_a' Q(s', a')`` where there is none (-1)."""
         if next_actions is None:
             raise ValueError("SARSA needs the next actions")
-        q = self._flat[self.state_index(next_obs)]
         next_actions = np.asarray(next_actions, dtype=np.int64)
-        taken = q[np.arange(len(q)), np.maximum(next_actions, 0)]
-        bootstrap = np.where(next_actions >= 0, taken, q.max(axis=1))
-        return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)
+        taken = q_next[np.arange(len(q_next)), np.maximum(next_actions, 0)]
+        return np.where(next_actions >= 0, taken, q_next.max(axis=1))
 
 
 LEARNING_RULES: dict[str, type[QLearner]] = {"q": QLearner, "sarsa": SarsaLearner}

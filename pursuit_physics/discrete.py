@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -26,17 +27,36 @@ __all__ = ["SENSOR_MODELS", "Sensor", "cells", "heading_bins", "in_view", "obser
 SENSOR_MODELS = ("binary", "range")
 
 
-def cells(xy: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Grid cell ``(i, j)`` of each position: the floor, clipped into the grid."""
-    out = np.floor(np.asarray(xy, dtype=np.float64)).astype(np.int64)
+def cells(xy: np.ndarray, width: int, height: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Grid cell ``(i, j)`` of each position: the floor, clipped into the grid (written into
+    ``out``, an int64 array of the same shape, when given)."""
+    if out is None:
+        out = np.floor(np.asarray(xy, dtype=np.float64)).astype(np.int64)
+    else:
+        out[...] = np.floor(xy)
     np.maximum(out, 0, out=out)
-    np.minimum(out, (width - 1, height - 1), out=out)
+    np.minimum(out, _last_cell(width, height), out=out)
     return out
 
 
-def heading_bins(theta: np.ndarray) -> np.ndarray:
-    """Heading bin (0 = +x, 1 = +y, 2 = -x, 3 = -y) nearest to each angle in radians."""
-    return np.rint(np.asarray(theta, dtype=np.float64) / QUARTER_TURN).astype(np.int64) % N_HEADINGS
+@lru_cache(maxsize=64)
+def _last_cell(width: int, height: int) -> np.ndarray:
+    return np.array([width - 1, height - 1])
+
+
+def heading_bins(theta: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Heading bin (0 = +x, 1 = +y, 2 = -x, 3 = -y) nearest to each angle in radians (written into
+    ``out``, an int64 array of the same shape, when given)."""
+    nearest = np.rint(np.asarray(theta, dtype=np.float64) / QUARTER_TURN)
+    if out is None:
+        return nearest.astype(np.int64) % N_HEADINGS  # also for a scalar angle
+    out[...] = nearest
+    return np.remainder(out, N_HEADINGS, out=out)
+
+
+@lru_cache(maxsize=64)
+def _off_diagonal(n: int) -> np.ndarray:
+    return ~np.eye(n, dtype=bool)
 
 
 def in_view(
@@ -53,18 +73,18 @@ def in_view(
     """
     poses = np.asarray(poses, dtype=np.float64)
     rel = poses[..., None, :, :2] - poses[..., :, None, :2]  # [..., i, j]: from robot i to robot j
-    distance = np.hypot(rel[..., 0], rel[..., 1])
-    theta = poses[..., 2]
+    dx, dy = rel[..., 0], rel[..., 1]
+    distance = np.hypot(dx, dy)
+    theta = poses[..., 2, None]
     # Inside the field of view: the angle to the other robot is within fov/2 of the heading.
-    along = rel[..., 0] * np.cos(theta)[..., None] + rel[..., 1] * np.sin(theta)[..., None]
+    along = dx * np.cos(theta) + dy * np.sin(theta)
     half = fov / 2
     if math.isclose(half, math.pi / 2):
-        inside = along >= 0.0
+        seen = along >= 0.0
     else:
-        inside = along >= np.cos(half) * distance
-    seen = inside & (distance <= sensor_range)
-    n = poses.shape[-2]
-    seen[..., np.arange(n), np.arange(n)] = False
+        seen = along >= np.cos(half) * distance
+    seen &= distance <= sensor_range
+    seen &= _off_diagonal(poses.shape[-2])
     return seen, distance
 
 
@@ -137,10 +157,18 @@ class Sensor:
         nearest = np.where(seen, distance, np.inf).min(axis=2)
         return seen.any(axis=2), nearest
 
-    def readings(self, sensed: np.ndarray, nearest: np.ndarray) -> np.ndarray:
-        """Sensor values ``z`` for the ``sensed`` flags and nearest sensed distances (both ``(K, R)``)."""
-        if self.model == "binary":
-            return np.where(sensed, SENSED, NOT_SENSED).astype(np.int64)
+    @property
+    def uses_distance(self) -> bool:
+        """The readings depend on the nearest sensed distance (else only on whether one is sensed)."""
+        return self.model != "binary"
+
+    def readings(self, sensed: np.ndarray, nearest: np.ndarray | None) -> np.ndarray:
+        """Sensor values ``z`` for the ``sensed`` flags and nearest sensed distances (both ``(K, R)``;
+        ``nearest`` may be None when the model does not :attr:`uses_distance`)."""
+        if not self.uses_distance:
+            return np.where(sensed, SENSED, NOT_SENSED).astype(np.int64, copy=False)
+        if nearest is None:
+            raise ValueError(f"the {self.model!r} sensor needs the nearest sensed distances")
         distance = np.where(sensed, nearest, 0.0)  # nearest is inf where nothing is sensed
         bins = np.minimum((distance / self.sensor_range * RANGE_BINS).astype(np.int64), RANGE_BINS - 1)
         return np.where(sensed, bins, RANGE_BINS).astype(np.int64)
@@ -149,7 +177,7 @@ class Sensor:
 def observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:
     """Discrete observations ``(..., R, 4)`` of ``(x, y, heading, z)`` from poses and sensor values."""
     out = np.empty(np.shape(z) + (4,), dtype=np.int64)
-    out[..., :2] = cells(poses[..., :2], width, height)
-    out[..., 2] = heading_bins(poses[..., 2])
+    cells(poses[..., :2], width, height, out=out[..., :2])
+    heading_bins(poses[..., 2], out=out[..., 2])
     out[..., 3] = z
     return out

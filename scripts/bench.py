@@ -68,7 +68,7 @@ def pymunk_body_by_body(map_name: str, seconds: float) -> float:
     while time.perf_counter() - start < seconds:
         for agent, action in enumerate(rng.integers(6, size=2).tolist()):
             body, control = robots[agent], controls[agent]
-            radius, lin, ang = table[action]
+            _, radius, _, lin, _, ang = table[action]
             theta = body.angle
             x, y = body.position
             control.angle = theta

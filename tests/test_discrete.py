@@ -13,6 +13,24 @@ def test_cells_floor_and_clip():
     assert cells(xy, 20, 20).tolist() == [[0, 0], [0, 19], [5, 7], [0, 19], [19, 3]]
 
 
+def test_cells_and_heading_bins_write_into_a_given_array_as_they_return():
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(-2, 22, 200), rng.uniform(-2, 22, 200), rng.uniform(-7, 7, 200)])
+    out = np.full((200, 3), -99, dtype=np.int64)
+    cells(poses[:, :2], 20, 20, out=out[:, :2])
+    heading_bins(poses[:, 2], out=out[:, 2])
+    assert out[:, :2].tolist() == cells(poses[:, :2], 20, 20).tolist()
+    assert out[:, 2].tolist() == heading_bins(poses[:, 2]).tolist()
+    assert out[:, :2].min() >= 0 and out[:, 0].max() <= 19 and set(out[:, 2].tolist()) <= {0, 1, 2, 3}
+
+
+def test_range_readings_need_the_distances_and_binary_ones_do_not():
+    sensed = np.array([[True, False]])
+    assert Sensor("binary").readings(sensed, None).tolist() == [[SENSED, NOT_SENSED]]
+    with pytest.raises(ValueError, match="nearest sensed distances"):
+        Sensor("range").readings(sensed, None)
+
+
 @pytest.mark.parametrize(
     ("deg", "expected"),
     [

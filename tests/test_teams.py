@@ -257,3 +257,15 @@ def test_format_1_run_folders_still_evaluate_plot_and_render(tmp_path):
         == 0
     )
     assert len(list(out.iterdir())) == 1
+
+
+def test_in_play_is_replaced_by_steps_and_resets_never_changed_in_place():
+    game = Game("small", 4, pursuers=1, evaders=2)
+    rng = np.random.default_rng(0)
+    game.reset(rng)
+    first = game.in_play
+    with pytest.raises(ValueError):
+        first[0, 0] = False  # read-only: the game caches what it derives from it
+    game.step(np.zeros((4, 3), dtype=np.int64))
+    game.reset(rng, np.array([1]))
+    assert game.in_play is not first and not game.in_play.flags.writeable

@@ -68,7 +68,7 @@ def _score(
     step, bonus, capture, evader = vectors
     out = step + np.where(sensed, bonus, 0.0)
     caught = captured & evader
-    if caught.any():
+    if _any(caught, axis=None):
         out = np.where(caught, capture, out)
         n_caught = caught.sum(axis=1, keepdims=True)
         out = np.where((n_caught > 0) & ~evader, capture * n_caught, out)
@@ -78,6 +78,8 @@ def _score(
 
 
 _DEFAULT_REWARDS = Rewards()
+_any = np.logical_or.reduce  # the ndarray methods go through a Python wrapper first
+_min = np.minimum.reduce
 _PAIR = np.array([PURSUER, EVADER])
 
 
@@ -153,9 +155,16 @@ class Game:
         spawn = [np.array(self.map.spawn[t], dtype=np.float64) + 0.5 for t in ("pursuer", "evader")]
         self._spawn = [spawn[t] for t in self.teams]
         self.in_play = np.ones((n_games, config.n_agents), dtype=bool)
-        """``(K, R)`` the agents still in their game's current episode (captured evaders are not)."""
+        self.in_play.flags.writeable = False
+        """``(K, R)`` the agents still in their game's current episode (captured evaders are not);
+        replaced by every step and reset, never changed in place: treat it as read-only."""
         self._rewards = _reward_vectors(config.rewards, self.teams)
         self._pursuer_mask = self.teams == PURSUER
+        self._evader_mask = self.teams == EVADER
+        if not (self.teams[: config.pursuers] == PURSUER).all() or not self._evader_mask[config.pursuers :].all():
+            raise AssertionError("the game's rules expect the pursuers first, then the evaders")
+        self._facing_of: np.ndarray | None = None
+        self._facing_cache = np.zeros(0, dtype=bool)
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
@@ -196,7 +205,10 @@ class Game:
         games = np.arange(self.n_games) if games is None else np.asarray(games, dtype=np.int64)
         if len(games):
             self.world.set_poses(self.spawn_poses(rng, len(games)), games)
-            self.in_play[games] = True
+            in_play = self.in_play.copy()  # replaced, never changed in place (see _facing)
+            in_play[games] = True
+            in_play.flags.writeable = False
+            self.in_play = in_play
         return self.observe()[0]
 
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -204,19 +216,28 @@ class Game:
         obs, sensed, distance, _ = self._observe()
         return obs, sensed, distance
 
+    def _facing(self) -> np.ndarray:
+        """``(K, R, R)`` robot i may sense robot j: opponents, both still in the game. Cached until
+        ``in_play`` is replaced (it changes only on captures and resets, never in place)."""
+        if self._facing_of is not self.in_play:
+            in_play = self.in_play
+            self._facing_cache = self._opponents & in_play[:, :, None] & in_play[:, None, :]
+            self._facing_of = in_play
+        return self._facing_cache
+
     def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         poses = self.world.poses
         seen, pair_distance = in_view(poses, self.sensor.sensor_range, self.sensor.fov)
-        facing = self._opponents & self.in_play[:, :, None] & self.in_play[:, None, :]
+        facing = self._facing()
         seen &= facing
         if self.sensor.occlusion:
             games, observers, targets = np.nonzero(seen)
             if len(games):
                 seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
-        sensed = seen.any(axis=2)
-        nearest_seen = np.where(seen, pair_distance, np.inf).min(axis=2)
+        sensed = _any(seen, axis=2)
+        nearest_seen = _min(np.where(seen, pair_distance, np.inf), axis=2) if self.sensor.uses_distance else None
         z = self.sensor.readings(sensed, nearest_seen)
-        distance = np.where(facing, pair_distance, np.inf).min(axis=2)
+        distance = _min(np.where(facing, pair_distance, np.inf), axis=2)
         return observe(poses, z, self.map.width, self.map.height), sensed, distance, pair_distance
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
@@ -228,24 +249,30 @@ class Game:
         before = self.in_play  # replaced below, never changed in place
         self.world.step(actions, active)
         obs, sensed, distance, pair_distance = self._observe()
-        chased = pair_distance[:, self._pursuers][:, :, self._evaders].min(axis=1)  # (K, M) nearest pursuer
-        caught = np.zeros_like(before)
-        caught[:, self._evaders] = before[:, self._evaders] & (chased <= self.capture_distance)
+        # Pursuers are robots [0, P), evaders [P, R): slices, not index arrays. An evader is caught
+        # when its nearest pursuer is within the capture distance (the pursuers' own entries of
+        # `near` are their distances to the nearest pursuer, and are masked out).
+        p = self.config.pursuers
+        near = _min(pair_distance[:, :p], axis=1) <= self.capture_distance
+        caught = near & before
+        caught &= self._evader_mask
         if active is not None:
             caught &= np.asarray(active, dtype=bool)[:, None]
         in_play = before & ~caught
-        captured = before[:, self._evaders].any(axis=1) & ~in_play[:, self._evaders].any(axis=1)
+        in_play.flags.writeable = False
+        captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
         truncated = ~captured & (self.world.steps >= self.max_steps)
         terminated = caught | (captured[:, None] & before & self._pursuer_mask)
         rewards = _score(self._rewards, sensed, caught, before)
         self.in_play = in_play
         # A captured evader leaves the world while its game goes on; a finished game keeps its
         # robots until its next reset rebuilds them all.
-        leaving = caught & ~captured[:, None]
-        if leaving.any():
-            games, robots = np.nonzero(leaving)
-            self.world.remove(games, robots)
-            obs, sensed, distance, _ = self._observe()  # the others no longer sense it
+        if _any(caught, axis=None):
+            leaving = caught & ~captured[:, None]
+            if leaving.any():
+                games, robots = np.nonzero(leaving)
+                self.world.remove(games, robots)
+                obs, sensed, distance, _ = self._observe()  # the others no longer sense it
         return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play)
 
     @property

@@ -153,6 +153,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self.possible_agents = list(self.config.agents)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._agent_set = frozenset(self.possible_agents)
+        self._pursuer_rows = self.config.team_agents("pursuer")
         self._obs_space = spaces.MultiDiscrete(list(self.game.shape))
         self._act_space = spaces.Discrete(N_ACTIONS)
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
@@ -224,49 +226,51 @@ class PursuitEvasionEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        unknown = set(actions) - set(self.possible_agents)
-        if unknown:
+        if not self._agent_set.issuperset(actions):
+            unknown = set(actions) - self._agent_set
             raise ValueError(f"unknown agent(s) {sorted(unknown)}; agents are {self.possible_agents}")
-        chosen = np.zeros((1, self.config.n_agents), dtype=np.int64)
+        chosen = [0] * self.config.n_agents  # the captured keep "no-op": the world ignores them
+        index = self._index
         for agent in self.agents:
             if agent not in actions:
                 raise ValueError(f"missing action for {agent!r}; got actions for {sorted(actions)}")
-            chosen[0, self._index[agent]] = _action(agent, actions[agent])
-        playing = list(self.agents)
-        result = self.game.step(chosen)
-        self._actions.append(chosen)
+            chosen[index[agent]] = _action(agent, actions[agent])
+        playing = self.agents
+        chosen_array = np.array([chosen], dtype=np.int64)
+        result = self.game.step(chosen_array)
+        self._actions.append(chosen_array)
         truncated = bool(result.truncated[0])
-        terminated = result.terminated[0]
+        finished = truncated or bool(result.captured[0])
         self._returns += result.rewards[0]
         captured = ~result.in_play[0]
-        captured[self.config.team_agents("pursuer")] = bool(result.captured[0])
+        captured[self._pursuer_rows] = bool(result.captured[0])
         self._last = {"captured": captured, "sensed": result.sensed[0]}
-        rewards = {a: float(result.rewards[0, self._index[a]]) for a in playing}
-        terminations = {a: bool(terminated[self._index[a]]) for a in playing}
-        truncations = {a: truncated for a in playing}
+        reward_row, terminated_row = result.rewards[0].tolist(), result.terminated[0].tolist()
+        rewards = {a: reward_row[index[a]] for a in playing}
+        terminations = {a: terminated_row[index[a]] for a in playing}
+        truncations = dict.fromkeys(playing, truncated)
         obs = self._obs(result.obs, playing)
         infos = self._infos(playing, captured, result.sensed[0], result.distance[0])
-        if truncated or result.captured[0]:
-            self.agents = []
-        else:
-            self.agents = [a for a in playing if not terminations[a]]
+        self.agents = [] if finished else [a for a in playing if not terminations[a]]
         return obs, rewards, terminations, truncations, infos
 
     def _obs(self, obs: np.ndarray, agents: list[str]) -> dict[str, np.ndarray]:
-        return {a: obs[0, self._index[a]].copy() for a in agents}
+        rows = list(obs[0].copy())  # one copy, a row (its own view) per agent
+        return {a: rows[self._index[a]] for a in agents}
 
     def _infos(
         self, agents: list[str], captured: np.ndarray, sensed: np.ndarray, distance: np.ndarray
     ) -> dict[str, dict[str, Any]]:
-        poses = self.game.poses[0]
+        poses = list(self.game.poses[0].copy())
         step = int(self.game.steps[0])
-        n_captured = int((~self.game.in_play[0]).sum())
+        n_captured = self.config.n_agents - int(np.count_nonzero(self.game.in_play[0]))
+        captured, sensed, distance = captured.tolist(), sensed.tolist(), distance.tolist()
         return {
             a: {
-                "pose": poses[i].copy(),
-                "captured": bool(captured[i]),
-                "sensed": bool(sensed[i]),
-                "distance": float(distance[i]),
+                "pose": poses[i],
+                "captured": captured[i],
+                "sensed": sensed[i],
+                "distance": distance[i],
                 "evaders_captured": n_captured,
                 "step": step,
             }

@@ -233,7 +233,9 @@ class PursuitEvasionVectorEnv(VectorEnv):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["settings"])
         self.game.world.restore(state["world"])
-        self.game.in_play[:] = state["in_play"]
+        in_play = np.array(state["in_play"], dtype=bool)
+        in_play.flags.writeable = False  # the game replaces it, never changes it in place
+        self.game.in_play = in_play
         self._started = state["started"]
         self.np_random.bit_generator.state = state["rng_state"]
         self._obs = state["obs"]

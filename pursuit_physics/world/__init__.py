@@ -212,13 +212,19 @@ class World:
         actions = np.asarray(actions)
         if actions.shape != (self.n_games, self.n_robots):
             raise ValueError(f"actions must have shape ({self.n_games}, {self.n_robots}), got {actions.shape}")
+        if actions.dtype != np.int64:
+            if actions.dtype.kind not in "iu":
+                raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
+            actions = actions.astype(np.int64)
         # One reduction checks both bounds: a negative action viewed as unsigned is huge.
-        if actions.dtype.kind not in "iu" or _max(actions.astype(np.int64).view(np.uint64), axis=None) >= N_ACTIONS:
+        if _max(actions.view(np.uint64), axis=None) >= N_ACTIONS:
             raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
         moving = None
         if active is not None:
             active = np.asarray(active, dtype=bool).reshape(self.n_games)
             moving = np.logical_or.reduceat(active, self._space_starts)
+            if np.logical_and.reduce(moving):
+                moving = None  # every space steps: the same as no mask, for less
         poses = self._local.step(actions, moving) if self._local is not None else self._host.step(actions, moving)
         if moving is None:
             self.steps += 1

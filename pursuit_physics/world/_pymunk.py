@@ -18,7 +18,15 @@ import pymunk.batch as pmb
 from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _lib
 
-__all__ = ["BODY_FLOATS", "BodyBatch", "native_step", "set_pivot_anchor_a", "space_pointer", "untrack_new_bodies"]
+__all__ = [
+    "BODY_FLOATS",
+    "BodyBatch",
+    "PivotAnchors",
+    "constraint_pointer",
+    "native_step",
+    "space_pointer",
+    "untrack_new_bodies",
+]
 
 _BODY_FIELDS = (
     pmb.BodyFields.ANGLE | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
@@ -41,9 +49,32 @@ def untrack_new_bodies(space: pymunk.Space) -> None:
     space._bodies_to_check.clear()
 
 
-def set_pivot_anchor_a(pivot: pymunk.PivotJoint, x: float, y: float) -> None:
-    """Set a pivot joint's first anchor without the Python property's checks and conversions."""
-    _lib.cpPivotJointSetAnchorA(pivot._constraint, (x, y))
+def constraint_pointer(constraint: pymunk.Constraint) -> Any:
+    """The native ``cpConstraint*`` of a joint, for :class:`PivotAnchors`."""
+    return constraint._constraint
+
+
+class PivotAnchors:
+    """Sets pivot joints' first anchor to ``(0, y)`` by native calls with prebuilt arguments.
+
+    pymunk has no batch setter for joints, so this is one native call per joint; the anchors
+    take a few distinct values (one per kind of move), each converted to a ``cpVect`` once.
+    """
+
+    def __init__(self) -> None:
+        self._set = _lib.cpPivotJointSetAnchorA
+        self._owners: dict[float, Any] = {}  # keeps each cpVect's memory alive
+        self._values: dict[float, Any] = {}
+
+    def set(self, pointers: list[Any], ys: list[float]) -> None:
+        """Anchor ``(0, ys[i])`` on the joint at ``pointers[i]`` (from :func:`constraint_pointer`)."""
+        values, setter = self._values, self._set
+        for pointer, y in zip(pointers, ys, strict=True):
+            value = values.get(y)
+            if value is None:
+                self._owners[y] = owner = _ffi.new("cpVect *", (0.0, y))
+                values[y] = value = owner[0]
+            setter(pointer, value)
 
 
 class BodyBatch:

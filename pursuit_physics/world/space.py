@@ -71,6 +71,10 @@ WALL_QUERY = pymunk.ShapeFilter(mask=WALL_CATEGORY)
 """Segment queries against walls only (the sensor's occlusion test)."""
 ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
 
+_POSE_COLUMNS = np.array([1, 2, 0])
+_KEEP_POSE = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+"""Multiplies a body row to its pose alone: a control row starts from the robot's pose at rest."""
+_any = np.logical_or.reduce  # ndarray.any() goes through a Python wrapper first
 _GAP = 4.0  # cells of empty space between tiled games, more than any robot can reach
 
 
@@ -133,14 +137,17 @@ def _in_ranges(games: np.ndarray, bounds: list[int]) -> list[np.ndarray]:
 
 
 def _action_table(drive: Drive) -> np.ndarray:
-    """``(N_ACTIONS, 3)`` per action: signed turning radius (0 on the spot or straight), the control
-    body's linear speed (straight moves only) and its angular speed (turns and arcs only)."""
+    """``(N_ACTIONS, 6)`` per action, lined up with a body row (angle, x, y, vx, vy, w) as
+    :meth:`_Space.step` scales it: 0, the signed turning radius twice (0 on the spot or
+    straight), the control body's linear speed twice (straight moves only) and its angular speed
+    (turns and arcs only)."""
     velocity = drive.body_velocities()
     lin, ang = velocity[:, 0], velocity[:, 1]
     straight = np.abs(ang) <= 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
         radius = np.where(straight, 0.0, lin / ang)
-    return np.stack([radius, np.where(straight, lin, 0.0), np.where(straight, 0.0, ang)], axis=1)
+    speed = np.where(straight, lin, 0.0)
+    return np.stack([np.zeros_like(radius), radius, radius, speed, speed, np.where(straight, 0.0, ang)], axis=1)
 
 
 @dataclass(frozen=True)
@@ -197,6 +204,8 @@ class _Space:
         self.robots: list[pymunk.Body | None] = [None] * (n * r)
         self.controls: list[pymunk.Body | None] = [None] * (n * r)
         self.pivots: list[pymunk.PivotJoint | None] = [None] * (n * r)
+        self._pivot_pointers: list[Any] = [None] * (n * r)
+        self._anchors = _pymunk.PivotAnchors()
         self._parts: list[list[object]] = [[] for _ in range(n * r)]
         self.present = np.zeros(n * r, dtype=bool)
         """``(n * R,)`` the robot is in the space."""
@@ -204,6 +213,9 @@ class _Space:
         self._robot_ids = np.zeros(n * r, dtype=np.uintp)
         self._control_ids = np.zeros(n * r, dtype=np.uintp)
         self._flat_poses = np.zeros((n * r, 3))
+        self._robot_offsets = np.zeros((n * r, 3))
+        """Each robot's game origin as ``(x, y, 0)``: world minus this is map coordinates."""
+        self._robot_offsets[:, :2] = np.repeat(spec.offsets, r, axis=0)
         self._state = np.zeros((0, _pymunk.BODY_FLOATS))
         # Placeholder poses, apart; the world's owner places the robots.
         start = np.zeros((n, r, 3))
@@ -241,6 +253,7 @@ class _Space:
             self._parts[i] = [control, body, shape, pivot, gear]
             parts += self._parts[i]
             self.robots[i], self.controls[i], self.pivots[i] = body, control, pivot
+            self._pivot_pointers[i] = _pymunk.constraint_pointer(pivot)
             self._robot_ids[i], self._control_ids[i] = body.id, control.id
         # One add for the whole game, in robot order: the bodies' iteration order, and so the
         # solver's, is then the same whatever the game's history.
@@ -250,7 +263,8 @@ class _Space:
         self._anchor_radius[first : first + self.n_robots] = 0.0
 
     def _index_rows(self) -> None:
-        """Rows of the batch state for every present robot and its control body, in iteration order."""
+        """Rows of the batch state for every present robot and its control body, in iteration order,
+        and the flat indices that read all present robots' poses in one ``take``."""
         body_ids = self._batch.body_ids()
         order = np.argsort(body_ids)
         sorted_ids = body_ids[order]
@@ -259,10 +273,15 @@ class _Space:
         self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids[self._live])]
         self._control_rows = order[np.searchsorted(sorted_ids, self._control_ids[self._live])]
         self._n_bodies = len(body_ids)
+        # x, y, angle of each present robot: columns 1, 2, 0 of its row.
+        self._pose_index = (self._robot_rows[:, None] * _pymunk.BODY_FLOATS + _POSE_COLUMNS).ravel()
+        self._live_offsets = self._robot_offsets[self._live]
+        self._trig = np.zeros((len(self._live), 6))  # scratch of step(): 0, -sin, cos, cos, sin, 1
+        self._trig[:, 5] = 1.0
 
     def _read(self) -> None:
-        self._state = self._batch.read(self._n_bodies)
-        live = self._state[self._robot_rows][:, [1, 2, 0]]  # x, y, angle of each present robot
+        self._state = state = self._batch.read(self._n_bodies)
+        live = state.take(self._pose_index).reshape(-1, 3)  # world coordinates
         theta = live[:, 2]
         theta += math.pi  # wrapped into [-pi, pi) in place, as wrap_angle does
         np.remainder(theta, 2 * math.pi, out=theta)
@@ -273,9 +292,11 @@ class _Space:
             flat = self._flat_poses.copy()  # the absent keep the pose they left with
             flat[self._live] = live
         self._flat_poses = flat
-        poses = flat.reshape(self.n_games, self.n_robots, 3).copy()
-        poses[..., :2] -= self.offsets[:, None, :]
-        self.poses = poses
+        if self._all_live:
+            local = live - self._live_offsets  # theta - 0.0 is theta, bit for bit
+        else:
+            local = flat - self._robot_offsets
+        self.poses = local.reshape(self.n_games, self.n_robots, 3)
 
     def velocities(self) -> np.ndarray:
         out = np.zeros((self.n_games * self.n_robots, 3))
@@ -325,34 +346,38 @@ class _Space:
 
     def _set_anchor(self, radius: np.ndarray) -> None:
         """Put each present pivot's control-side anchor at the robot's offset from its turning centre."""
-        changed = np.flatnonzero(self._anchor_radius[self._live] != radius)
-        if len(changed):
+        current = self._anchor_radius if self._all_live else self._anchor_radius[self._live]
+        changed = current != radius
+        if _any(changed):
+            changed = np.flatnonzero(changed)
             values = radius[changed]
             robots = self._live[changed]
             self._anchor_radius[robots] = values
-            pivots = self.pivots
-            for i, r in zip(robots.tolist(), values.tolist(), strict=True):
-                _pymunk.set_pivot_anchor_a(pivots[i], 0.0, -r)
+            # One native call per changed anchor: pymunk has no batch setter for joints, and an
+            # anchor changes only when a robot switches between straight moves, turns and arcs.
+            pointers = self._pivot_pointers
+            self._anchors.set([pointers[i] for i in robots.tolist()], (-values).tolist())
 
     def step(self, actions: np.ndarray) -> None:
         """Apply ``(n, R)`` actions (those of absent robots are ignored) for one time unit."""
         robot = self._state[self._robot_rows]  # (live, 6): angle, x, y, vx, vy, w
         theta = robot[:, 0]
         flat = actions.reshape(-1)
-        row = self._action_table[flat if self._all_live else flat[self._live]]  # radius, linear, angular speed
-        r, lin = row[:, 0], row[:, 1]
-        cos, sin = np.cos(theta), np.sin(theta)
-        control = robot  # a fresh copy (fancy indexing): fill it in place
+        row = self._action_table[flat if self._all_live else flat[self._live]]
         # The turning centre, r to the left of the robot (the robot itself when r = 0); a straight
-        # move slides the control body, a turn or an arc spins it about the turning centre.
-        control[:, 1] += r * -sin
-        control[:, 2] += r * cos
-        control[:, 3] = lin * cos
-        control[:, 4] = lin * sin
-        control[:, 5] = row[:, 2]
+        # move slides the control body, a turn or an arc spins it about the turning centre. Each
+        # control row is one product and sum over (angle, x, y, vx, vy, w):
+        #   (angle, x, y, 0, 0, 0) + (0, r, r, lin, lin, w) * (0, -sin, cos, cos, sin, 1).
+        trig = self._trig
+        np.cos(theta, out=trig[:, 2])
+        np.sin(theta, out=trig[:, 4])
+        np.negative(trig[:, 4], out=trig[:, 1])
+        trig[:, 3] = trig[:, 2]
+        control = robot * _KEEP_POSE
+        control += row * trig
         self._state[self._control_rows] = control
         self._batch.write(self._state)
-        self._set_anchor(r)
+        self._set_anchor(row[:, 1])
         native, space, dt = _pymunk.native_step, self._pointer, self.dt
         for _ in range(self.substeps):
             native(space, dt)
@@ -395,6 +420,11 @@ class _Spaces:
 
     def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
         """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
+        if moving is None and len(self.spaces) == 1:  # one game alone, the envs' case: no bookkeeping
+            space = self.spaces[0]
+            space.step(actions)
+            self.poses = space.poses
+            return self.poses
         for i, (space, (a, b)) in enumerate(zip(self.spaces, pairwise(self.bounds), strict=True)):
             if moving is None or moving[i]:
                 space.step(actions[a:b])

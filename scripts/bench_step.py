@@ -1,0 +1,112 @@
+"""CPU time of one PettingZoo step against the shared body-by-body pymunk floor, in one process.
+
+On a shared machine wall time swings with other users' jobs; CPU time of this process swings
+much less. Rounds interleave the floor (``shared/bench/pymunk_floor.py``'s world and loop)
+with the env's step, so both see the same conditions, and the medians over rounds are
+compared. ``--against CHECKOUT`` adds the step of another checkout of this repository (say a
+``git worktree`` of an older commit), loaded under another package name, for a before/after
+ratio of a change.
+
+    python scripts/bench_step.py [--rounds 5] [--seconds 1.5] [--against ../old-checkout]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+clock = time.process_time
+
+
+def floor_step(build: Any, seconds: float) -> float:
+    """CPU microseconds per action of the shared floor's loop (the same body as its ``main``)."""
+    space, bodies = build()
+    n = 0
+    start = clock()
+    while clock() - start < seconds:
+        for _ in range(100):
+            w = 1.5707963 if n % 7 < 3 else 0.0
+            for _ in range(10):
+                for b in bodies:
+                    a = b.angle
+                    b.velocity = (math.cos(a), math.sin(a))
+                    b.angular_velocity = w
+                space.step(0.1)
+            _poses = [(b.position.x, b.position.y, b.angle) for b in bodies]
+            n += 1
+    return (clock() - start) / n * 1e6
+
+
+def env_step(package: str, seconds: float) -> float:
+    """CPU microseconds per step of one env of ``package`` through the PettingZoo API, random actions."""
+    env = importlib.import_module(f"{package}.env.parallel").PursuitEvasionEnv(map="paper")
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(6, size=(1_000_000, 2)).tolist()
+    n = 0
+    start = clock()
+    while clock() - start < seconds:
+        if not env.agents:
+            env.reset()
+        a = actions[n]
+        env.step({"pursuer_0": a[0], "evader_0": a[1]})
+        n += 1
+    return (clock() - start) / n * 1e6
+
+
+def load_checkout(checkout: Path, folder: Path) -> str:
+    """Copy another checkout's package (and its bundled maps) under the name ``pp_against``."""
+    if not (checkout / "pursuit_physics" / "__init__.py").is_file():
+        sys.exit(f"{checkout}: not a checkout of this repository (no pursuit_physics/__init__.py)")
+    shutil.copytree(checkout / "pursuit_physics", folder / "pp_against")
+    shutil.copytree(checkout / "maps", folder / "maps")
+    sys.path.insert(0, str(folder))
+    return "pp_against"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=1.5, help="CPU seconds per figure per round")
+    parser.add_argument("--against", type=Path, help="another checkout to compare with")
+    parser.add_argument(
+        "--shared", type=Path, default=ROOT.parent / "shared" / "bench", help="folder of pymunk_floor.py"
+    )
+    args = parser.parse_args()
+    if not (args.shared / "pymunk_floor.py").is_file():
+        sys.exit(f"{args.shared}: no pymunk_floor.py there (give --shared)")
+    sys.path.insert(0, str(args.shared))
+    build = importlib.import_module("pymunk_floor").build
+    sys.path.insert(0, str(ROOT))
+    with tempfile.TemporaryDirectory() as tmp:
+        packages = ["pursuit_physics"] + ([load_checkout(args.against.resolve(), Path(tmp))] if args.against else [])
+        figures: dict[str, list[float]] = {"floor": [], **{p: [] for p in packages}}
+        for _ in range(args.rounds):
+            figures["floor"].append(floor_step(build, args.seconds))
+            for package in packages:
+                figures[package].append(env_step(package, args.seconds))
+    medians = {k: statistics.median(v) for k, v in figures.items()}
+    floor = medians["floor"]
+    print("| what | CPU us per action | ratio to the floor |")
+    print("|---|---:|---:|")
+    print(f"| shared body-by-body pymunk floor | {floor:.1f} | 1.00 |")
+    ours = medians["pursuit_physics"]
+    print(f"| PettingZoo step, this checkout | {ours:.1f} | {ours / floor:.2f} |")
+    if args.against:
+        against = medians["pp_against"]
+        print(f"| PettingZoo step, {args.against} | {against:.1f} | {against / floor:.2f} |")
+        print(f"\nthis checkout / {args.against}: {ours / against:.2f} of the time")
+
+
+if __name__ == "__main__":
+    main()

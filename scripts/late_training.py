@@ -46,11 +46,17 @@ def late_phase(folder: Path, start: int, block: int) -> dict:
         sys.exit(f"{folder}: fewer than {start + WINDOW} episodes")
     rolling = np.median(np.lib.stride_tricks.sliding_window_view(late, WINDOW), axis=1)
     blocks = [float(np.median(late[i : i + block])) for i in range(0, len(late), block)]
+    at_limit = rolling >= limit
+    # Stretches of consecutive windows at the limit, as (first, last) episodes of their centres.
+    edges = np.flatnonzero(np.diff(np.r_[0, at_limit.astype(np.int8), 0]))
+    centre = start + WINDOW // 2
+    stretches = [(int(a) + centre, int(b) - 1 + centre) for a, b in zip(edges[::2], edges[1::2], strict=True)]
     return {
         "run": str(folder),
         "block_medians": blocks,
         "max_rolling_median": float(rolling.max()),
-        "episodes_at_limit": int((rolling >= limit).sum()),
+        "episodes_at_limit": int(at_limit.sum()),
+        "stretches": stretches,
         "limit": limit,
     }
 
@@ -67,7 +73,8 @@ def main() -> None:
         print(
             f"{phase['run']}: block medians {blocks}; largest {WINDOW}-episode median "
             f"{phase['max_rolling_median']:.0f}; windows at the {phase['limit']:.0f}-step limit: "
-            f"{phase['episodes_at_limit']}"
+            f"{phase['episodes_at_limit']} in {len(phase['stretches'])} stretches, in thousands of episodes: "
+            + (", ".join(str(k) for k in sorted({e // 1000 for pair in phase["stretches"] for e in pair})) or "none")
         )
 
 

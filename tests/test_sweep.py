@@ -116,3 +116,51 @@ def test_the_ray_backend_gives_the_same_trial_files(reference, tmp_path):
     assert main(["sweep", "--out", str(out), *GRID, "--backend", "ray", "--parallel", "2", "--quiet"]) == 0
     assert _files(out) == _files(reference)
     assert json.loads((out / "summary.json").read_text()) == json.loads((reference / "summary.json").read_text())
+
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+
+
+def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path):
+    summary = json.loads((reference / "summary.json").read_text())
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "summary.json").write_text(json.dumps({"settings": summary["settings"][:1]}))
+    grid = [tmp_path / f"grid-{s}.json" for s in (0, 1)]
+    for path, steps in zip(grid, (400.0, 440.0), strict=True):
+        path.write_text(
+            json.dumps(
+                {"median_steps_early": steps, "median_steps_late": 100.0, "capture_early": 0.7, "capture_late": 0.9}
+            )
+        )
+    table = subprocess.run(
+        [sys.executable, str(SCRIPTS / "paper_seeds_table.py"), str(one), *map(str, grid)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    early = next(line for line in table if line.startswith("| median steps, episodes 0-40k"))
+    training = {t["metric"]: t for t in summary["settings"][0]["training"]}
+    assert early.split(" | ")[1:] == [
+        "295",
+        "420.0 (165.9 to 674.1)",
+        f"{training['median_steps_early']['mean']:.1f} "
+        f"({training['median_steps_early']['ci'][0]:.1f} to "
+        f"{training['median_steps_early']['ci'][1]:.1f}) |",
+    ]
+    assert sum(line.startswith("| eval,") for line in table) == 2 * 9  # capture rate and median steps per pairing
+    refused = subprocess.run(
+        [sys.executable, str(SCRIPTS / "paper_seeds_table.py"), str(reference)], capture_output=True, text=True
+    )
+    assert refused.returncode != 0 and "one setting" in refused.stderr
+
+    late = subprocess.run(
+        [sys.executable, str(SCRIPTS / "late_training.py"), str(reference), "--from", "100", "--block", "70"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    assert len(late) == 4  # one line per trial
+    metrics = read_metrics(reference / TRIALS[0])
+    blocks = [f"{np.median(metrics['steps'][a : a + 70]):.0f}" for a in (100, 170)]
+    assert f"block medians {' '.join(blocks)};" in late[0]

@@ -1,6 +1,6 @@
 """The paper over seeds: one Markdown table of the paper's logged run, the plain-grid control and
 a sweep of our paper-scale runs, each figure as the mean over seeds with a 95% Student-t
-interval (a rate's interval clipped to [0, 100%]).
+interval (a rate's interval clipped to [0, 100%], a median's to [0, 999 steps]).
 
     pursuit-physics sweep --out sweeps/paper --seeds 0-4 --map paper --episodes 100000 --envs 64
     for s in 0 1 2 3 4; do python ../shared/bench/grid_paper_run.py $s > grid-$s.json; done
@@ -40,11 +40,14 @@ GRID_KEYS = {
 }
 
 
+MAX_STEPS = 999  # the paper's episode limit: a median-steps interval is clipped to it
+
+
 def cell(metric: str, mean: float, ci: list[float]) -> str:
     if metric.startswith("capture"):
         lo, hi = max(ci[0], 0.0), min(ci[1], 1.0)  # a rate's t interval clipped to [0, 1]
         return f"{100 * mean:.1f}% ({100 * lo:.1f} to {100 * hi:.1f})"
-    return f"{mean:.1f} ({ci[0]:.1f} to {ci[1]:.1f})"
+    return f"{mean:.1f} ({max(ci[0], 0.0):.1f} to {min(ci[1], MAX_STEPS):.1f})"
 
 
 def read_grid(paths: list[Path]) -> list[dict]:

@@ -258,8 +258,12 @@ class Game:
         caught &= self._evader_mask
         if active is not None:
             caught &= np.asarray(active, dtype=bool)[:, None]
-        in_play = before & ~caught
-        in_play.flags.writeable = False
+        any_caught = _any(caught, axis=None)
+        if any_caught:
+            in_play = before & ~caught
+            in_play.flags.writeable = False
+        else:
+            in_play = before  # the same array: what is derived from it stays cached
         captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
         truncated = ~captured & (self.world.steps >= self.max_steps)
         terminated = caught | (captured[:, None] & before & self._pursuer_mask)
@@ -267,7 +271,7 @@ class Game:
         self.in_play = in_play
         # A captured evader leaves the world while its game goes on; a finished game keeps its
         # robots until its next reset rebuilds them all.
-        if _any(caught, axis=None):
+        if any_caught:
             leaving = caught & ~captured[:, None]
             if leaving.any():
                 games, robots = np.nonzero(leaving)

@@ -275,7 +275,6 @@ class _Space:
         self._n_bodies = len(body_ids)
         # x, y, angle of each present robot: columns 1, 2, 0 of its row.
         self._pose_index = (self._robot_rows[:, None] * _pymunk.BODY_FLOATS + _POSE_COLUMNS).ravel()
-        self._live_offsets = self._robot_offsets[self._live]
         self._trig = np.zeros((len(self._live), 6))  # scratch of step(): 0, -sin, cos, cos, sin, 1
         self._trig[:, 5] = 1.0
 
@@ -292,10 +291,7 @@ class _Space:
             flat = self._flat_poses.copy()  # the absent keep the pose they left with
             flat[self._live] = live
         self._flat_poses = flat
-        if self._all_live:
-            local = live - self._live_offsets  # theta - 0.0 is theta, bit for bit
-        else:
-            local = flat - self._robot_offsets
+        local = flat - self._robot_offsets  # theta - 0.0 is theta, bit for bit
         self.poses = local.reshape(self.n_games, self.n_robots, 3)
 
     def velocities(self) -> np.ndarray:

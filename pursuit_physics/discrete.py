@@ -72,12 +72,13 @@ def in_view(
         (never itself), ``distance[..., i, j]`` between their centres.
     """
     poses = np.asarray(poses, dtype=np.float64)
-    rel = poses[..., None, :, :2] - poses[..., :, None, :2]  # [..., i, j]: from robot i to robot j
-    dx, dy = rel[..., 0], rel[..., 1]
+    x, y, theta = poses[..., 0], poses[..., 1], poses[..., 2]
+    dx = x[..., None, :] - x[..., :, None]  # [..., i, j]: from robot i to robot j
+    dy = y[..., None, :] - y[..., :, None]
     distance = np.hypot(dx, dy)
-    theta = poses[..., 2, None]
     # Inside the field of view: the angle to the other robot is within fov/2 of the heading.
-    along = dx * np.cos(theta) + dy * np.sin(theta)
+    along = dx * np.cos(theta)[..., None]
+    along += dy * np.sin(theta)[..., None]
     half = fov / 2
     if math.isclose(half, math.pi / 2):
         seen = along >= 0.0

@@ -14,7 +14,9 @@ so the ratios hold on a shared, noisy machine:
     (the grid Q-learner a user would write) and ``shared/bench/pymunk_floor.py`` (a
     body-by-body pymunk loop of the paper's world);
 
-plus the trainer's time over the native physics alone, and the peak memory (RSS) of a
+plus the trainer's time over the native physics alone (the bare loop (a), and the native
+steps timed inside a 1000-episode training round at K = 64 and 256: the same work, with the
+trained games' wall contacts and the round's idle tail), and the peak memory (RSS) of a
 training process at K = 256.
 
     python scripts/bench.py [--map paper] [--seconds 4] [--shared ../shared/bench] [--json]
@@ -32,6 +34,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from native_share import trainer_native_share  # scripts/native_share.py, beside this one
 
 from pursuit_physics import PursuitEvasionEnv
 from pursuit_physics.learning import TrainConfig, Trainer
@@ -251,6 +254,7 @@ def main() -> None:
                 else:
                     speed = trainer(args.map, k, args.seconds, w)
                 rows.append({"envs": k, "workers": w, "competing_load": busy, "steps_per_s": round(speed)})
+    shares = {k: trainer_native_share(TrainConfig(map=args.map, envs=k, workers=1), 1000) for k in (64, 256)}
     rss = training_peak_rss_mb(args.map, 256, 512)
     rss_split = training_peak_rss_mb(args.map, 256, 512, 2)
     reference = shared_grid["env_steps_per_s"] if shared_grid else grid
@@ -273,6 +277,10 @@ def main() -> None:
         "shared_grid_reference_steps_per_s": shared_grid and round(shared_grid["env_steps_per_s"]),
         "trainer": rows,
         "trainer_k256_over_native_physics": round(trainer_over_native, 2),
+        "trainer_native_share": {
+            str(k): {"steps_per_s": round(speed), "native_share": round(share, 3)}
+            for k, (speed, share) in shares.items()
+        },
         "training_peak_rss_mb_k256": round(rss, 1),
         "training_peak_rss_mb_k256_2_workers": round(rss_split, 1),
     }
@@ -302,6 +310,11 @@ def main() -> None:
             f"{r['over_grid_reference']:.2f} x {ref}, {r['over_one_process']:.2f} x workers 1 |"
         )
     print(f"| trainer time over native physics, K=256 | | {trainer_over_native:.2f} |")
+    for k, (speed, share) in shares.items():
+        print(
+            f"| trainer, K={k}, 1000 episodes: its own native steps | {speed:,.0f} steps/s, "
+            f"{share:.0%} native | {1 / share:.2f} x its native |"
+        )
     print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
     print(f"| peak memory, training at K=256, 2 workers (all processes) | {rss_split:.0f} MB | |")
 

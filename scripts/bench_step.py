@@ -8,6 +8,9 @@ compared. ``--against CHECKOUT`` adds the step of another checkout of this repos
 ratio of a change.
 
     python scripts/bench_step.py [--rounds 5] [--seconds 1.5] [--against ../old-checkout]
+                                 [--trainer 64 256 --episodes 256]
+
+``--trainer`` adds the CPU time per env-step of a training round at each K, interleaved too.
 """
 
 from __future__ import annotations
@@ -64,6 +67,17 @@ def env_step(package: str, seconds: float) -> float:
     return (clock() - start) / n * 1e6
 
 
+def trainer_step(package: str, k: int, episodes: int) -> float:
+    """CPU microseconds per env-step of one training round of ``episodes`` episodes at K = ``k``,
+    one process, from seed 0 (the same games in every checkout whose results are the same)."""
+    learning = importlib.import_module(f"{package}.learning")
+    config = learning.TrainConfig(map="paper", episodes=10**9, envs=k, workers=1, checkpoint_every=10**9)
+    with learning.Trainer(config) as trainer:
+        start = clock()
+        trainer.run_round(episodes)
+        return (clock() - start) / trainer.env_steps * 1e6
+
+
 def load_checkout(checkout: Path, folder: Path) -> str:
     """Copy another checkout's package (and its bundled maps) under the name ``pp_against``."""
     if not (checkout / "pursuit_physics" / "__init__.py").is_file():
@@ -82,6 +96,15 @@ def main() -> None:
     parser.add_argument(
         "--shared", type=Path, default=ROOT.parent / "shared" / "bench", help="folder of pymunk_floor.py"
     )
+    parser.add_argument(
+        "--trainer",
+        type=int,
+        nargs="*",
+        default=[],
+        metavar="K",
+        help="also time a training round (one process) at each of these K",
+    )
+    parser.add_argument("--episodes", type=int, default=256, help="episodes of each --trainer round")
     args = parser.parse_args()
     if not (args.shared / "pymunk_floor.py").is_file():
         sys.exit(f"{args.shared}: no pymunk_floor.py there (give --shared)")
@@ -91,10 +114,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         packages = ["pursuit_physics"] + ([load_checkout(args.against.resolve(), Path(tmp))] if args.against else [])
         figures: dict[str, list[float]] = {"floor": [], **{p: [] for p in packages}}
+        trainers: dict[tuple[str, int], list[float]] = {(p, k): [] for p in packages for k in args.trainer}
         for _ in range(args.rounds):
             figures["floor"].append(floor_step(build, args.seconds))
             for package in packages:
                 figures[package].append(env_step(package, args.seconds))
+            for k in args.trainer:
+                for package in packages:
+                    trainers[package, k].append(trainer_step(package, k, args.episodes))
     medians = {k: statistics.median(v) for k, v in figures.items()}
     floor = medians["floor"]
     print("| what | CPU us per action | ratio to the floor |")
@@ -106,6 +133,17 @@ def main() -> None:
         against = medians["pp_against"]
         print(f"| PettingZoo step, {args.against} | {against:.1f} | {against / floor:.2f} |")
         print(f"\nthis checkout / {args.against}: {ours / against:.2f} of the time")
+    if args.trainer:
+        print(f"\n| training round ({args.episodes} episodes, one process) | CPU us per env-step |", end="")
+        print(" against / this |" if args.against else "")
+        print("|---|---:|" + ("---:|" if args.against else ""))
+        for k in args.trainer:
+            this = statistics.median(trainers["pursuit_physics", k])
+            row = f"| K={k}, this checkout | {this:.2f} |"
+            if args.against:
+                other = statistics.median(trainers["pp_against", k])
+                row += f" {other / this:.2f} |\n| K={k}, {args.against} | {other:.2f} | |"
+            print(row)
 
 
 if __name__ == "__main__":

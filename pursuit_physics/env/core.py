@@ -262,11 +262,14 @@ class Game:
         if any_caught:
             in_play = before & ~caught
             in_play.flags.writeable = False
-        else:
-            in_play = before  # the same array: what is derived from it stays cached
-        captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
-        truncated = ~captured & (self.world.steps >= self.max_steps)
-        terminated = caught | (captured[:, None] & before & self._pursuer_mask)
+            captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
+            truncated = ~captured & (self.world.steps >= self.max_steps)
+            terminated = caught | (captured[:, None] & before & self._pursuer_mask)
+        else:  # no capture, no termination: what is derived from in_play stays cached
+            in_play = before
+            captured = np.zeros(self.n_games, dtype=bool)
+            truncated = self.world.steps >= self.max_steps
+            terminated = caught
         rewards = _score(self._rewards, sensed, caught, before)
         self.in_play = in_play
         # A captured evader leaves the world while its game goes on; a finished game keeps its
@@ -305,7 +308,9 @@ class EpisodeSlots:
         self.episode_of = first + np.arange(n_games)
         """``(K,)`` the episode each game is playing (or last played, when idle)."""
         self.active = np.ones(n_games, dtype=bool)
-        """``(K,)`` the game is playing an episode."""
+        """``(K,)`` the game is playing an episode (games only ever leave it, when the episodes run out)."""
+        self.all_active = True
+        """Every game is playing (until the episodes run out)."""
         self.returns = np.zeros((n_games, n_agents))
         """``(K, R)`` returns of the current episodes."""
         self.finished = 0
@@ -320,15 +325,22 @@ class EpisodeSlots:
     def record(self, result: StepResult) -> np.ndarray:
         """Add a step's rewards to the active games' returns; return the active games that just ended,
         in game order (the order their episodes are reported in)."""
-        self.returns[self.active] += result.rewards[self.active]
-        return np.flatnonzero(self.active & (result.captured | result.truncated))
+        ended = result.captured | result.truncated
+        if self.all_active:
+            self.returns += result.rewards
+        else:
+            self.returns[self.active] += result.rewards[self.active]
+            ended &= self.active
+        return ended.nonzero()[0]
 
     def release(self, done: np.ndarray) -> np.ndarray:
         """Close the episodes of the ``done`` games; return those that start a new one (reset them)."""
         self.finished += len(done)
         self.returns[done] = 0.0
         restart = done[: max(0, self._end - self._next)]
-        self.active[done[len(restart) :]] = False
+        if len(restart) < len(done):
+            self.active[done[len(restart) :]] = False
+            self.all_active = False
         self.episode_of[restart] = self._next + np.arange(len(restart))
         self._next += len(restart)
         return restart
@@ -384,6 +396,13 @@ class Rollout:
         self.slots = EpisodeSlots(game.n_games, n_episodes, first, game.config.n_agents)
         self.obs = game.reset(rng)
         """``(K, R, 4)`` the current observations."""
+        self._evaders = game.teams == EVADER
+        r = game.config.n_agents
+        none = np.zeros(0, dtype=np.int64)
+        self._none_finished = Finished(none, none, np.zeros((0, r)), none, np.zeros(0, dtype=bool), none)
+        """What a step that ends no episode reports (read-only arrays)."""
+        for array in (none, self._none_finished.returns, self._none_finished.captured):
+            array.flags.writeable = False
 
     @property
     def all_finished(self) -> bool:
@@ -391,22 +410,27 @@ class Rollout:
 
     @property
     def acting(self) -> np.ndarray:
-        """``(K, R)`` the agents that act in the next step."""
+        """``(K, R)`` the agents that act in the next step (read-only)."""
+        if self.slots.all_active:
+            return self.game.in_play  # read-only, replaced by every step
         return self.slots.active[:, None] & self.game.in_play
 
     def step(self, actions: np.ndarray) -> RolloutStep:
         """Play one step of every active game with ``(K, R)`` actions (others are ignored)."""
         obs, acting = self.obs, self.acting
-        result = self.game.step(actions, self.slots.active)
+        # With every game active, no mask: the same step for fewer calls.
+        result = self.game.step(actions, None if self.slots.all_active else self.slots.active)
         done = self.slots.record(result)
-        evaders = self.game.teams == EVADER
+        if not len(done):  # most steps: nothing ends, nothing restarts
+            self.obs = result.obs
+            return RolloutStep(obs, acting, result, self._none_finished)
         finished = Finished(
             done,
-            self.slots.episode_of[done].copy(),
-            self.slots.returns[done].copy(),
-            self.game.steps[done].copy(),
-            result.captured[done].copy(),
-            (~result.in_play[done] & evaders).sum(axis=1),
+            self.slots.episode_of[done],
+            self.slots.returns[done],
+            self.game.steps[done],
+            result.captured[done],
+            (~result.in_play[done] & self._evaders).sum(axis=1),
         )
         restart = self.slots.release(done)
         self.obs = restart_games(self.game, self.rng, restart, result.obs)

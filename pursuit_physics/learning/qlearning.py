@@ -11,6 +11,10 @@ from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
 
 __all__ = ["LEARNING_RULES", "EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
 
+# The ufuncs' own reductions: the ndarray methods and np.clip go through Python wrappers first,
+# which cost more than the work at the trainer's batch sizes.
+_max = np.maximum.reduce
+
 
 def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
     """Multipliers that turn a state ``(x, y, heading, z)`` into a flat table row."""
@@ -19,9 +23,11 @@ def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
 
 def greedy_actions(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """The best action of each row of ``q`` ``(K, A)``, ties broken uniformly at random by ``rng``."""
-    best = q == q.max(axis=1, keepdims=True)
+    best = q == _max(q, axis=1, keepdims=True)
     # A random key per tied action; the largest key wins: uniform among the ties.
-    return (rng.random(q.shape) * best).argmax(axis=1)
+    keys = rng.random(q.shape)
+    keys *= best
+    return keys.argmax(axis=1)
 
 
 @dataclass(frozen=True)
@@ -49,7 +55,7 @@ class EpsilonSchedule:
         episode = np.asarray(episode, dtype=np.float64)
         if self.decay_episodes == 0:
             return np.full(episode.shape, self.end)
-        frac = np.clip(episode / self.decay_episodes, 0.0, 1.0)
+        frac = np.minimum(np.maximum(episode / self.decay_episodes, 0.0), 1.0)  # np.clip, for less
         return self.start + (self.end - self.start) * frac
 
 
@@ -109,8 +115,8 @@ class QLearner:
         """Epsilon-greedy actions ``(K,)`` for ``(K, 4)`` observations."""
         k = len(obs)
         actions = self.greedy(obs)
-        explore = self.rng.random(k) < np.broadcast_to(epsilon, (k,))
-        n = int(explore.sum())
+        explore = self.rng.random(k) < epsilon  # a scalar or one epsilon per row
+        n = np.count_nonzero(explore)
         if n:
             actions[explore] = self.rng.integers(self.n_actions, size=n)
         return actions
@@ -135,7 +141,7 @@ class QLearner:
 
     def bootstrap(self, q_next: np.ndarray, next_actions: np.ndarray | None) -> np.ndarray:
         """The value of each next state from its table row ``q_next``: Q-learning's ``max_a' Q(s', a')``."""
-        return q_next.max(axis=1)
+        return _max(q_next, axis=1)
 
     def update(
         self,
@@ -157,13 +163,17 @@ class QLearner:
         target = self.targets(rewards, next_obs, terminal, next_actions)
         flat = self.state_index(obs) * self.n_actions + np.asarray(actions, dtype=np.int64)
         values = self.table.reshape(-1)
-        if len(flat) == 1 or len(np.unique(flat)) == len(flat):
+        once = len(flat) <= 1
+        if not once:
+            order = np.argsort(flat, kind="stable")
+            keys = flat[order]
+            new = keys[1:] != keys[:-1]  # where a run of equal entries starts (after the first)
+            once = np.logical_and.reduce(new)
+        if once:  # every entry updated at most once
             values[flat] += self.lr * (target - values[flat])
             return
-        order = np.argsort(flat, kind="stable")
-        keys = flat[order]
-        starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
-        counts = np.diff(np.r_[starts, len(keys)])
+        starts = np.concatenate(([0], np.flatnonzero(new) + 1))
+        counts = np.concatenate((starts[1:], [len(keys)])) - starts
         group = np.repeat(np.arange(len(starts)), counts)
         rank = np.arange(len(keys)) - starts[group]  # 0 for the first update of an entry
         later = counts[group] - rank - 1  # updates of the same entry that come after this one
@@ -186,7 +196,7 @@ class SarsaLearner(QLearner):
             raise ValueError("SARSA needs the next actions")
         next_actions = np.asarray(next_actions, dtype=np.int64)
         taken = q_next[np.arange(len(q_next)), np.maximum(next_actions, 0)]
-        return np.where(next_actions >= 0, taken, q_next.max(axis=1))
+        return np.where(next_actions >= 0, taken, _max(q_next, axis=1))
 
 
 LEARNING_RULES: dict[str, type[QLearner]] = {"q": QLearner, "sarsa": SarsaLearner}

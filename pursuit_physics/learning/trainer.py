@@ -162,11 +162,16 @@ class Trainer:
         """A seat's exploring actions for its agents that act next: ``(games, agents, actions)``,
         member after member (the order of the seat's batch)."""
         acting = rollout.acting
-        games = [np.flatnonzero(acting[:, a]) for a in seat.agents]
+        games = [acting[:, a].nonzero()[0] for a in seat.agents]
         agents = [np.full(len(g), a) for g, a in zip(games, seat.agents, strict=True)]
-        games_, agents_ = (games[0], agents[0]) if len(games) == 1 else (np.concatenate(games), np.concatenate(agents))
+        if len(games) == 1:  # one agent: a column of the observations, not a gather
+            games_, agents_ = games[0], agents[0]
+            obs = rollout.obs[games_, seat.agents[0]]
+        else:
+            games_, agents_ = np.concatenate(games), np.concatenate(agents)
+            obs = rollout.obs[games_, agents_]
         epsilon = self.schedule(rollout.slots.episode_of[games_])
-        return games_, agents_, self.learners[seat.name].act(rollout.obs[games_, agents_], epsilon)
+        return games_, agents_, self.learners[seat.name].act(obs, epsilon)
 
     def run_round(self, n_episodes: int, on_episodes: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
         """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows.

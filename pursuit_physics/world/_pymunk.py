@@ -10,6 +10,7 @@ the oldest supported release, 7.4).
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -68,13 +69,16 @@ class PivotAnchors:
 
     def set(self, pointers: list[Any], ys: list[float]) -> None:
         """Anchor ``(0, ys[i])`` on the joint at ``pointers[i]`` (from :func:`constraint_pointer`)."""
-        values, setter = self._values, self._set
-        for pointer, y in zip(pointers, ys, strict=True):
-            value = values.get(y)
-            if value is None:
+        values = self._values
+        try:
+            vectors = list(map(values.__getitem__, ys))
+        except KeyError:  # a value not met before: build its cpVect once
+            for y in set(ys).difference(values):
                 self._owners[y] = owner = _ffi.new("cpVect *", (0.0, y))
-                values[y] = value = owner[0]
-            setter(pointer, value)
+                values[y] = owner[0]
+            vectors = list(map(values.__getitem__, ys))
+        # map() runs the loop without a Python frame per joint; deque(maxlen=0) drains it.
+        deque(map(self._set, pointers, vectors), maxlen=0)
 
 
 class BodyBatch:

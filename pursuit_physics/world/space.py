@@ -351,8 +351,7 @@ class _Space:
             self._anchor_radius[robots] = values
             # One native call per changed anchor: pymunk has no batch setter for joints, and an
             # anchor changes only when a robot switches between straight moves, turns and arcs.
-            pointers = self._pivot_pointers
-            self._anchors.set([pointers[i] for i in robots.tolist()], (-values).tolist())
+            self._anchors.set(list(map(self._pivot_pointers.__getitem__, robots.tolist())), (-values).tolist())
 
     def step(self, actions: np.ndarray) -> None:
         """Apply ``(n, R)`` actions (those of absent robots are ignored) for one time unit."""

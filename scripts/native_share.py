@@ -1,0 +1,77 @@
+"""Benchmark: how much of the trainer's time goes to the native physics steps themselves.
+
+Times every native step call inside one training round (one process), so the share is of the
+work the trainer really does: the games as they are trained, with their wall contacts and the
+round's idle tail (games that finished their last episode of the round wait, in spaces that
+still step, for the longest one), which a bare loop of driving robots does not have. With
+``--run`` the round continues a run's checkpoint from episode ``--at``: the late phase of a
+long run, where episodes are shorter and exploration rare.
+
+    python scripts/native_share.py [--envs 64] [--episodes 1000] [--run RUN_DIR --at 70000]
+
+The Python and numpy share is 1 minus the native share; the issue's target is at most a quarter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+from pursuit_physics.learning import TrainConfig, Trainer, runs
+from pursuit_physics.maps import Map
+from pursuit_physics.world import _pymunk
+
+
+def trainer_native_share(
+    config: TrainConfig, episodes: int, run: Path | None = None, at: int = 0, game_map: Map | None = None
+) -> tuple[float, float]:
+    """Env-steps per second of one round of ``episodes`` episodes and the share of its wall time
+    spent inside the native steps (from ``run``'s checkpoint at episode ``at`` when given)."""
+    config = dataclasses.replace(config, episodes=max(10**9, at + episodes), checkpoint_every=10**9)
+    native = _pymunk.native_step
+    spent = [0.0]
+
+    def timed(space: object, dt: float) -> None:
+        start = time.perf_counter()
+        native(space, dt)
+        spent[0] += time.perf_counter() - start
+
+    with Trainer(config, game_map) as trainer:
+        if run is not None:
+            trainer.restore(runs.read_checkpoint(run, trainer.state_shape))
+            trainer.episodes_done = at  # the exploration rate of that phase
+        _pymunk.native_step = timed  # the steps look it up at every call
+        try:
+            start = time.perf_counter()
+            trainer.run_round(episodes)
+            total = time.perf_counter() - start
+        finally:
+            _pymunk.native_step = native
+        return trainer.env_steps / total, spent[0] / total
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default="paper")
+    parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--run", type=Path, help="continue this run's checkpoint (its tables)")
+    parser.add_argument("--at", type=int, default=0, help="the episode the round starts at (with --run)")
+    args = parser.parse_args()
+    config = TrainConfig(map=args.map, envs=args.envs, workers=1)
+    game_map = None
+    if args.run is not None:
+        saved = runs.read_config(args.run)
+        config = dataclasses.replace(saved["config"], envs=args.envs, workers=1)
+        game_map = runs.run_map(args.run, saved)
+    speed, share = trainer_native_share(config, args.episodes, args.run, args.at, game_map)
+    print(
+        f"K={args.envs}, {args.episodes} episodes from episode {args.at}: {speed:,.0f} env-steps/s, "
+        f"native steps {share:.0%} of the time ({1 / share:.2f} x), Python and numpy {1 - share:.0%}"
+    )
+
+
+if __name__ == "__main__":
+    main()

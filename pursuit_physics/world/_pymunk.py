@@ -1,5 +1,5 @@
-"""The one place that reaches into pymunk's internals: its native step, the batch body buffers
-and the pivot anchor setter, with the Python API used everywhere else.
+"""The one place that reaches into pymunk's internals: its native step, the batch body buffers,
+the pivot anchor setter and the segment query, with the Python API used everywhere else.
 
 Why: pymunk's public ``Space.step`` wraps the native step with bookkeeping for callbacks and
 deferred removals that our worlds never use, and ``pymunk.batch.get/set_space_bodies`` build
@@ -11,6 +11,7 @@ the oldest supported release, 7.4).
 from __future__ import annotations
 
 from collections import deque
+from itertools import repeat
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ __all__ = [
     "PivotAnchors",
     "constraint_pointer",
     "native_step",
+    "segments_clear",
     "space_pointer",
     "untrack_new_bodies",
 ]
@@ -48,6 +50,23 @@ def untrack_new_bodies(space: pymunk.Space) -> None:
     """Forget the bodies ``Space.add`` queued for a mass check in the next ``Space.step``: the native
     step never runs that check, so without this every body ever added stays referenced."""
     space._bodies_to_check.clear()
+
+
+def segments_clear(space: Any, starts: list[list[float]], ends: list[list[float]], shape_filter: Any) -> list[bool]:
+    """For each segment ``starts[i]`` to ``ends[i]``, whether no shape that ``shape_filter`` admits
+    touches it: Chipmunk's first-hit segment query, called for every segment from ``map`` (no
+    Python frame and no query-info object per segment, as ``Space.segment_query_first`` has)."""
+    n = len(starts)
+    hits = map(
+        _lib.cpSpaceSegmentQueryFirst,
+        repeat(space, n),
+        starts,
+        ends,
+        repeat(0.0),
+        repeat(shape_filter),
+        repeat(_ffi.NULL),
+    )
+    return list(map(_ffi.NULL.__eq__, hits))
 
 
 def constraint_pointer(constraint: pymunk.Constraint) -> Any:

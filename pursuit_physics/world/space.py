@@ -385,11 +385,7 @@ class _Space:
         first = np.asarray(games) * self.n_robots
         starts = rows[first + observers, :2].tolist()
         ends = rows[first + targets, :2].tolist()
-        query = self.space.segment_query_first
-        return np.array(
-            [query(tuple(a), tuple(b), 0.0, WALL_QUERY) is None for a, b in zip(starts, ends, strict=True)],
-            dtype=bool,
-        )
+        return np.array(_pymunk.segments_clear(self._pointer, starts, ends, WALL_QUERY), dtype=bool)
 
 
 class _Spaces:

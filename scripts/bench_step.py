@@ -8,9 +8,13 @@ compared. ``--against CHECKOUT`` adds the step of another checkout of this repos
 ratio of a change.
 
     python scripts/bench_step.py [--rounds 5] [--seconds 1.5] [--against ../old-checkout]
-                                 [--trainer 64 256 --episodes 256]
+                                 [--trainer 64 256 --episodes 256 --workers 1 --run RUN --at 70000]
 
-``--trainer`` adds the CPU time per env-step of a training round at each K, interleaved too.
+``--trainer`` adds the time per env-step of a training round at each K, interleaved too: CPU
+time in one process, wall time with ``--workers`` 2 or more; ``--run`` and ``--at`` continue a
+run's tables from a late episode. The worker processes import ``pursuit_physics`` (this
+checkout) for both checkouts, so with workers the other checkout differs in its main process
+only, which does all the Python work and is the bound.
 """
 
 from __future__ import annotations
@@ -67,15 +71,24 @@ def env_step(package: str, seconds: float) -> float:
     return (clock() - start) / n * 1e6
 
 
-def trainer_step(package: str, k: int, episodes: int) -> float:
-    """CPU microseconds per env-step of one training round of ``episodes`` episodes at K = ``k``,
-    one process, from seed 0 (the same games in every checkout whose results are the same)."""
+def trainer_step(package: str, k: int, episodes: int, workers: int = 1, run: Path | None = None, at: int = 0) -> float:
+    """Microseconds per env-step of one training round of ``episodes`` episodes at K = ``k`` from
+    seed 0 (the same games in every checkout whose results are the same): CPU time of this
+    process with one process, wall time with workers (after a first round that starts them).
+    With ``run``, the round continues that run's tables from episode ``at`` (the late phase)."""
     learning = importlib.import_module(f"{package}.learning")
-    config = learning.TrainConfig(map="paper", episodes=10**9, envs=k, workers=1, checkpoint_every=10**9)
+    config = learning.TrainConfig(map="paper", episodes=10**9, envs=k, workers=workers, checkpoint_every=10**9)
+    timer = clock if workers == 1 else time.perf_counter
     with learning.Trainer(config) as trainer:
-        start = clock()
+        if run is not None:
+            trainer.restore(learning.runs.read_checkpoint(run, trainer.state_shape))
+            trainer.episodes_done = at
+        if workers > 1:
+            trainer.run_round(k)
+        steps = trainer.env_steps
+        start = timer()
         trainer.run_round(episodes)
-        return (clock() - start) / trainer.env_steps * 1e6
+        return (timer() - start) / (trainer.env_steps - steps) * 1e6
 
 
 def load_checkout(checkout: Path, folder: Path) -> str:
@@ -105,6 +118,11 @@ def main() -> None:
         help="also time a training round (one process) at each of these K",
     )
     parser.add_argument("--episodes", type=int, default=256, help="episodes of each --trainer round")
+    parser.add_argument(
+        "--workers", type=int, default=1, help="physics processes of the --trainer rounds (wall time when > 1)"
+    )
+    parser.add_argument("--run", type=Path, help="--trainer rounds continue this run's checkpoint ...")
+    parser.add_argument("--at", type=int, default=0, help="... from this episode (its exploration rate)")
     args = parser.parse_args()
     if not (args.shared / "pymunk_floor.py").is_file():
         sys.exit(f"{args.shared}: no pymunk_floor.py there (give --shared)")
@@ -121,7 +139,9 @@ def main() -> None:
                 figures[package].append(env_step(package, args.seconds))
             for k in args.trainer:
                 for package in packages:
-                    trainers[package, k].append(trainer_step(package, k, args.episodes))
+                    trainers[package, k].append(
+                        trainer_step(package, k, args.episodes, args.workers, args.run, args.at)
+                    )
     medians = {k: statistics.median(v) for k, v in figures.items()}
     floor = medians["floor"]
     print("| what | CPU us per action | ratio to the floor |")
@@ -134,7 +154,8 @@ def main() -> None:
         print(f"| PettingZoo step, {args.against} | {against:.1f} | {against / floor:.2f} |")
         print(f"\nthis checkout / {args.against}: {ours / against:.2f} of the time")
     if args.trainer:
-        print(f"\n| training round ({args.episodes} episodes, one process) | CPU us per env-step |", end="")
+        how = "one process) | CPU" if args.workers == 1 else f"{args.workers} processes) | wall"
+        print(f"\n| training round ({args.episodes} episodes, {how} us per env-step |", end="")
         print(" against / this |" if args.against else "")
         print("|---|---:|" + ("---:|" if args.against else ""))
         for k in args.trainer:

@@ -25,25 +25,8 @@ def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_pa
     assert _pymunk.native_step is native  # the timing wrapper is gone
 
     run = tmp_path / "run"
-    assert (
-        main(
-            [
-                "train",
-                "--map",
-                "small",
-                "--episodes",
-                "20",
-                "--envs",
-                "4",
-                "--max-steps",
-                "60",
-                "--out",
-                str(run),
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    args = "train --map small --episodes 20 --envs 4 --max-steps 60 --quiet --out".split()
+    assert main([*args, str(run)]) == 0
     out = subprocess.run(
         [
             sys.executable,

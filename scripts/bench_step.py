@@ -115,13 +115,13 @@ def main() -> None:
         nargs="*",
         default=[],
         metavar="K",
-        help="also time a training round (one process) at each of these K",
+        help="also time a training round on the paper map at each of these K",
     )
     parser.add_argument("--episodes", type=int, default=256, help="episodes of each --trainer round")
     parser.add_argument(
         "--workers", type=int, default=1, help="physics processes of the --trainer rounds (wall time when > 1)"
     )
-    parser.add_argument("--run", type=Path, help="--trainer rounds continue this run's checkpoint ...")
+    parser.add_argument("--run", type=Path, help="--trainer rounds continue this paper-map run's checkpoint ...")
     parser.add_argument("--at", type=int, default=0, help="... from this episode (its exploration rate)")
     args = parser.parse_args()
     if not (args.shared / "pymunk_floor.py").is_file():

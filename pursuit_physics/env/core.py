@@ -396,7 +396,6 @@ class Rollout:
         self.slots = EpisodeSlots(game.n_games, n_episodes, first, game.config.n_agents)
         self.obs = game.reset(rng)
         """``(K, R, 4)`` the current observations."""
-        self._evaders = game.teams == EVADER
         r = game.config.n_agents
         none = np.zeros(0, dtype=np.int64)
         self._none_finished = Finished(none, none, np.zeros((0, r)), none, np.zeros(0, dtype=bool), none)
@@ -430,7 +429,7 @@ class Rollout:
             self.slots.returns[done],
             self.game.steps[done],
             result.captured[done],
-            (~result.in_play[done] & self._evaders).sum(axis=1),
+            (~result.in_play[done] & self.game._evader_mask).sum(axis=1),
         )
         restart = self.slots.release(done)
         self.obs = restart_games(self.game, self.rng, restart, result.obs)

@@ -258,28 +258,24 @@ class Game:
         caught &= self._evader_mask
         if active is not None:
             caught &= np.asarray(active, dtype=bool)[:, None]
-        any_caught = _any(caught, axis=None)
-        if any_caught:
-            in_play = before & ~caught
-            in_play.flags.writeable = False
-            captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
-            truncated = ~captured & (self.world.steps >= self.max_steps)
-            terminated = caught | (captured[:, None] & before & self._pursuer_mask)
-        else:  # no capture, no termination: what is derived from in_play stays cached
-            in_play = before
+        rewards = _score(self._rewards, sensed, caught, before)
+        if not _any(caught, axis=None):  # no capture, no termination: in_play stays, and what is cached from it
             captured = np.zeros(self.n_games, dtype=bool)
             truncated = self.world.steps >= self.max_steps
-            terminated = caught
-        rewards = _score(self._rewards, sensed, caught, before)
+            return StepResult(obs, rewards, captured, truncated, sensed, distance, caught, before)
+        in_play = before & ~caught
+        in_play.flags.writeable = False
         self.in_play = in_play
+        captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
+        truncated = ~captured & (self.world.steps >= self.max_steps)
+        terminated = caught | (captured[:, None] & before & self._pursuer_mask)
         # A captured evader leaves the world while its game goes on; a finished game keeps its
         # robots until its next reset rebuilds them all.
-        if any_caught:
-            leaving = caught & ~captured[:, None]
-            if leaving.any():
-                games, robots = np.nonzero(leaving)
-                self.world.remove(games, robots)
-                obs, sensed, distance, _ = self._observe()  # the others no longer sense it
+        leaving = caught & ~captured[:, None]
+        if leaving.any():
+            games, robots = np.nonzero(leaving)
+            self.world.remove(games, robots)
+            obs, sensed, distance, _ = self._observe()  # the others no longer sense it
         return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play)
 
     @property

@@ -45,3 +45,26 @@ def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_pa
         check=True,
     ).stdout
     assert "8 episodes from episode 20" in out and "native steps" in out
+
+
+def test_drive_probe_builds_its_variant_only_inside_the_block():
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        import probe_drive
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    from pursuit_physics.constants import WALL_RADIUS
+    from pursuit_physics.maps import load_map
+    from pursuit_physics.world import World, space
+
+    build, step = space._Space._build_robots, space._Space.step
+    with probe_drive.patched(probe_drive.VARIANTS["gearless-8"]):
+        world = World(load_map("open"), 1, substeps=8)
+        parts = world._local.spaces[0]._parts[0]
+        assert len(parts) == 4 and parts[1].moment == float("inf")  # no gear joint; contacts cannot spin it
+        assert space.WALL_RADIUS == 0.15
+        errors = probe_drive.bench_physics.motion_errors(5, 8)
+        assert errors["turn_deg"] <= 1.0 and errors["forward"] <= 0.02  # the heading is still commanded
+    assert (space._Space._build_robots, space._Space.step, space.WALL_RADIUS) == (build, step, WALL_RADIUS)
+    world = World(load_map("open"), 1)
+    assert len(world._local.spaces[0]._parts[0]) == 5

@@ -1,4 +1,4 @@
-"""Probe: what a cheaper drive construction or thicker walls would save, and what they would keep.
+"""Probe: what a cheaper drive construction, thicker walls or more collision slop would save, and keep.
 
 The package does not use these variants; each is patched into the world's robot construction
 in this process only, for the time of its measurement:
@@ -8,13 +8,14 @@ in this process only, for the time of its measurement:
 * ``gearless``: no gear joint; the robot's moment is infinite (contacts cannot spin it) and its
   angular velocity is commanded directly, the pivot joint still drags it after its control body;
 * ``gearless-8``: the same with 8 substeps and walls 0.3 cells thick (``WALL_RADIUS`` 0.15),
-  which take the deeper overlap of longer substeps.
+  which take the deeper overlap of longer substeps;
+* ``slop-0.02``, ``slop-0.05``: the package's drive with a larger collision slop (ours is 0.005).
 
 For each: the native steps' time per game-action at K = 256 on the paper map (random
 actions; rounds interleave the variants, medians), then the motion errors and soak margins of
 ``scripts/bench_physics.py`` (the limits are the suite's).
 
-    python scripts/probe_drive.py [--rounds 5] [--soak-steps 300] [--variants tank,gearless,gearless-8]
+    python scripts/probe_drive.py [--rounds 5] [--soak-steps 300] [--variants tank,gearless,gearless-8,slop-0.02]
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ class Variant:
     gearless: bool
     substeps: int = SUBSTEPS
     wall_radius: float = WALL_RADIUS
+    collision_slop: float | None = None
+    """None: the package's"""
 
 
 VARIANTS = {
@@ -56,6 +59,8 @@ VARIANTS = {
         Variant("tank", gearless=False),
         Variant("gearless", gearless=True),
         Variant("gearless-8", gearless=True, substeps=8, wall_radius=0.15),
+        Variant("slop-0.02", gearless=False, collision_slop=0.02),
+        Variant("slop-0.05", gearless=False, collision_slop=0.05),
     )
 }
 
@@ -64,7 +69,12 @@ VARIANTS = {
 def patched(variant: Variant) -> Iterator[None]:
     """The world builds ``variant``'s robots and walls until the block ends."""
     space_class = space_module._Space
-    build, step, radius = space_class._build_robots, space_class.step, space_module.WALL_RADIUS
+    init, build, step = space_class.__init__, space_class._build_robots, space_class.step
+    radius = space_module.WALL_RADIUS
+
+    def init_with_slop(self, spec: space_module.SpaceSpec) -> None:
+        init(self, spec)
+        self.space.collision_slop = variant.collision_slop
 
     def build_gearless(self, g: int, poses: np.ndarray) -> None:
         build(self, g, poses)
@@ -83,10 +93,13 @@ def patched(variant: Variant) -> Iterator[None]:
     space_module.WALL_RADIUS = variant.wall_radius
     if variant.gearless:
         space_class._build_robots, space_class.step = build_gearless, step_gearless
+    if variant.collision_slop is not None:
+        space_class.__init__ = init_with_slop
     try:
         yield
     finally:
-        space_class._build_robots, space_class.step, space_module.WALL_RADIUS = build, step, radius
+        space_class.__init__, space_class._build_robots, space_class.step = init, build, step
+        space_module.WALL_RADIUS = radius
 
 
 def native_us(substeps: int, k: int = 256, steps: int = 60) -> float:
@@ -119,7 +132,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--soak-steps", type=int, default=300, help="steps per map and policy, K = 64")
-    parser.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated, of {', '.join(VARIANTS)}")
+    parser.add_argument(
+        "--variants", default="tank,gearless,gearless-8", help=f"comma-separated, of {', '.join(VARIANTS)}"
+    )
     args = parser.parse_args()
     names = args.variants.split(",")
     unknown = [n for n in names if n not in VARIANTS]

@@ -18,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+from pursuit_physics.constants import MAX_STEPS  # the paper's episode limit: a median's interval is clipped to it
 from pursuit_physics.learning.sweep import t_interval
 
 PAPER = {  # the paper's logged run (../shared/PAPER.md)
@@ -38,9 +39,6 @@ GRID_KEYS = {
     "capture_rate_early": "capture_early",
     "capture_rate_late": "capture_late",
 }
-
-
-MAX_STEPS = 999  # the paper's episode limit: a median-steps interval is clipped to it
 
 
 def cell(metric: str, mean: float, ci: list[float]) -> str:

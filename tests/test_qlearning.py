@@ -42,13 +42,12 @@ def test_duplicate_updates_compose_sequentially():
     before = batched.table.copy()
     batched.update(obs, actions, rewards, nxt, terminal)
     # one at a time, with targets from the table before the batch
-    frozen = learner(lr=0.3)
-    frozen.table[...] = before
-    targets = frozen.targets(rewards, nxt, terminal)
+    bootstrap = np.where(terminal, 0.0, 0.9 * before[tuple(nxt.T)].max(axis=1))
+    targets = rewards + bootstrap
     for i in range(n):
         idx = tuple(obs[i]) + (actions[i],)
         sequential.table[idx] += 0.3 * (targets[i] - sequential.table[idx])
-    assert np.allclose(batched.table, sequential.table)
+    assert np.array_equal(batched.table, sequential.table)  # the same order of operations, bit for bit
     assert not np.allclose(batched.table, before)
 
 

@@ -104,13 +104,16 @@ def _digest(*arrays) -> str:
 
 
 # Computed on main before teams existed (8cb4d99): the same seed, the same trajectories, metrics and tables.
+# The batched runs' figures were recomputed when the table update became a compiled loop in batch order
+# (one entry hit twice in a batch is rounded differently): the same on AVX2 and AVX-512 CPUs and with
+# NUMBA_DISABLE_JIT=1. The envs=1 run, one update per batch, did not change.
 ONE_AGAINST_ONE = {
     "train-1": ("b17e676e8b063720", "ac4816d18fdf68f6"),
-    "train-16": ("853233add45bb026", "82d7db76c29a56ec"),
+    "train-16": ("facf6846b0db72b9", "6b58a9be8b0ae101"),
     "eval-1": "7a217607fcd380bb",
-    "eval-16": "0b2364d71ec758e8",
+    "eval-16": "8cee7cf35aeb1d4a",
     "env": "36718f56c6496f86",
-    "occlusion": ("334770393a66071b", "e8b697585bcd95e5"),
+    "occlusion": ("334770393a66071b", "2337b701a088a3dd"),
 }
 OLD_COLUMNS = [0, 1, 2, 3, 4, 6]  # episode, the two returns, steps, captured, epsilon (no evaders_captured)
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
+from .kernels import td_update
 
 __all__ = ["LEARNING_RULES", "EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
 
@@ -94,6 +95,7 @@ class QLearner:
         self.table = np.zeros(self.state_shape + (n_actions,), dtype=np.float64)
         self._flat = self.table.reshape(-1, n_actions)
         self._strides = state_strides(self.state_shape)
+        self._minus_ones = np.zeros(0, dtype=np.int64)
 
     def state_index(self, obs: np.ndarray) -> np.ndarray:
         """Flat state indices of ``(K, 4)`` observations."""
@@ -127,21 +129,59 @@ class QLearner:
     def load_state(self, state: dict[str, np.ndarray]) -> None:
         self.table[...] = state["table"]
 
-    def targets(
+    def update(
         self,
+        obs: np.ndarray,
+        actions: np.ndarray,
         rewards: np.ndarray,
         next_obs: np.ndarray,
         terminal: np.ndarray,
         next_actions: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """``r + gamma * V(s')``, without the bootstrap where ``terminal`` (capture); ``V`` is
-        :meth:`bootstrap`."""
-        bootstrap = self.bootstrap(self._flat[self.state_index(next_obs)], next_actions)
-        return np.asarray(rewards, dtype=np.float64) + np.where(terminal, 0.0, self.gamma * bootstrap)
+    ) -> None:
+        """``Q[s, a] += lr * (target - Q[s, a])`` for a batch of K transitions, with
+        ``target = r + gamma * max_a' Q(s', a')`` (no bootstrap where ``terminal``, a capture).
 
-    def bootstrap(self, q_next: np.ndarray, next_actions: np.ndarray | None) -> np.ndarray:
-        """The value of each next state from its table row ``q_next``: Q-learning's ``max_a' Q(s', a')``."""
-        return _max(q_next, axis=1)
+        Targets are computed from the table as it was before the batch; the updates are then
+        applied one after another in batch order, so several that hit the same ``(s, a)``
+        compose sequentially. With one transition per batch (K = 1) this is the paper's
+        sequential update. The arithmetic is :func:`~pursuit_physics.learning.kernels.td_update`.
+        """
+        self._update(obs, actions, rewards, next_obs, terminal, self._no_next_actions(len(obs)))
+
+    def _no_next_actions(self, n: int) -> np.ndarray:
+        if len(self._minus_ones) < n:
+            self._minus_ones = np.full(n, -1, dtype=np.int64)
+        return self._minus_ones[:n]
+
+    def _update(
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminal: np.ndarray,
+        next_actions: np.ndarray,
+    ) -> None:
+        td_update(
+            self._flat.reshape(-1),
+            self.n_actions,
+            self.state_index(obs),
+            np.asarray(actions, dtype=np.int64),
+            np.asarray(rewards, dtype=np.float64),
+            self.state_index(next_obs),
+            np.asarray(terminal, dtype=np.bool_),
+            np.asarray(next_actions, dtype=np.int64),
+            self.lr,
+            self.gamma,
+        )
+
+
+class SarsaLearner(QLearner):
+    """On-policy tabular SARSA: the target bootstraps from the action the agent takes next,
+    ``r + gamma * Q(s', a')``; where the episode ended by truncation (no next action, ``-1``)
+    it bootstraps from ``max_a' Q(s', a')``. Otherwise as :class:`QLearner`."""
+
+    on_policy = True
 
     def update(
         self,
@@ -152,51 +192,11 @@ class QLearner:
         terminal: np.ndarray,
         next_actions: np.ndarray | None = None,
     ) -> None:
-        """``Q[s, a] += lr * (target - Q[s, a])`` for a batch of K transitions.
-
-        Targets are computed from the table as it was before the batch. Several
-        transitions that update the same ``(s, a)`` compose as if applied one
-        after another in batch order: after n of them,
-        ``Q = (1 - lr)^n Q + sum_i lr (1 - lr)^(n - i) target_i``. With one
-        transition per batch (K = 1) this is the paper's sequential update.
-        """
-        target = self.targets(rewards, next_obs, terminal, next_actions)
-        flat = self.state_index(obs) * self.n_actions + np.asarray(actions, dtype=np.int64)
-        values = self.table.reshape(-1)
-        once = len(flat) <= 1
-        if not once:
-            order = np.argsort(flat, kind="stable")
-            keys = flat[order]
-            new = keys[1:] != keys[:-1]  # where a run of equal entries starts (after the first)
-            once = np.logical_and.reduce(new)
-        if once:  # every entry updated at most once
-            values[flat] += self.lr * (target - values[flat])
-            return
-        starts = np.concatenate(([0], np.flatnonzero(new) + 1))
-        counts = np.concatenate((starts[1:], [len(keys)])) - starts
-        group = np.repeat(np.arange(len(starts)), counts)
-        rank = np.arange(len(keys)) - starts[group]  # 0 for the first update of an entry
-        later = counts[group] - rank - 1  # updates of the same entry that come after this one
-        weights = self.lr * (1.0 - self.lr) ** later
-        mixed = np.bincount(group, weights=weights * target[order], minlength=len(starts))
-        entries = keys[starts]
-        values[entries] = (1.0 - self.lr) ** counts * values[entries] + mixed
-
-
-class SarsaLearner(QLearner):
-    """On-policy tabular SARSA: the target bootstraps from the action the agent takes next,
-    ``r + gamma * Q(s', a')``; where the episode ended by truncation (no next action, ``-1``)
-    it bootstraps from ``max_a' Q(s', a')``. Otherwise as :class:`QLearner`."""
-
-    on_policy = True
-
-    def bootstrap(self, q_next: np.ndarray, next_actions: np.ndarray | None) -> np.ndarray:
-        """``Q(s', a')`` of the next action taken; ``max_a' Q(s', a')`` where there is none (-1)."""
+        """As :meth:`QLearner.update`, bootstrapping from ``Q(s', next_actions)`` where an action
+        is given (``>= 0``) and from ``max_a' Q(s', a')`` where it is -1."""
         if next_actions is None:
             raise ValueError("SARSA needs the next actions")
-        next_actions = np.asarray(next_actions, dtype=np.int64)
-        taken = q_next[np.arange(len(q_next)), np.maximum(next_actions, 0)]
-        return np.where(next_actions >= 0, taken, _max(q_next, axis=1))
+        self._update(obs, actions, rewards, next_obs, terminal, next_actions)
 
 
 LEARNING_RULES: dict[str, type[QLearner]] = {"q": QLearner, "sarsa": SarsaLearner}

@@ -305,7 +305,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     from .learning import RunError
-    from .record import RenderConfig, record_run
+    from .record import RenderConfig, RenderError, record_run
     from .render import VideoError
 
     config = _job_config(args, RenderConfig)
@@ -318,7 +318,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UsageError(_setting_error(exc, config, run_dir)) from None
     except (RunError, MapError) as exc:
         raise UsageError(str(exc)) from None
-    except VideoError as exc:
+    except (VideoError, RenderError) as exc:
         return _fail(str(exc), 1)
     for path in paths:
         print(f"wrote {path}")

@@ -14,21 +14,28 @@ import numpy as np
 from .config import ConfigError, check_float, check_int
 from .constants import EVADER, PURSUER
 from .env.config import GameConfig
-from .env.core import Game, Rollout, StepResult
+from .env.core import Game, Rollout
 from .env.parallel import RENDER_FPS
 from .learning import runs
 from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy
 from .learning.config import MAX_SEED, check_teams, teams_of
-from .learning.evaluate import make_policies, play_episodes, run_learners
+from .learning.evaluate import make_policies, run_learners
 from .render import FORMATS, MAX_IMAGE_SIDE, Renderer, VideoWriter, contact_sheet, write_png
 
-__all__ = ["PICKS", "RenderConfig", "record_run"]
+__all__ = ["PICKS", "RenderConfig", "RenderError", "record_run"]
 
 PICKS = ("typical", "capture", "any")
 PROBE_EPISODES = 50
 """Episodes played, not drawn, to learn what a typical capture of the policies looks like."""
 TRIES_PER_VIDEO = 50
 """Episodes played at most for each video that must meet a condition."""
+BATCH_GAMES = 25
+"""Games played at once while looking for the episodes to draw."""
+
+
+class RenderError(RuntimeError):
+    """Fewer episodes than asked meet the render's conditions (a one-line reason)."""
+
 
 log = logging.getLogger(__name__)
 
@@ -48,8 +55,8 @@ class RenderConfig:
     evader: str = "learned"
     """evader policy: learned, random or flee"""
     pick: str = "typical"
-    """which episodes to write: typical (captures within a factor 2 of the median capture length of 50 probe
-    episodes of the same policies), capture (any capture) or any"""
+    """which episodes to write: typical (captures within a factor 2 of the median capture length of the first 50
+    episodes played), capture (any capture) or any; falls back to any capture, then to any episode, with a note"""
     until_capture: bool = False
     """the same as --pick capture"""
     min_steps: int = 0
@@ -110,62 +117,33 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
             name = played
         chosen[team] = policies[team][name]
     pursuer, evader = chosen["pursuer"], chosen["evader"]
-    game = Game(game_config, 1)
     renderer = Renderer(
-        game_config.map, sensor=game.sensor, size=config.size, robot_radius=game_config.robot_radius, bgr=True
+        game_config.map,
+        sensor=game_config.sensor_model,
+        size=config.size,
+        robot_radius=game_config.robot_radius,
+        bgr=True,
     )
-    rngs = tuple(np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3))
     pick = "capture" if config.until_capture else config.pick
-    shortest, longest = config.min_steps, math.inf
-    if pick == "typical":
-        typical = _typical_capture(game_config, pursuer, evader, config.seed)
-        if typical is None:
-            log.warning("no capture in %d probe episodes: writing episodes as they come", PROBE_EPISODES)
-            pick = "any"
-        else:
-            shortest, longest = max(shortest, math.ceil(typical / 2)), max(shortest, 2 * typical)
-            log.info(
-                "typical capture: %g steps (median of the probe); writing captures of %d-%d steps",
-                typical,
-                shortest,
-                longest,
-            )
-    choosy = pick != "any" or shortest > 0
-
-    def wanted(captured: bool, steps: int) -> bool:
-        return (pick == "any" or captured) and shortest <= steps <= longest
-
+    chosen_episodes = _choose(game_config, pursuer, evader, config, pick, progress)
     out_dir.mkdir(parents=True, exist_ok=True)
-    attempts_left = config.episodes * TRIES_PER_VIDEO if choosy else config.episodes
     written: list[Path] = []
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=config.episodes, unit="video", desc="render", dynamic_ncols=True)
-    index = 0
-    while len(written) < config.episodes and attempts_left > 0:
-        attempts_left -= 1
-        outcome: dict[str, bool] = {}
-        if choosy:  # play it first without drawing; draw only an episode that is wanted, replayed exactly
-            start = [rng.bit_generator.state for rng in rngs]
-            for _ in _episode_frames(game, None, pursuer, evader, rngs, index, outcome):
-                pass
-            if not wanted(outcome["captured"], int(game.steps[0])):
-                continue
-            for rng, state in zip(rngs, start, strict=True):
-                rng.bit_generator.state = state
+        bar = tqdm(total=len(chosen_episodes), unit="video", desc="render", dynamic_ncols=True)
+    for index, episode in enumerate(chosen_episodes):
         partial = out_dir / f".episode_{index:03d}.part{_suffix(config.format)}"
         writer = VideoWriter(partial, config.format, config.fps)
         frames: list[np.ndarray] = []
-        for frame in _episode_frames(game, renderer, pursuer, evader, rngs, index, outcome):
+        for frame in episode.frames(renderer, index, game_config):
             writer.write(frame, bgr=True)
             if config.sheet_every:
                 frames.append(frame[..., ::-1])
         writer.close()
-        captured, steps = outcome["captured"], int(game.steps[0])
-        label = "captured" if captured else "escaped"
-        final = out_dir / f"episode_{index:03d}_{label}_{steps}{_suffix(config.format)}"
+        label = "captured" if episode.captured else "escaped"
+        final = out_dir / f"episode_{index:03d}_{label}_{episode.steps}{_suffix(config.format)}"
         _remove(final)
         os.replace(partial, final)
         if config.sheet_every:
@@ -173,93 +151,175 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
             sheet = contact_sheet(frames, config.sheet_every, labels=labels)
             write_png(final.with_name(final.name.split(".")[0] + "_sheet.png"), sheet)
         written.append(final)
-        index += 1
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(final.name)
     if bar is not None:
         bar.close()
-    if len(written) < config.episodes:
-        log.warning(
-            "only %d of %d episodes were %s%s within %d tries",
-            len(written),
-            config.episodes,
-            "captures" if pick != "any" else "episodes",
-            f" of {shortest}-{longest:g} steps" if choosy else "",
-            config.episodes * TRIES_PER_VIDEO,
-        )
     return written
 
 
-def _typical_capture(game_config: GameConfig, pursuer: Policy, evader: Policy, seed: int) -> float | None:
-    """The median length of the captures in :data:`PROBE_EPISODES` episodes of the policies (None
-    if none ends in capture)."""
-    probe = Game(game_config, min(25, PROBE_EPISODES))
+@dataclass
+class _Episode:
+    """One played episode of game 0..K-1, kept to be drawn: the state after its start and every step."""
+
+    poses: list[np.ndarray]
+    """``(R, 3)`` per frame (the start, then each step)."""
+    sensed: list[np.ndarray]
+    in_play: list[np.ndarray]
+    rewards: list[np.ndarray]
+    """``(R,)`` per step (one fewer than frames)."""
+    captured: bool = False
+    steps: int = 0
+    order: int = 0
+    """its place in the seed's sequence of finished episodes"""
+
+    def frames(self, renderer: Renderer, index: int, game_config: GameConfig) -> Iterator[np.ndarray]:
+        """Every frame of the episode, the start and one per step."""
+        renderer.reset()
+        teams = game_config.teams
+        pursuers = teams == PURSUER
+        returns = np.zeros(len(teams))
+        for t, (poses, sensed, in_play) in enumerate(zip(self.poses, self.sensed, self.in_play, strict=True)):
+            marks = ~in_play
+            if t:
+                returns += self.rewards[t - 1]
+                if t == len(self.poses) - 1 and self.captured:
+                    marks = marks | pursuers
+            yield renderer.draw(poses, sensed, marks, t, returns, episode=index, teams=teams)
+
+
+def _choose(
+    game_config: GameConfig, pursuer: Policy, evader: Policy, config: RenderConfig, pick: str, progress: bool
+) -> list[_Episode]:
+    """The episodes to draw, in the order they were played.
+
+    Candidates are played in batches of :data:`PROBE_EPISODES` (K games at once, every step kept).
+    The first batch is also the probe: its median capture length defines a typical capture (within a
+    factor 2 of it). More batches are played, up to :data:`TRIES_PER_VIDEO` episodes per video asked,
+    until enough episodes are wanted. Where still too few are, the pick falls back from typical to
+    any capture and then to any episode (``min_steps`` holds throughout), each with a one-line note;
+    a :class:`RenderError` says why when even that is too few.
+    """
+    wanted_n = config.episodes
+    choosy = pick != "any" or config.min_steps > 0
+    budget = max(PROBE_EPISODES, wanted_n * TRIES_PER_VIDEO) if choosy else wanted_n
+    batch = min(budget, max(PROBE_EPISODES, wanted_n) if choosy else wanted_n)
+    game = Game(game_config, min(BATCH_GAMES, batch))
+    rngs = tuple(np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3))
+    shortest, longest = config.min_steps, math.inf
+    tiers: dict[str, list[_Episode]] = {"typical": [], "capture": [], "any": []}
+    played = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=budget, unit="ep", desc="play", dynamic_ncols=True, leave=False)
     try:
-        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, 1])))
-        episodes = play_episodes(probe, pursuer, evader, PROBE_EPISODES, rng)
+        while played < budget:
+            episodes = _play(game, pursuer, evader, rngs, min(batch, budget - played), played)
+            if bar is not None:
+                bar.update(len(episodes))
+            if played == 0 and pick == "typical":
+                lengths = [e.steps for e in episodes if e.captured]
+                if lengths:
+                    typical = float(np.median(lengths))
+                    shortest, longest = max(shortest, math.ceil(typical / 2)), max(shortest, 2 * typical)
+                    log.info(
+                        "typical capture: %g steps (median of %d probe episodes); writing captures of %d-%g steps",
+                        typical,
+                        len(episodes),
+                        shortest,
+                        longest,
+                    )
+                else:
+                    log.warning("no capture in %d probe episodes: writing any episodes", len(episodes))
+                    pick = "any"
+            played += len(episodes)
+            for episode in episodes:
+                if episode.steps < config.min_steps:
+                    continue
+                if pick == "any" or not episode.captured:
+                    tier = "any"
+                elif pick == "typical" and shortest <= episode.steps <= longest:
+                    tier = "typical"
+                else:
+                    tier = "capture"
+                if len(tiers[tier]) < wanted_n:
+                    tiers[tier].append(episode)
+            if len(tiers[pick]) >= wanted_n:
+                break
     finally:
-        probe.close()
-    captured = episodes.steps[episodes.captured]
-    return float(np.median(captured)) if len(captured) else None
+        game.close()
+        if bar is not None:
+            bar.close()
+    order = PICKS[PICKS.index(pick) :]  # the pick, then its fallbacks
+    chosen: list[_Episode] = []
+    for tier in order:
+        take = tiers[tier][: wanted_n - len(chosen)]
+        if take and tier != pick:
+            log.warning(
+                "%d of %d videos are %s (%d episodes played); the rest: %s",
+                len(chosen),
+                wanted_n,
+                _DESCRIBE[pick].format(lo=shortest, hi=longest),
+                played,
+                _FALLBACK[tier],
+            )
+        chosen += take
+    if len(chosen) < wanted_n:
+        raise RenderError(
+            f"only {len(chosen)} of {wanted_n} episodes were at least {config.min_steps} steps long in {played} "
+            "played: ask for fewer episodes or a smaller --min-steps"
+        )
+    # in the order they were played, so that the files follow the seed's sequence of episodes
+    return sorted(chosen, key=lambda e: e.order)
 
 
-def _episode_frames(
+_DESCRIBE = {"typical": "captures of {lo}-{hi:g} steps", "capture": "captures", "any": "episodes"}
+_FALLBACK = {"capture": "any capture", "any": "any episode"}
+
+
+def _play(
     game: Game,
-    renderer: Renderer | None,
     pursuer: Policy,
     evader: Policy,
     rngs: tuple[np.random.Generator, np.random.Generator, np.random.Generator],
-    episode: int,
-    outcome: dict[str, bool],
-) -> Iterator[np.ndarray]:
-    """Play one episode in game 0 and yield a frame of the start and of every step.
-
-    Sets ``outcome["captured"]`` when the episode ends.
-    """
+    n_episodes: int,
+    first: int,
+) -> list[_Episode]:
+    """Play ``n_episodes`` episodes over the game's K games and keep each one's frames' states, in
+    the order they finished (numbered from ``first``)."""
     env_rng, p_rng, e_rng = rngs
-    rollout = Rollout(game, env_rng, 1)
-    if renderer is None:  # a dry run: play the episode, draw nothing
-        while not rollout.all_finished:
-            _act(game, rollout, pursuer, evader, p_rng, e_rng)
-        outcome["captured"] = not game.in_play[0][game.teams == 1].any()
-        return
-    renderer.reset()
-    teams = game.teams
-    pursuers = game.config.team_agents(PURSUER)
-    _, sensed, _ = game.observe()
-    returns = np.zeros(len(teams))
-    no_one = np.zeros(len(teams), dtype=bool)
-    yield renderer.draw(game.poses[0], sensed[0], no_one, 0, returns, episode=episode, teams=teams)
-    while not rollout.all_finished:
-        result = _act(game, rollout, pursuer, evader, p_rng, e_rng)
-        returns += result.rewards[0]
-        captured = ~result.in_play[0]
-        if result.captured[0]:
-            captured[pursuers] = True
-        yield renderer.draw(
-            game.poses[0], result.sensed[0], captured, int(game.steps[0]), returns, episode=episode, teams=teams
-        )
-        if result.captured[0] or result.truncated[0]:
-            outcome["captured"] = bool(result.captured[0])
-            return
-
-
-def _act(
-    game: Game,
-    rollout: Rollout,
-    pursuer: Policy,
-    evader: Policy,
-    p_rng: np.random.Generator,
-    e_rng: np.random.Generator,
-) -> StepResult:
-    """One step of game 0: each team's policy picks, the rollout steps."""
+    rollout = Rollout(game, env_rng, n_episodes)
     pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
-    obs, poses, in_play = rollout.obs, game.poses, game.in_play
-    actions = np.zeros((1, game.config.n_agents), dtype=np.int64)
-    actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, p_rng)
-    actions[:, evaders] = evader(obs[:, evaders], poses, in_play, e_rng)
-    return rollout.step(actions).result
+    actions = np.zeros((game.n_games, game.config.n_agents), dtype=np.int64)
+    _, sensed, _ = game.observe()
+    current = [_Episode([p], [s], [i], []) for p, s, i in zip(game.poses, sensed, game.in_play, strict=True)]
+    done: list[_Episode] = []
+    while not rollout.all_finished:
+        obs, poses, in_play = rollout.obs, game.poses, game.in_play
+        actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, p_rng)
+        actions[:, evaders] = evader(obs[:, evaders], poses, in_play, e_rng)
+        active = rollout.slots.active.copy()
+        step = rollout.step(actions)
+        result = step.result
+        for g in np.flatnonzero(active):
+            episode = current[g]
+            episode.poses.append(result.poses[g])
+            episode.sensed.append(result.sensed[g])
+            episode.in_play.append(result.in_play[g])
+            episode.rewards.append(result.rewards[g])
+        if len(step.finished.games):
+            _, sensed, _ = game.observe()
+            for g, steps, captured in zip(
+                step.finished.games, step.finished.steps, step.finished.captured, strict=True
+            ):
+                episode = current[g]
+                episode.steps, episode.captured, episode.order = int(steps), bool(captured), first + len(done)
+                done.append(episode)
+                current[g] = _Episode([game.poses[g]], [sensed[g]], [game.in_play[g]], [])
+    return done
 
 
 def _remove(path: Path) -> None:

@@ -1,15 +1,20 @@
 """Benchmark: frames/s of OpenCV rendering plus mp4 encoding, against a matplotlib savefig-per-frame baseline.
 
 Both are measured in the same process on the same episode (random policies on the
-paper map, 640 px), so the ratio is fair on a shared, noisy machine:
+paper map, 640 px), so the ratio is fair on a shared, noisy machine. ``--command`` also
+times the ``render`` command as a whole process (start-up, the search for typical
+captures, drawing and encoding) on a run trained for 300 episodes on the paper map, as
+frames written per second against the same baseline:
 
-    python scripts/bench_render.py [--frames 300] [--baseline-frames 40] [--json]
+    python scripts/bench_render.py [--frames 300] [--baseline-frames 40] [--command] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -70,10 +75,26 @@ def bench_matplotlib(states, out: Path) -> float:
     return len(states) / (time.perf_counter() - start)
 
 
+def bench_command(out: Path, videos: int = 2) -> float:
+    """Frames per second of ``pursuit-physics render RUN --episodes 2`` as a whole process."""
+    from pursuit_physics.learning import TrainConfig, train
+
+    run = out / "run"
+    train(TrainConfig(map="paper", episodes=300, seed=1), run, progress=False)
+    cli = [sys.executable, "-m", "pursuit_physics.cli", "render", str(run), "--episodes", str(videos), "--quiet"]
+    subprocess.run([*cli, "--out", str(out / "warm")], check=True, capture_output=True)  # numba's cache, codecs
+    start = time.perf_counter()
+    subprocess.run([*cli, "--out", str(out / "videos")], check=True, capture_output=True)
+    elapsed = time.perf_counter() - start
+    frames = sum(int(p.stem.split("_")[3]) + 1 for p in (out / "videos").glob("episode_*.mp4"))
+    return frames / elapsed
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--baseline-frames", type=int, default=40)
+    parser.add_argument("--command", action="store_true", help="also time the render command as a whole process")
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args()
     states = episode_states(max(args.frames, args.baseline_frames))
@@ -82,19 +103,27 @@ def main() -> None:
         bench_opencv(states[:20], out)  # warm up codecs and caches
         ours = bench_opencv(states[: args.frames], out)
         baseline = bench_matplotlib(states[: args.baseline_frames], out)
+        command = bench_command(out) if args.command else None
     figures = {
         "opencv_mp4_fps": round(ours, 1),
         "matplotlib_savefig_fps": round(baseline, 1),
         "speedup": round(ours / baseline, 1),
         "size_px": 640,
     }
+    if command is not None:
+        figures["render_command_fps"] = round(command, 1)
+        figures["render_command_speedup"] = round(command / baseline, 1)
     if args.json:
         print(json.dumps(figures))
     else:
         print("| renderer | frames/s |\n|---|---:|")
         print(f"| OpenCV draw + mp4 encode (pursuit_physics) | {ours:.1f} |")
         print(f"| matplotlib savefig per frame (the paper's way) | {baseline:.1f} |")
+        if command is not None:
+            print(f"| the render command as a whole process (pursuit_physics) | {command:.1f} |")
         print(f"\nspeed-up: {ours / baseline:.1f}x (target: at least 25x)")
+        if command is not None:
+            print(f"render command speed-up: {command / baseline:.1f}x (target: at least 25x)")
 
 
 if __name__ == "__main__":

@@ -187,3 +187,79 @@ def test_writer_creates_nothing_until_it_writes(tmp_path):
     writer.write(_frames(1)[0])
     writer.close()
     assert target.is_file()
+
+
+def _fake_episodes(lengths_captured):
+    """Played episodes of the given ``(steps, captured)``, as the candidate search keeps them."""
+    from pursuit_physics.record import _Episode
+
+    return [
+        _Episode(
+            [np.zeros((2, 3))] * (n + 1),
+            [np.zeros(2, bool)] * (n + 1),
+            [np.ones(2, bool)] * (n + 1),
+            [np.zeros(2)] * n,
+            c,
+            n,
+        )
+        for n, c in lengths_captured
+    ]
+
+
+def _choose_from(monkeypatch, probe, rest, **settings):
+    """What the render picks when its first batch of candidates is ``probe`` and every later one
+    ``rest`` (lists of (steps, captured)); also returns how many batches it played."""
+    from pursuit_physics import record
+    from pursuit_physics.env.config import GameConfig
+
+    batches = []
+
+    def play(game, pursuer, evader, rngs, n, first):
+        episodes = _fake_episodes(rest if batches else probe)
+        batches.append(n)
+        for i, e in enumerate(episodes):
+            e.order = first + i
+        return episodes
+
+    monkeypatch.setattr(record, "_play", play)
+    config = record.RenderConfig(**settings)
+    return record._choose(GameConfig.make("small"), None, None, config, config.pick, False), len(batches)
+
+
+def test_render_falls_back_from_typical_to_any_capture_to_any_episode(monkeypatch, caplog):
+    # the probe's captures are mostly 1 step long, so the typical window is 1-2 steps; later batches have none
+    probe = [(1, True)] * 30 + [(40, True)] * 5 + [(60, False)] * 15
+    rest = [(40, True)] * 5 + [(60, False)] * 45
+    chosen, batches = _choose_from(monkeypatch, probe, rest, episodes=40)
+    assert batches == 40  # 50 tries per video asked
+    assert len(chosen) == 40
+    assert sum(e.steps == 1 for e in chosen) == 30 and sum(e.steps == 40 for e in chosen) == 10
+    assert [e.order for e in chosen] == sorted(e.order for e in chosen)  # in the order they were played
+    assert "30 of 40 videos are captures of 1-2 steps (2000 episodes played); the rest: any capture" in caplog.text
+    caplog.clear()
+    probe = [(1, True)] * 2 + [(60, False)] * 48
+    chosen, _ = _choose_from(monkeypatch, probe, [(60, False)] * 50, episodes=4)
+    assert [e.steps for e in chosen] == [1, 1, 60, 60]
+    assert "the rest: any episode" in caplog.text
+    caplog.clear()
+    chosen, batches = _choose_from(monkeypatch, [(60, False)] * 50, [(60, False)] * 50, episodes=4)
+    assert len(chosen) == 4 and not any(e.captured for e in chosen) and batches == 1
+    assert "no capture in 50 probe episodes" in caplog.text
+
+
+def test_render_says_why_when_too_few_episodes_qualify(monkeypatch):
+    from pursuit_physics.record import RenderError
+
+    short = [(5, True)] * 50
+    with pytest.raises(RenderError, match="only 0 of 2 episodes were at least 10 steps long in 100 played"):
+        _choose_from(monkeypatch, short, short, episodes=2, min_steps=10)
+
+
+def test_render_writes_every_video_asked_or_exits_nonzero(tiny_run, tmp_path, capsys):
+    out = tmp_path / "videos"
+    assert main(["render", str(tiny_run), "--episodes", "3", "--out", str(out), "--quiet"]) == 0
+    assert len(list(out.glob("episode_*.mp4"))) == 3
+    # tiny_run's episodes end by 60 steps: none is 100 long
+    assert main(["render", str(tiny_run), "--episodes", "1", "--min-steps", "100", "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at least 100 steps" in err[0]

@@ -104,6 +104,8 @@ class StepResult:
     pursuer when the last evader was."""
     in_play: np.ndarray | None = None
     """``(K, R)`` the agents still in the game after this step (captured evaders leave it)."""
+    poses: np.ndarray | None = None
+    """``(K, R, 3)`` the poses after this step, before any game is restarted (read-only)."""
 
 
 class Game:
@@ -262,7 +264,7 @@ class Game:
         if not _any(caught, axis=None):  # no capture, no termination: in_play stays, and what is cached from it
             captured = np.zeros(self.n_games, dtype=bool)
             truncated = self.world.steps >= self.max_steps
-            return StepResult(obs, rewards, captured, truncated, sensed, distance, caught, before)
+            return StepResult(obs, rewards, captured, truncated, sensed, distance, caught, before, self.world.poses)
         in_play = before & ~caught
         in_play.flags.writeable = False
         self.in_play = in_play
@@ -276,7 +278,7 @@ class Game:
             games, robots = np.nonzero(leaving)
             self.world.remove(games, robots)
             obs, sensed, distance, _ = self._observe()  # the others no longer sense it
-        return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play)
+        return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play, self.world.poses)
 
     @property
     def poses(self) -> np.ndarray:

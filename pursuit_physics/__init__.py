@@ -7,6 +7,8 @@ import gymnasium as _gym
 from .constants import Action, Heading
 from .env import GameConfig, PursuitEvasionEnv, SingleAgentEnv
 from .maps import Map, MapError, bundled_maps, load_map
+from .plugins import PluginError
+from .sensors import FieldOfView, Sensor, SensorView, cast_rays, register_sensor, sensor_names
 
 try:
     __version__ = version("pursuit_physics")
@@ -15,15 +17,22 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 __all__ = [
     "Action",
+    "FieldOfView",
     "GameConfig",
     "Heading",
     "Map",
     "MapError",
+    "PluginError",
     "PursuitEvasionEnv",
+    "Sensor",
+    "SensorView",
     "SingleAgentEnv",
     "__version__",
     "bundled_maps",
+    "cast_rays",
     "load_map",
+    "register_sensor",
+    "sensor_names",
 ]
 
 for _role in ("Pursuer", "Evader"):

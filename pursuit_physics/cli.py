@@ -341,6 +341,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"pursuit-physics {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    parser.add_argument(
+        "--plugin",
+        action="append",
+        metavar="MODULE_OR_FILE",
+        help="import a module or .py file that registers sensors, before the command (repeatable, allowed "
+        "anywhere on the line; also the PURSUIT_PHYSICS_PLUGINS variable, comma-separated)",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     map_parser = sub.add_parser("map", help="check or draw map files")
@@ -419,7 +426,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _take_plugins(argv: list[str]) -> tuple[list[str], list[str]]:
+    """``--plugin X`` and ``--plugin=X`` anywhere on the line, and the rest of it."""
+    plugins, rest = [], []
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--plugin":
+            if i + 1 >= len(argv):
+                raise UsageError("--plugin: expected a module name or a .py file")
+            plugins.append(argv[i + 1])
+            i += 2
+            continue
+        if arg.startswith("--plugin="):
+            plugins.append(arg.split("=", 1)[1])
+        else:
+            rest.append(arg)
+        i += 1
+    return plugins, rest
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from .plugins import PluginError, add_plugins
+
+    try:
+        plugins, argv = _take_plugins(list(sys.argv[1:] if argv is None else argv))
+        if plugins:
+            add_plugins(plugins)
+    except UsageError as exc:
+        return _fail(str(exc), 2)
+    except PluginError as exc:
+        return _fail(str(exc), 2)
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
@@ -438,6 +475,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # any other file the job could not read or write, named
         where = f"{exc.filename}: " if exc.filename else ""
         return _fail(f"{where}{exc.strerror or exc}", 1)
+    except PluginError as exc:  # a plugin broke its contract mid-run
+        return _fail(str(exc), 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
 

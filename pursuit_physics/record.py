@@ -119,10 +119,11 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     pursuer, evader = chosen["pursuer"], chosen["evader"]
     renderer = Renderer(
         game_config.map,
-        sensor=game_config.sensor_model,
+        field_of_view=game_config.field_of_view,
         size=config.size,
         robot_radius=game_config.robot_radius,
         bgr=True,
+        sensor=game_config.sensor_model,
     )
     pick = "capture" if config.until_capture else config.pick
     chosen_episodes = _choose(game_config, pursuer, evader, config, pick, progress)

@@ -20,9 +20,9 @@ import cv2
 import numpy as np
 
 from .constants import SENSOR_FOV, SENSOR_RANGE, TEAMS, WALL_RADIUS
-from .discrete import Sensor
 from .files import atomic_write
 from .maps import Map
+from .sensors import FieldOfView, Sensor
 
 __all__ = ["COLOURS", "Renderer", "VideoError", "VideoWriter", "contact_sheet", "field_polygon", "map_image"]
 
@@ -88,7 +88,8 @@ class Renderer:
 
     Args:
         game_map: the map.
-        sensor: the sensor model (range, field of view, occlusion).
+        field_of_view: the robots' front field of view (range, angle, occlusion), tinted per robot.
+        sensor: a sensor whose :meth:`~pursuit_physics.sensors.Sensor.render` overlay is drawn.
         size: pixels along the longer side of the map; the aspect follows the map.
         trail: how many recent positions the fading trail keeps.
         robot_radius: robot radius in cells.
@@ -98,11 +99,12 @@ class Renderer:
     def __init__(
         self,
         game_map: Map,
-        sensor: Sensor | None = None,
+        field_of_view: FieldOfView | None = None,
         size: int = 640,
         trail: int = 30,
         robot_radius: float = 0.3,
         bgr: bool = False,
+        sensor: Sensor | None = None,
     ) -> None:
         if not 64 <= size <= MAX_IMAGE_SIDE:
             raise ValueError(f"size must be in [64, {MAX_IMAGE_SIDE}] pixels, got {size}")
@@ -110,7 +112,8 @@ class Renderer:
         self.bgr = bgr
         # OpenCV's video encoders take BGR: drawing in BGR spares a conversion per frame.
         self.colours = {k: (v[::-1] if bgr else v) for k, v in COLOURS.items()}
-        self.sensor = sensor or Sensor()
+        self.field_of_view = field_of_view or FieldOfView()
+        self.sensor = sensor
         self.robot_radius = robot_radius
         self.margin_top = max(24, size // 20)
         self.scale = size / max(game_map.width, game_map.height)
@@ -227,12 +230,11 @@ class Renderer:
         if len(self._trails) != n:
             self._trails = [deque(maxlen=self._trail_length) for _ in range(n)]
         img = self._background.copy()
-        walls = self.map.walls if self.sensor.occlusion else None
+        field = self.field_of_view
+        walls = self.map.walls if field.occlusion else None
         live = [i for i in range(n) if not caught[i]]
         if live:
-            polygons = [
-                self._px(field_polygon(poses[i], walls, self.sensor.sensor_range, self.sensor.fov)) for i in live
-            ]
+            polygons = [self._px(field_polygon(poses[i], walls, field.sensor_range, field.fov)) for i in live]
             self._blend_fields(img, polygons, teams[live])
         for i in range(n):
             if not caught[i] or over:
@@ -267,6 +269,8 @@ class Renderer:
             if labels:
                 at = (centre[0] // 16 + r_px // 16 + 2, centre[1] // 16 - r_px // 16)
                 cv2.putText(img, str(index[i]), at, cv2.FONT_HERSHEY_SIMPLEX, self.scale / 60, colour, 1, cv2.LINE_AA)
+        if self.sensor is not None and live:
+            self.sensor.render(img, self.to_pixels, poses[live])
         if over:
             # between the last evader and its nearest pursuer (one against one: the two robots)
             evader = poses[np.flatnonzero(teams == 1)[-1], :2]

@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pursuit_physics.discrete import Sensor
 from pursuit_physics.env.core import Game
 from pursuit_physics.maps import load_map
 from pursuit_physics.render import Renderer, VideoWriter, field_polygon
@@ -41,7 +40,7 @@ def episode_states(n: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]
 
 
 def bench_opencv(states, out: Path) -> float:
-    renderer = Renderer(load_map("paper"), Sensor(), size=640, bgr=True)
+    renderer = Renderer(load_map("paper"), size=640, bgr=True)
     start = time.perf_counter()
     with VideoWriter(out / "bench.mp4", "mp4", fps=10) as writer:
         for step, (poses, sensed) in enumerate(states):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pursuit_physics.constants import NOT_SENSED, SENSED
-from pursuit_physics.discrete import Sensor, cells, heading_bins, in_view, observe
-from pursuit_physics.env.core import step_rewards
+from pursuit_physics.discrete import cells, heading_bins, in_view, observe
+from pursuit_physics.env.core import Game, step_rewards
 
 
 def test_cells_floor_and_clip():
@@ -22,13 +22,6 @@ def test_cells_and_heading_bins_write_into_a_given_array_as_they_return():
     assert out[:, :2].tolist() == cells(poses[:, :2], 20, 20).tolist()
     assert out[:, 2].tolist() == heading_bins(poses[:, 2]).tolist()
     assert out[:, :2].min() >= 0 and out[:, 0].max() <= 19 and set(out[:, 2].tolist()) <= {0, 1, 2, 3}
-
-
-def test_range_readings_need_the_distances_and_binary_ones_do_not():
-    sensed = np.array([[True, False]])
-    assert Sensor("binary").readings(sensed, None).tolist() == [[SENSED, NOT_SENSED]]
-    with pytest.raises(ValueError, match="nearest sensed distances"):
-        Sensor("range").readings(sensed, None)
 
 
 @pytest.mark.parametrize(
@@ -56,31 +49,36 @@ def pose_pair(p, e):
     return np.array([[p, e]], dtype=float)
 
 
+def sensing(poses, sensor="binary", occlusion=False, game_map="open", pursuers=1, evaders=1):
+    """``(z, sensed, distance)`` of one game whose robots stand at ``poses``, as the game computes them."""
+    game = Game(game_map, sensor=sensor, occlusion=occlusion, pursuers=pursuers, evaders=evaders)
+    game.world.set_poses(np.asarray(poses, dtype=float).reshape(1, -1, 3))
+    obs, sensed, distance = game.observe()
+    return obs[..., 3], sensed, distance
+
+
 def test_binary_sensor_half_disc():
-    s = Sensor()
-    # pursuer at origin heading +x; evader straight ahead at 4: pursuer sees it
-    sensed, nearest = s.sensed(pose_pair((5, 5, 0), (9, 5, 0)))
-    assert sensed.tolist() == [[True, False]] and nearest[0, 0] == pytest.approx(4) and nearest[0, 1] == np.inf
+    # pursuer heading +x; evader straight ahead at 4: the pursuer sees it, the evader (facing away) not
+    z, sensed, distance = sensing(pose_pair((5, 5, 0), (9, 5, 0)))
+    assert sensed.tolist() == [[True, False]] and z.tolist() == [[SENSED, NOT_SENSED]]
+    assert distance[0].tolist() == pytest.approx([4, 4])
     # just beside (90 degrees off the heading) still counts: 180-degree field of view
-    assert s.sensed(pose_pair((5, 5, 0), (5, 8, 0)))[0][0, 0]
+    assert sensing(pose_pair((5, 5, 0), (5, 8, 0)))[1][0, 0]
     # behind: not seen
-    assert not s.sensed(pose_pair((5, 5, 0), (3, 5, 0)))[0][0, 0]
+    assert not sensing(pose_pair((5, 5, 0), (3, 5, 0)))[1][0, 0]
     # out of range 5
-    assert not s.sensed(pose_pair((5, 5, 0), (10.01, 5, 0)))[0][0, 0]
-    assert s.sensed(pose_pair((5, 5, 0), (10.0, 5, 0)))[0][0, 0]
+    assert not sensing(pose_pair((5, 5, 0), (10.01, 5, 0)))[1][0, 0]
+    assert sensing(pose_pair((5, 5, 0), (10.0, 5, 0)))[1][0, 0]
     # the evader heading towards the pursuer sees it
-    assert s.sensed(pose_pair((5, 5, 0), (8, 5, math.pi)))[0][0, 1]
+    assert sensing(pose_pair((5, 5, 0), (8, 5, math.pi)))[1][0, 1]
 
 
-def test_readings_binary_and_range():
-    b = Sensor("binary")
-    z = b.readings(np.array([[True, False]]), np.array([[2.0, np.inf]]))
-    assert z.tolist() == [[SENSED, NOT_SENSED]]
-    r = Sensor("range")
-    assert r.n_values == 6 and r.not_sensed == 5
-    nearest = np.array([[0.2, 0.2], [2.5, np.inf], [5.0, 5.0]])
-    z = r.readings(np.array([[True, True], [True, False], [True, True]]), nearest)
-    assert z.tolist() == [[0, 0], [2, 5], [4, 4]]
+def test_range_readings():
+    for gap, expected in ((0.2 + 0.6, 0), (2.5, 2), (5.0, 4)):
+        z, _, _ = sensing(pose_pair((5, 5, 0), (5 + gap, 5, math.pi)), sensor="range")
+        assert z.tolist() == [[expected, expected]]
+    z, _, _ = sensing(pose_pair((5, 5, 0), (7.5, 5, 0)), sensor="range")
+    assert z.tolist() == [[2, 5]]  # the evader faces away: nothing in view, the last bin
 
 
 def test_in_view_narrow_fov():
@@ -91,24 +89,13 @@ def test_in_view_narrow_fov():
     assert distance[0, 0, 1] == distance[0, 1, 0] == pytest.approx(math.sqrt(10))
 
 
-def test_occlusion_uses_line_of_sight():
-    s = Sensor(occlusion=True)
-    calls = []
-
-    def los(games, observers, targets):
-        calls.append((games.tolist(), observers.tolist(), targets.tolist()))
-        return np.zeros(len(games), dtype=bool)
-
-    sensed, _ = s.sensed(pose_pair((5, 5, 0), (8, 5, math.pi)), los)
-    assert not sensed.any()
-    assert calls == [([0, 0], [0, 1], [1, 0])]
-    with pytest.raises(ValueError):
-        s.sensed(pose_pair((5, 5, 0), (8, 5, 0)))
-
-
-def test_bad_sensor_model():
-    with pytest.raises(ValueError, match="sensor must be one of"):
-        Sensor("sonar")
+def test_occlusion_blocks_sight_through_a_wall():
+    # the small map's block spans x 3-7, y 4-6: the robots face each other across it
+    poses = pose_pair((5, 2.5, math.pi / 2), (5, 7.5, -math.pi / 2))
+    assert sensing(poses, game_map="small")[1].tolist() == [[True, True]]
+    assert sensing(poses, occlusion=True, game_map="small")[1].tolist() == [[False, False]]
+    beside = pose_pair((1.5, 2.5, math.pi / 2), (1.5, 6.5, -math.pi / 2))  # past the block's end
+    assert sensing(beside, occlusion=True, game_map="small")[1].tolist() == [[True, True]]
 
 
 def test_observe_layout():
@@ -126,18 +113,10 @@ def test_rewards_table():
 
 def test_sensor_sees_any_opponent_and_ranges_the_nearest():
     # pursuers 0 and 1, evaders 2 and 3; robot 0 heads +x with both evaders ahead, a teammate too
-    poses = np.array([[(5, 5, 0), (6, 5, 0), (9, 5, 0), (7, 5, math.pi)]], dtype=float)
-    teams = np.array([0, 0, 1, 1])
-    opponents = teams[:, None] != teams[None, :]
-    s = Sensor("range")
-    sensed, nearest = s.sensed(poses, opponents=opponents)
+    poses = [(5, 5, 0), (6, 5, 0), (9, 5, 0), (7, 5, math.pi)]
+    z, sensed, _ = sensing(poses, sensor="range", pursuers=2, evaders=2)
     assert sensed[0].tolist() == [True, True, False, True]  # evader 2 faces away from everyone
-    assert nearest[0].tolist() == [2.0, 1.0, np.inf, 1.0]  # robot 3 sees pursuer 1, the nearer one
-    assert s.readings(sensed, nearest)[0].tolist() == [2, 1, 5, 1]
-    # a robot out of the game is not sensed: without evader 3, pursuer 0 senses evader 2 at 4
-    present = np.array([[True, True, True, False]])
-    sensed, nearest = s.sensed(poses, opponents=opponents, present=present)
-    assert sensed[0].tolist() == [True, True, False, False] and nearest[0, 0] == 4.0
+    assert z[0].tolist() == [2, 1, 5, 1]  # robot 3 sees pursuer 1, the nearer one, at 1
 
 
 def test_team_rewards():

@@ -226,7 +226,7 @@ def test_resume_validates_every_file_field_by_field(run_copy, capsys, damage, ne
     [
         ({"grid": np.array(["20", "20"])}, "qtables.npz: grid: expected two whole numbers"),
         ({"grid": np.array([10, 10, 1])}, "qtables.npz: grid: expected two whole numbers"),
-        ({"sensor": np.array("sonar")}, "qtables.npz: sensor: expected one of binary, range"),
+        ({"sensor": np.array("sonar")}, "qtables.npz: sensor: must be a registered sensor"),
         ({"sensor": np.array([1, 2])}, "qtables.npz: sensor: expected a string"),
         ({"pursuer_0": np.full((10, 10, 4, 2, 6), np.nan)}, "qtables.npz: pursuer_0: holds non-finite values"),
         ({"evader_0": np.zeros((10, 10, 4, 6))}, "qtables.npz: evader_0: expected floats of shape (10, 10, 4, 2, 6)"),

@@ -10,10 +10,10 @@ from PIL import Image
 
 from pursuit_physics import PursuitEvasionEnv
 from pursuit_physics.cli import main
-from pursuit_physics.discrete import Sensor
 from pursuit_physics.learning import TrainConfig, train
 from pursuit_physics.maps import load_map
 from pursuit_physics.render import COLOURS, Renderer, VideoWriter, contact_sheet, field_polygon, map_image
+from pursuit_physics.sensors import FieldOfView
 
 
 def test_frame_shape_dtype_and_aspect():
@@ -46,8 +46,8 @@ def test_field_of_view_stops_at_wall_with_occlusion():
     above_block = blocked_poly[(blocked_poly[:, 0] > 0) & (blocked_poly[:, 0] < 5)]
     assert len(above_block) > 10 and above_block[:, 1].min() >= 5.0 - 1e-6  # rays stop at the block's top edge
     assert blocked_poly[:, 1].min() < 5.0  # while rays through the gap at x > 5 go on
-    r_free = Renderer(game_map, Sensor(occlusion=False), size=400)
-    r_occl = Renderer(game_map, Sensor(occlusion=True), size=400)
+    r_free = Renderer(game_map, FieldOfView(occlusion=False), size=400)
+    r_occl = Renderer(game_map, FieldOfView(occlusion=True), size=400)
     poses = np.array([pose, [17.5, 17.5, 0.0]])
     probe = np.rint(r_free.to_pixels(np.array([2.3, 3.7]))).astype(int)  # inside the block, below its edge
     a = r_free.draw(poses)[probe[1], probe[0]].astype(int)

@@ -28,8 +28,9 @@ from ..constants import (
     SUBSTEPS,
     agent_names,
 )
-from ..discrete import SENSOR_MODELS, Sensor
 from ..maps import MAX_CELLS, Map, load_map
+from ..sensors import FieldOfView, Sensor, make_sensor
+from ..sensors.registry import is_sensor, unknown_sensor
 from ..world import Drive
 
 __all__ = ["GAME_SETTINGS", "GameConfig", "Rewards", "check_game_settings", "resolve_map"]
@@ -113,7 +114,7 @@ class GameConfig:
     capture_distance: float = CAPTURE_DISTANCE
     """an evader is captured when a pursuer's centre is this close to its own (the paper's code: 1.5)"""
     sensor: str = "binary"
-    """sensor model: binary (the paper's) or range (distance in 5 bins)"""
+    """sensor: binary (the paper's), range (distance in 5 bins) or a registered plugin's"""
     occlusion: bool = False
     """walls block the sensor (the paper: they do not)"""
     drive: Drive = field(default_factory=Drive)
@@ -210,7 +211,25 @@ class GameConfig:
 
     @property
     def sensor_model(self) -> Sensor:
-        return Sensor(self.sensor, self.occlusion)
+        """The sensor instance of this game (built once from the registry; not pickled)."""
+        sensor = self.__dict__.get("_sensor_model")
+        if sensor is None:
+            sensor = make_sensor(self.sensor)
+            object.__setattr__(self, "_sensor_model", sensor)
+        return sensor
+
+    @property
+    def field_of_view(self) -> FieldOfView:
+        """The front field of view: what counts as seeing an opponent (range, angle, occlusion)."""
+        return FieldOfView(self.occlusion)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_sensor_model", None)  # a plugin's class may not unpickle elsewhere: rebuilt on use
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
     def replace(self, **changes: Any) -> GameConfig:
         """A copy with some settings changed (validated again)."""
@@ -252,8 +271,8 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
         out["capture_distance"] = _check_number(
             "capture_distance", out["capture_distance"], low, MAX_CELLS * math.sqrt(2), low_open=True
         )
-    if "sensor" in out and out["sensor"] not in SENSOR_MODELS:
-        raise ConfigError("sensor", f"must be one of {', '.join(SENSOR_MODELS)}, got {out['sensor']!r}")
+    if "sensor" in out and not (isinstance(out["sensor"], str) and is_sensor(out["sensor"])):
+        raise ConfigError("sensor", unknown_sensor(out["sensor"]))
     if "occlusion" in out:
         if not isinstance(out["occlusion"], bool | np.bool_):
             raise ConfigError("occlusion", f"must be true or false, got {out['occlusion']!r}")

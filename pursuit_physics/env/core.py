@@ -17,6 +17,8 @@ import numpy as np
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
 from ..discrete import in_view, observe
 from ..maps import Map
+from ..plugins import PluginError
+from ..sensors import SensorView
 from ..world import PhysicsWorkers, World
 from .config import GameConfig, Rewards
 
@@ -80,6 +82,7 @@ def _score(
 _DEFAULT_REWARDS = Rewards()
 _any = np.logical_or.reduce  # the ndarray methods go through a Python wrapper first
 _min = np.minimum.reduce
+_max = np.maximum.reduce
 _PAIR = np.array([PURSUER, EVADER])
 
 
@@ -147,6 +150,7 @@ class Game:
             workers=workers,
         )
         self.sensor = config.sensor_model
+        self.field_of_view = config.field_of_view
         self.n_games = n_games
         self.max_steps = config.max_steps
         self.capture_distance = config.capture_distance
@@ -229,18 +233,47 @@ class Game:
 
     def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         poses = self.world.poses
-        seen, pair_distance = in_view(poses, self.sensor.sensor_range, self.sensor.fov)
+        field = self.field_of_view
+        seen, pair_distance = in_view(poses, field.sensor_range, field.fov)
         facing = self._facing()
         seen &= facing
-        if self.sensor.occlusion:
+        if field.occlusion:
             games, observers, targets = np.nonzero(seen)
             if len(games):
                 seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
         sensed = _any(seen, axis=2)
-        nearest_seen = _min(np.where(seen, pair_distance, np.inf), axis=2) if self.sensor.uses_distance else None
-        z = self.sensor.readings(sensed, nearest_seen)
+        view = SensorView(
+            poses,
+            self.in_play,
+            seen,
+            pair_distance,
+            sensed,
+            self.teams,
+            self.map,
+            field,
+            self.config.robot_radius,
+            self.world.line_of_sight,
+        )
+        z = self._measure(view)
         distance = _min(np.where(facing, pair_distance, np.inf), axis=2)
         return observe(poses, z, self.map.width, self.map.height), sensed, distance, pair_distance
+
+    def _measure(self, view: SensorView) -> np.ndarray:
+        """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""
+        z = self.sensor.measure(view)
+        n = self.sensor.n_values
+        shape = view.sensed.shape
+        if not isinstance(z, np.ndarray) or z.shape != shape or z.dtype.kind not in "iub":
+            got = f"{z.dtype} array of shape {z.shape}" if isinstance(z, np.ndarray) else type(z).__name__
+            raise PluginError(
+                f"sensor {self.config.sensor!r}: measure returned {got}, expected integers of shape {shape}"
+            )
+        low, high = int(_min(z, axis=None)), int(_max(z, axis=None))
+        if low < 0 or high >= n:
+            raise PluginError(
+                f"sensor {self.config.sensor!r}: measure returned readings in [{low}, {high}], outside [0, {n - 1}]"
+            )
+        return z
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
         """Apply ``(K, R)`` actions for one time unit in every game and score the result.

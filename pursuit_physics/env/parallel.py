@@ -290,7 +290,12 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is None:
             from ..render import Renderer  # the renderer is optional at import time
 
-            self._renderer = Renderer(self.map, sensor=self.game.sensor, robot_radius=self.config.robot_radius)
+            self._renderer = Renderer(
+                self.map,
+                field_of_view=self.game.field_of_view,
+                robot_radius=self.config.robot_radius,
+                sensor=self.game.sensor,
+            )
         return self._renderer.draw(
             self.game.poses[0],
             sensed=self._last.get("sensed"),

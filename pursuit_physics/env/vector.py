@@ -194,7 +194,12 @@ class PursuitEvasionVectorEnv(VectorEnv):
         if self._renderer is None:
             from ..render import Renderer  # the renderer is optional at import time
 
-            self._renderer = Renderer(self.game.map, sensor=self.game.sensor, robot_radius=self.game.world.robot_radius)
+            self._renderer = Renderer(
+                self.game.map,
+                field_of_view=self.game.field_of_view,
+                robot_radius=self.game.world.robot_radius,
+                sensor=self.game.sensor,
+            )
         poses = self.game.poses
         _, sensed, _ = self.game.observe()
         captured = ~self.game.in_play

@@ -1,6 +1,7 @@
 """Learning: the Learner protocol and Q-learners, the trainer, run folders, evaluation, exploitability and sweeps."""
 
 from .config import EvalConfig, TrainConfig
+from .evaluate import evaluate, evaluate_run, results_table
 from .learner import Learner, Seat, seat_layout
 from .qlearning import EpsilonSchedule, QLearner, SarsaLearner
 from .runs import RunError, load_qtables
@@ -16,7 +17,10 @@ __all__ = [
     "Seat",
     "TrainConfig",
     "Trainer",
+    "evaluate",
+    "evaluate_run",
     "load_qtables",
+    "results_table",
     "seat_layout",
     "train",
 ]

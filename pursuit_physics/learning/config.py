@@ -59,7 +59,7 @@ class TrainConfig:
     seed: int = 0
     """seed of every random generator of the run"""
     sensor: str = "binary"
-    """sensor model: binary (the paper's) or range (distance in 5 bins)"""
+    """sensor: binary (the paper's), range (distance in 5 bins) or a registered plugin's (see --plugin)"""
     occlusion: bool = False
     """walls block the sensor (the paper: they do not)"""
     envs: int = 1

@@ -32,10 +32,11 @@ import numpy as np
 
 from ..config import ConfigError
 from ..constants import N_HEADINGS, Action, agent_names
-from ..discrete import SENSOR_MODELS, Sensor
 from ..env.config import GameConfig
 from ..files import atomic_write, storage_error
 from ..maps import MAX_CELLS, Map
+from ..sensors import make_sensor
+from ..sensors.registry import is_sensor, unknown_sensor
 from .config import TrainConfig
 
 __all__ = [
@@ -484,8 +485,8 @@ def load_qtables(path: str | Path) -> dict[str, Any]:
     if grid.dtype.kind not in "iu" or grid.shape != (2,) or not ((grid >= 1) & (grid <= MAX_CELLS)).all():
         raise RunError(f"{path}: grid: expected two whole numbers in [1, {MAX_CELLS}], got {grid!r}"[:200])
     sensor = str(_scalar(path, data, "sensor", "U", "a string"))
-    if sensor not in SENSOR_MODELS:
-        raise RunError(f"{path}: sensor: expected one of {', '.join(SENSOR_MODELS)}, got {sensor[:40]!r}")
+    if not is_sensor(sensor):
+        raise RunError(f"{path}: sensor: {unknown_sensor(sensor[:40])}")
     map_sha256 = str(_scalar(path, data, "map_sha256", "U", "a string")) if "map_sha256" in data else ""
     if "learners" in data:
         names = data["learners"]
@@ -495,7 +496,7 @@ def load_qtables(path: str | Path) -> dict[str, Any]:
     else:  # format 1
         learners = ["pursuer_0", "evader_0"]
     w, h = (int(v) for v in grid)
-    expected = (w, h, N_HEADINGS, Sensor(sensor).n_values, len(Action))
+    expected = (w, h, N_HEADINGS, make_sensor(sensor).n_values, len(Action))
     tables = _tables(path, data, learners, "")
     for name, table in tables.items():
         _check_table(path, name, table, expected)

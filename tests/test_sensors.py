@@ -1,0 +1,188 @@
+"""The Sensor seam: ray casting, the registry, plugins that break the protocol, and the example."""
+
+import math
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+import pursuit_physics as pp
+from pursuit_physics.cli import main
+from pursuit_physics.config import ConfigError
+from pursuit_physics.constants import WALL_RADIUS
+from pursuit_physics.env.core import Game
+from pursuit_physics.plugins import PluginError
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "custom_sensor.py"
+
+
+def _march(walls, origin, angle, max_range, radius=WALL_RADIUS, step=1e-4):
+    """The first distance along the ray at which a point is within ``radius`` of a wall, found by walking
+    it in small steps (independent of the caster's algebra)."""
+    d = np.array([math.cos(angle), math.sin(angle)])
+    t = np.arange(0.0, max_range, step)
+    points = origin + t[:, None] * d
+    a, b = walls[:, 0], walls[:, 1]
+    ab = b - a
+    s = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / (ab * ab).sum(axis=1), 0, 1)
+    nearest = a + s[..., None] * ab
+    inside = (np.linalg.norm(points[:, None, :] - nearest, axis=2) <= radius).any(axis=1)
+    hit = np.flatnonzero(inside)
+    return t[hit[0]] if len(hit) else max_range
+
+
+def test_rays_hit_slanted_walls_where_an_independent_march_does():
+    rng = np.random.default_rng(0)
+    walls = np.array(
+        [[(1, 1), (9, 3)], [(2, 8), (8, 6)], [(5, 0.5), (5.5, 9)], [(0.5, 5), (3, 9.5)], [(7, 2), (7.01, 2.01)]]
+    )
+    origins = rng.uniform(0.5, 9.5, (60, 2))
+    angles = rng.uniform(-math.pi, math.pi, 60)
+    got = pp.cast_rays(walls, origins, angles, max_range=12.0)
+    expected = np.array([_march(walls, o, a, 12.0) for o, a in zip(origins, angles, strict=True)])
+    assert got.shape == (60,)
+    assert np.abs(got - expected).max() <= 2e-4
+    assert (got < 12.0).sum() >= 30  # most rays hit something: the comparison is not vacuous
+
+
+def test_rays_keep_the_leading_shape_and_read_zero_inside_a_wall():
+    walls = np.array([[(0.0, 0.0), (10.0, 0.0)]])
+    origins = np.array([[[1.0, 1.0], [1.0, 0.05]]])
+    got = pp.cast_rays(walls, origins, np.array([[-math.pi / 2, 0.0]]), max_range=5.0)
+    assert got.shape == (1, 2) and got[0, 0] == pytest.approx(1.0 - WALL_RADIUS) and got[0, 1] == 0.0
+    with pytest.raises(ValueError, match="must match"):
+        pp.cast_rays(walls, origins, np.zeros(3), 5.0)
+
+
+class _Constant(pp.Sensor):
+    n_values = 3
+
+    def __init__(self, value=2, shape=None, dtype=np.int64):
+        self.value, self.shape, self.dtype = value, shape, dtype
+
+    def measure(self, view):
+        return np.full(self.shape or view.sensed.shape, self.value, dtype=self.dtype)
+
+
+def test_a_registered_sensor_sets_the_state_shape_and_the_readings():
+    pp.register_sensor("constant_test", _Constant, replace=True)
+    assert "constant_test" in pp.sensor_names()
+    config = pp.GameConfig.make("small", sensor="constant_test")
+    assert config.shape == (10, 10, 4, 3)
+    game = Game(config, 4)
+    obs = game.reset(np.random.default_rng(0))
+    assert obs.shape == (4, 2, 4) and (obs[..., 3] == 2).all()
+    env = pp.PursuitEvasionEnv(map="small", sensor="constant_test")
+    assert env.observation_space("pursuer_0").nvec.tolist() == [10, 10, 4, 3]
+    # a config with a plugin's sensor pickles (sweep workers), the instance rebuilt on use
+    copy = pickle.loads(pickle.dumps(config))
+    assert copy.sensor_model is not config.sensor_model and copy.shape == config.shape
+
+
+def test_sensor_names_are_checked_with_a_hint():
+    with pytest.raises(ConfigError, match="did you mean 'binary'"):
+        pp.GameConfig.make("small", sensor="binry")
+    with pytest.raises(ValueError, match="registered already"):
+        pp.register_sensor("binary", _Constant)
+    with pytest.raises(ValueError, match="identifier"):
+        pp.register_sensor("no spaces", _Constant)
+
+
+@pytest.mark.parametrize(
+    ("factory", "message"),
+    [
+        (lambda: _Constant(shape=(1, 3)), r"measure returned int64 array of shape \(1, 3\), expected integers"),
+        (lambda: _Constant(dtype=np.float64), "measure returned float64 array"),
+        (lambda: _Constant(value=3), r"readings in \[3, 3\], outside \[0, 2\]"),
+        (lambda: object(), "returned object, not a Sensor"),
+    ],
+)
+def test_a_sensor_that_breaks_the_protocol_is_a_one_line_plugin_error(factory, message):
+    pp.register_sensor("broken_test", factory, replace=True)
+    with pytest.raises(PluginError, match=message) as info:
+        Game(pp.GameConfig.make("small", sensor="broken_test")).reset(np.random.default_rng(0))
+    assert "sensor 'broken_test'" in str(info.value) and "\n" not in str(info.value)
+
+
+def _cli(*args, env=None):
+    return subprocess.run(
+        [sys.executable, "-m", "pursuit_physics.cli", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, **(env or {})},
+        cwd=ROOT,
+    )
+
+
+def test_a_plugin_sensor_trains_evaluates_and_renders_from_fresh_processes(tmp_path):
+    run = tmp_path / "bumper"
+    train = _cli("--plugin", str(EXAMPLE), "train", "--map", "small", "--sensor", "bumper", "--episodes", "40",
+                 "--envs", "8", "--max-steps", "80", "--out", str(run), "--quiet")  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    missing = _cli("eval", str(run), "--episodes", "10")
+    assert missing.returncode == 2
+    assert missing.stderr.count("\n") == 1 and "'bumper'" in missing.stderr and "--plugin" in missing.stderr
+    evaluated = _cli("eval", str(run), "--episodes", "10", env={"PURSUIT_PHYSICS_PLUGINS": str(EXAMPLE)})
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert "| learned | random | 10 |" in evaluated.stdout
+    videos = tmp_path / "videos"
+    rendered = _cli("render", str(run), "--episodes", "1", "--pick", "any", "--out", str(videos), "--quiet",
+                    "--plugin", str(EXAMPLE))  # fmt: skip
+    assert rendered.returncode == 0, rendered.stderr
+    assert len(list(videos.glob("episode_000_*.mp4"))) == 1
+
+
+def test_plugins_that_cannot_load_are_one_line_errors(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("PURSUIT_PHYSICS_PLUGINS", "")  # --plugin adds to it: restored after the test
+    bad = tmp_path / "bad_plugin.py"
+    bad.write_text("raise RuntimeError('boom')\n")
+    assert main(["--plugin", str(bad), "map", "check", "small"]) == 2
+    assert main(["--plugin", "no_such_module_here", "map", "check", "small"]) == 2
+    assert main(["map", "check", "small", "--plugin"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3
+    assert "RuntimeError: boom" in err[0] and "No module named 'no_such_module_here'" in err[1]
+
+
+def test_a_plugin_sensor_that_breaks_the_protocol_mid_run_exits_1_with_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("PURSUIT_PHYSICS_PLUGINS", "")
+    plugin = tmp_path / "wrong_shape_plugin.py"
+    plugin.write_text(
+        "import numpy as np\nimport pursuit_physics as pp\n\n\n"
+        "class WrongShape(pp.Sensor):\n    def measure(self, view):\n        return np.zeros(3, dtype=int)\n\n\n"
+        "pp.register_sensor('wrong_shape', WrongShape, replace=True)\n"
+    )
+    out = tmp_path / "run"
+    args = ["--plugin", str(plugin), "train", "--map", "small", "--sensor", "wrong_shape", "--episodes", "5"]
+    assert main([*args, "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == (
+        "pursuit-physics: error: sensor 'wrong_shape': measure returned int64 array of shape (3,), "
+        "expected integers of shape (1, 2)"
+    )
+
+
+def test_the_bundled_front_sensors_pass_the_api_test_through_the_seam():
+    for sensor in ("binary", "range"):
+        parallel_api_test(pp.PursuitEvasionEnv(map="small", sensor=sensor, occlusion=True), num_cycles=100)
+
+
+def test_custom_sensor_example_runs(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLE), "--episodes", "300", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "parallel_api_test passed with sensor='bumper'" in proc.stdout
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| learned | random |")]
+    assert len(rows) == 1 and (tmp_path / "run" / "qtables.npz").is_file()

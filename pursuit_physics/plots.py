@@ -97,7 +97,8 @@ def team_return(metrics: dict[str, np.ndarray], team: str) -> tuple[np.ndarray, 
 def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
     """Figures 4 and 5 of a sweep, into ``SWEEP/plots/``: per setting (one colour each), the mean over
     seeds of each seed's ``width``-episode running median, with a band of its 95% Student-t interval."""
-    from .learning.sweep import read_sweep, setting_name, t_interval
+    from .learning.sweep import read_sweep, setting_name
+    from .stats import t_interval
 
     description, trials = read_sweep(sweep_dir)
     groups: dict[str, list] = {}

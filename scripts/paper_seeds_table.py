@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from pursuit_physics.constants import MAX_STEPS  # the paper's episode limit: a median's interval is clipped to it
-from pursuit_physics.learning.sweep import t_interval
+from pursuit_physics.stats import t_interval
 
 PAPER = {  # the paper's logged run (../shared/PAPER.md)
     "median_steps_early": 295.0,

@@ -33,7 +33,9 @@ def _files(out: Path) -> dict[str, bytes]:
 
 def _t_interval(values):
     x = np.asarray(values, dtype=float)
-    half = {1: 12.706, 2: 4.303}[len(x) - 1] * x.std(ddof=1) / math.sqrt(len(x))
+    p = 0.975  # Student's t quantiles in closed form for df 1 and 2
+    quantile = {1: math.tan(math.pi * (p - 0.5)), 2: (2 * p - 1) / math.sqrt(2 * p * (1 - p))}[len(x) - 1]
+    half = quantile * x.std(ddof=1) / math.sqrt(len(x))
     return x.mean(), [x.mean() - half, x.mean() + half]
 
 

@@ -17,7 +17,6 @@ import io
 import itertools
 import json
 import logging
-import math
 import os
 import signal
 import subprocess
@@ -31,6 +30,7 @@ import numpy as np
 
 from ..config import ConfigError, check_int
 from ..files import atomic_write, safe_name
+from ..stats import t_interval
 from . import runs
 from .config import MAX_SEED, EvalConfig, TrainConfig
 
@@ -336,27 +336,6 @@ def run_sweep(
 
 
 # --------------------------------------------------------------------------- statistics
-
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093,
-         20: 2.086, 25: 2.060, 30: 2.042, 40: 2.021, 60: 2.000, 120: 1.980}  # fmt: skip
-
-
-def _t975(df: int) -> float:
-    """The 97.5% quantile of Student's t with ``df`` degrees of freedom (the next smaller tabled df)."""
-    if df >= 1000:
-        return 1.960
-    return _T975[max(k for k in _T975 if k <= df)]
-
-
-def t_interval(values: list[float] | np.ndarray) -> tuple[float, list[float], int]:
-    """Mean, 95% Student-t confidence interval over seeds, and n (one value: the interval is the point)."""
-    x = np.asarray(values, dtype=np.float64)
-    mean = float(x.mean())
-    if len(x) < 2:
-        return mean, [mean, mean], len(x)
-    half = _t975(len(x) - 1) * float(x.std(ddof=1)) / math.sqrt(len(x))
-    return mean, [mean - half, mean + half], len(x)
 
 
 EVAL_METRICS = ("capture_rate", "median_steps", "pursuer_return_mean", "evader_return_mean")

@@ -6,6 +6,7 @@ import gymnasium as _gym
 
 from .constants import Action, Heading
 from .env import GameConfig, PursuitEvasionEnv, SingleAgentEnv
+from .learning import Learner, register_learner
 from .maps import Map, MapError, bundled_maps, load_map
 from .plugins import PluginError
 from .sensors import FieldOfView, Sensor, SensorView, cast_rays, register_sensor, sensor_names
@@ -20,6 +21,7 @@ __all__ = [
     "FieldOfView",
     "GameConfig",
     "Heading",
+    "Learner",
     "Map",
     "MapError",
     "PluginError",
@@ -31,6 +33,7 @@ __all__ = [
     "bundled_maps",
     "cast_rays",
     "load_map",
+    "register_learner",
     "register_sensor",
     "sensor_names",
 ]

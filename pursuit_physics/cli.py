@@ -345,7 +345,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--plugin",
         action="append",
         metavar="MODULE_OR_FILE",
-        help="import a module or .py file that registers sensors, before the command (repeatable, allowed "
+        help="import a module or .py file that registers sensors or learners, before the command (repeatable, allowed "
         "anywhere on the line; also the PURSUIT_PHYSICS_PLUGINS variable, comma-separated)",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -1,4 +1,4 @@
-"""Plugins: modules that register sensors (and other extensions) when imported.
+"""Plugins: modules that register sensors or learners when imported.
 
 A plugin is a module name or a ``.py`` file. They are named by ``pursuit-physics --plugin``, by
 the ``PURSUIT_PHYSICS_PLUGINS`` environment variable (comma-separated; child processes such as

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import math
 import shutil
 import statistics
@@ -81,7 +82,10 @@ def trainer_step(package: str, k: int, episodes: int, workers: int = 1, run: Pat
     timer = clock if workers == 1 else time.perf_counter
     with learning.Trainer(config) as trainer:
         if run is not None:
-            trainer.restore(learning.runs.read_checkpoint(run, trainer.state_shape))
+            read = learning.runs.read_checkpoint
+            # checkouts before the learner seam read checkpoints against the Q-table shape
+            legacy = "state_shape" in inspect.signature(read).parameters
+            trainer.restore(read(run, trainer.state_shape) if legacy else read(run))
             trainer.episodes_done = at
         if workers > 1:
             trainer.run_round(k)

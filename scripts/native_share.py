@@ -40,7 +40,7 @@ def trainer_native_share(
 
     with Trainer(config, game_map) as trainer:
         if run is not None:
-            trainer.restore(runs.read_checkpoint(run, trainer.state_shape))
+            trainer.restore(runs.read_checkpoint(run))
             trainer.episodes_done = at  # the exploration rate of that phase
         _pymunk.native_step = timed  # the steps look it up at every call
         try:

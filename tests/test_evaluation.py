@@ -18,6 +18,7 @@ def barely_trained(tmp_path_factory):
     return run
 
 
+@pytest.mark.slow
 def test_a_best_response_against_a_barely_trained_side_gains(barely_trained, capsys):
     assert (
         main(
@@ -53,6 +54,7 @@ def test_a_best_response_against_a_barely_trained_side_gains(barely_trained, cap
     assert json.loads((barely_trained / "exploit_evader.json").read_text()) == result
 
 
+@pytest.mark.slow
 def test_eval_epsilon_explores_and_is_recorded(barely_trained, capsys):
     assert main(["eval", str(barely_trained), "--episodes", "40", "--envs", "8"]) == 0
     greedy = json.loads((barely_trained / "eval.json").read_text())
@@ -100,6 +102,7 @@ def test_a_frozen_side_does_not_learn_and_the_run_says_what_it_was(barely_traine
         assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_render_min_steps_and_typical_captures(tmp_path):
     run = tmp_path / "run"
     train(

@@ -140,7 +140,7 @@ def test_full_disk_mid_training_keeps_the_checkpoint_and_resumes_identically(goo
     assert main(["train", *TINY, "--out", str(run)]) == 1
     line = _one_line_error(capsys, "No space left on device", "checkpoint at episode 3 is kept", "--resume")
     assert str(run) in line
-    assert runs.read_checkpoint(run, (10, 10, 4, 2)).episodes_done == 3
+    assert runs.read_checkpoint(run).episodes_done == 3
     assert not [p for p in run.iterdir() if p.name.endswith(".tmp")]
     monkeypatch.undo()
     assert main(["train", "--resume", str(run), "--quiet"]) == 0
@@ -183,7 +183,7 @@ def _rng_states(run: Path) -> dict:
         ),
         (
             lambda r: _rewrite_npz(r / "checkpoint.npz", table_pursuer_0=np.zeros((10, 10, 4, 2, 6), dtype=np.int64)),
-            "table_pursuer_0: expected floats",
+            "checkpoint.npz: pursuer_0: expected floats",
         ),
         (lambda r: (r / "metrics.csv").write_bytes(b"\xff\xfe garbage\n"), "metrics.csv: not UTF-8"),
         (

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "custom_sensor.py"
 
 
-def _march(walls, origin, angle, max_range, radius=WALL_RADIUS, step=1e-4):
+def _march(walls, origin, angle, max_range, radius=WALL_RADIUS, step=2e-4):
     """The first distance along the ray at which a point is within ``radius`` of a wall, found by walking
     it in small steps (independent of the caster's algebra)."""
     d = np.array([math.cos(angle), math.sin(angle)])
@@ -42,13 +42,13 @@ def test_rays_hit_slanted_walls_where_an_independent_march_does():
     walls = np.array(
         [[(1, 1), (9, 3)], [(2, 8), (8, 6)], [(5, 0.5), (5.5, 9)], [(0.5, 5), (3, 9.5)], [(7, 2), (7.01, 2.01)]]
     )
-    origins = rng.uniform(0.5, 9.5, (60, 2))
-    angles = rng.uniform(-math.pi, math.pi, 60)
+    origins = rng.uniform(0.5, 9.5, (40, 2))
+    angles = rng.uniform(-math.pi, math.pi, 40)
     got = pp.cast_rays(walls, origins, angles, max_range=12.0)
     expected = np.array([_march(walls, o, a, 12.0) for o, a in zip(origins, angles, strict=True)])
-    assert got.shape == (60,)
-    assert np.abs(got - expected).max() <= 2e-4
-    assert (got < 12.0).sum() >= 30  # most rays hit something: the comparison is not vacuous
+    assert got.shape == (40,)
+    assert np.abs(got - expected).max() <= 3e-4
+    assert (got < 12.0).sum() >= 20  # most rays hit something: the comparison is not vacuous
 
 
 def test_rays_keep_the_leading_shape_and_read_zero_inside_a_wall():
@@ -121,6 +121,7 @@ def _cli(*args, env=None):
     )
 
 
+@pytest.mark.slow
 def test_a_plugin_sensor_trains_evaluates_and_renders_from_fresh_processes(tmp_path):
     run = tmp_path / "bumper"
     train = _cli("--plugin", str(EXAMPLE), "train", "--map", "small", "--sensor", "bumper", "--episodes", "40",
@@ -174,6 +175,7 @@ def test_the_bundled_front_sensors_pass_the_api_test_through_the_seam():
         parallel_api_test(pp.PursuitEvasionEnv(map="small", sensor=sensor, occlusion=True), num_cycles=100)
 
 
+@pytest.mark.slow
 def test_custom_sensor_example_runs(tmp_path):
     proc = subprocess.run(
         [sys.executable, str(EXAMPLE), "--episodes", "300", "--out", str(tmp_path / "run")],

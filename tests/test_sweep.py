@@ -39,6 +39,7 @@ def _t_interval(values):
     return x.mean(), [x.mean() - half, x.mean() + half]
 
 
+@pytest.mark.slow
 def test_summary_equals_statistics_recomputed_from_the_trials(reference):
     summary = json.loads((reference / "summary.json").read_text())
     assert [s["setting"] for s in summary["settings"]] == [{"lr": 0.05}, {"lr": 0.2}]
@@ -77,6 +78,7 @@ def _trial_processes(out: Path) -> list[int]:
     return pids
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 def test_a_sigkilled_sweep_leaves_no_trial_running_and_resumes_to_the_same_files(reference, tmp_path):
     out = tmp_path / "killed"
@@ -96,6 +98,7 @@ def test_a_sigkilled_sweep_leaves_no_trial_running_and_resumes_to_the_same_files
     assert _files(out) == _files(reference)
 
 
+@pytest.mark.slow
 def test_a_changed_grid_is_refused(reference, capsys):
     changed = [a if a != "0.05,0.2" else "0.05,0.3" for a in GRID]
     assert main(["sweep", "--out", str(reference), *changed, "--quiet"]) == 2
@@ -112,6 +115,8 @@ def test_a_changed_grid_is_refused(reference, capsys):
         assert not (reference.parent / "bad").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.ray
 def test_the_ray_backend_gives_the_same_trial_files(reference, tmp_path):
     pytest.importorskip("ray.tune")
     out = tmp_path / "ray"
@@ -123,6 +128,7 @@ def test_the_ray_backend_gives_the_same_trial_files(reference, tmp_path):
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 
 
+@pytest.mark.slow
 def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path):
     summary = json.loads((reference / "summary.json").read_text())
     one = tmp_path / "one"

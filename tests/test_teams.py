@@ -174,6 +174,7 @@ def _learned_and_random(config: TrainConfig, run_dir):
     return learned, baseline, tables
 
 
+@pytest.mark.slow
 def test_two_learned_pursuers_catch_a_random_evader_in_half_the_steps_of_two_random_ones(tmp_path):
     # measured: at 4,000 episodes 2 seeds of 3 pass (the co-learning evader wins the third);
     # at 8,000 the learned pair needs 24 and 29 median steps (seeds 3, 1) where two random pursuers need 102
@@ -202,6 +203,7 @@ def test_shared_tables_one_per_team_and_metrics_per_agent(tmp_path):
     assert {r["evaders"] for r in results} == {2} and all(0 <= r["evaders_captured_mean"] <= 2 for r in results)
 
 
+@pytest.mark.slow
 def test_sarsa_fits_the_learner_protocol_and_learns(tmp_path):
     config = TrainConfig(map="small", learner="sarsa", episodes=3000, envs=32, lr=0.1, max_steps=300, seed=1)
     config.checkpoint_every = 3000
@@ -228,38 +230,32 @@ def test_cli_trains_evaluates_and_renders_teams(tmp_path, capsys):
     assert not (tmp_path / "bad").exists()
 
 
-def test_format_1_run_folders_still_evaluate_plot_and_render(tmp_path):
-    """A run folder of the version before teams: tables pursuer/evader, no team settings, six columns."""
+def test_format_2_run_folders_still_evaluate_plot_and_render_and_format_1_is_refused(tmp_path, capsys):
+    """A format 2 run folder (one table per learner, no learner kinds) is read as it is; format 1
+    (before teams) is refused in one line."""
     from pursuit_physics.cli import main
 
     run = tmp_path / "old"
     train(TrainConfig(map="small", episodes=20, envs=4, max_steps=60, seed=1), run, progress=False)
     config = json.loads((run / "config.json").read_text())
-    config["format"] = 1
-    for key in ("pursuers", "evaders", "share_tables", "learner", "pursuer_policy", "evader_policy", "frozen_epsilon"):
-        del config["config"][key]
-    del config["game"], config["agents"]
+    config["format"] = 2
     (run / "config.json").write_text(json.dumps(config))
     with np.load(run / "qtables.npz", allow_pickle=False) as data:
-        arrays = {k: data[k] for k in data.files if k != "learners"}
-    arrays["pursuer"], arrays["evader"] = arrays.pop("pursuer_0"), arrays.pop("evader_0")
-    arrays["format"] = np.array(1)
+        arrays = {k: data[k] for k in data.files if k != "learner_kinds"}
+    arrays["format"] = np.array(2)
     np.savez_compressed(run / "qtables.npz", **arrays)
-    lines = (run / "metrics.csv").read_text().splitlines()
-    old = ["episode,pursuer_return,evader_return,steps,captured,epsilon"]
-    old += [",".join(row[:5] + row[6:]) for row in (line.split(",") for line in lines[1:])]
-    (run / "metrics.csv").write_text("\n".join(old) + "\n")
     assert main(["eval", str(run), "--episodes", "4", "--envs", "4"]) == 0
     assert main(["plot", str(run)]) == 0
     out = tmp_path / "videos"
-    assert (
-        main(
-            ["render", str(run), "--episodes", "1", "--format", "png", "--pick", "any", "--size", "96"]
-            + ["--out", str(out), "--quiet"]
-        )
-        == 0
-    )
+    render = ["render", str(run), "--episodes", "1", "--format", "png", "--pick", "any", "--size", "96"]
+    assert main([*render, "--out", str(out), "--quiet"]) == 0
     assert len(list(out.iterdir())) == 1
+    config["format"] = 1
+    (run / "config.json").write_text(json.dumps(config))
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "4"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "format 1: this version reads run folders of format 2 and 3" in err[0]
 
 
 def test_in_play_is_replaced_by_steps_and_resets_never_changed_in_place():

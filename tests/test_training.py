@@ -32,6 +32,7 @@ def quick(map_name, **kw):
     return TrainConfig(**settings)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("map_name", ["small", *SMALL_MAPS])
 def test_small_budget_really_learns(map_name, tmp_path):
     if map_name in SMALL_MAPS:
@@ -54,6 +55,7 @@ def test_small_budget_really_learns(map_name, tmp_path):
     assert learned <= baseline / 2, results
 
 
+@pytest.mark.slow
 def test_same_seed_same_run_and_different_seed_differs(tmp_path):
     a = train(quick("small", episodes=120, checkpoint_every=50, envs=4), tmp_path / "a", progress=False)
     b = train(quick("small", episodes=120, checkpoint_every=50, envs=4), tmp_path / "b", progress=False)
@@ -82,7 +84,7 @@ def test_run_folder_contents(tmp_path):
         assert list(data["actions"])[:2] == ["stop", "forward"]
 
 
-def _train_cmd(out, *extra):
+def _train_cmd(out, *extra, episodes=240):
     return [
         sys.executable,
         "-m",
@@ -91,7 +93,7 @@ def _train_cmd(out, *extra):
         "--map",
         "small",
         "--episodes",
-        "240",
+        str(episodes),
         "--envs",
         "4",
         "--checkpoint-every",
@@ -109,54 +111,69 @@ def _train_cmd(out, *extra):
     ]
 
 
+def _rows(run) -> int:
+    """Episodes in a run's metrics file (its rows after the header)."""
+    try:
+        return max(0, len((run / "metrics.csv").read_bytes().splitlines()) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def _wait_for(condition, proc, timeout=120.0) -> None:
+    """Poll until ``condition()`` holds or ``proc`` exits."""
+    deadline = time.monotonic() + timeout
+    while not condition() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+
+
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
+    # Killed at random points of its progress (each after a random number of finished episodes, a
+    # round's checkpoint just written or being written), then resumed; at least 6 rounds always remain.
+    episodes = 480
     reference = tmp_path / "reference"
-    assert subprocess.run(_train_cmd(reference), capture_output=True, check=False).returncode == 0
+    assert subprocess.run(_train_cmd(reference, episodes=episodes), capture_output=True, check=False).returncode == 0
     run = tmp_path / "killed"
     rng = random.Random(11)
-    proc = subprocess.Popen(_train_cmd(run), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    kills = 0
-    while True:
-        deadline = time.monotonic() + 30
-        while not (run / "config.json").exists() and time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.02)
-        time.sleep(rng.uniform(0.05, 1.2))
-        if proc.poll() is not None:
-            break
+    targets = sorted(rng.sample(range(1, episodes - 180), 4))
+    proc = subprocess.Popen(_train_cmd(run, episodes=episodes), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for target in targets:
+        _wait_for(lambda target=target: _rows(run) >= target, proc)
+        assert proc.poll() is None, f"the run finished before {target} episodes were written"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        kills += 1
         if (run / "checkpoint.npz").exists():  # never half-written: it always loads
-            read_checkpoint(run, (10, 10, 4, 2))
+            read_checkpoint(run)
         proc = subprocess.Popen(
             [sys.executable, "-m", "pursuit_physics.cli", "train", "--resume", str(run), "--quiet"],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        if kills >= 4:
-            break
     assert proc.wait() == 0
-    assert kills >= 1
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
     a, b = load_qtables(run)["tables"], load_qtables(reference)["tables"]
     assert np.array_equal(a["pursuer_0"], b["pursuer_0"]) and np.array_equal(a["evader_0"], b["evader_0"])
 
 
+INTERRUPTED_EPISODES = 960
+"""A run interrupted at its first checkpoint has 31 rounds left: the signal always lands mid-run."""
+
+
+@pytest.mark.slow
 def test_ctrl_c_exits_cleanly_and_resumes_identically(tmp_path):
     reference = tmp_path / "reference"
-    assert subprocess.run(_train_cmd(reference), capture_output=True, check=False).returncode == 0
+    command = _train_cmd(reference, episodes=INTERRUPTED_EPISODES)
+    assert subprocess.run(command, capture_output=True, check=False).returncode == 0
     run = tmp_path / "interrupted"
-    proc = subprocess.Popen(_train_cmd(run), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not (run / "checkpoint.npz").exists() and time.monotonic() < deadline:
-        time.sleep(0.02)
+    proc = subprocess.Popen(
+        _train_cmd(run, episodes=INTERRUPTED_EPISODES), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    _wait_for(lambda: (run / "checkpoint.npz").exists(), proc)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    if proc.returncode == 0:  # it finished before the signal landed: nothing to resume
-        pytest.skip("training finished before SIGINT")
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err and "stopping after this round" in err
-    saved = read_checkpoint(run, (10, 10, 4, 2))
+    saved = read_checkpoint(run)
     assert saved.episodes_done % 30 == 0 and saved.episodes_done >= 30  # a round boundary, saved on the way out
     assert main(["train", "--resume", str(run), "--quiet"]) == 0
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
@@ -364,26 +381,24 @@ def _gone(pid, timeout=10.0):
 WORKER_FLAGS = ("--envs", "40", "--checkpoint-every", "60")  # two spaces: with --workers 2, one per process
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_path):
     reference = tmp_path / "reference"
-    assert subprocess.run(_train_cmd(reference, *WORKER_FLAGS), capture_output=True, check=False).returncode == 0
+    command = _train_cmd(reference, *WORKER_FLAGS, episodes=INTERRUPTED_EPISODES)
+    assert subprocess.run(command, capture_output=True, check=False).returncode == 0
     run = tmp_path / "interrupted"
     proc = subprocess.Popen(
-        _train_cmd(run, *WORKER_FLAGS, "--workers", "2"),
+        _train_cmd(run, *WORKER_FLAGS, "--workers", "2", episodes=INTERRUPTED_EPISODES),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
     )
     workers = _children(proc.pid, 1)
-    deadline = time.monotonic() + 60
-    while not (run / "checkpoint.npz").exists() and time.monotonic() < deadline:
-        time.sleep(0.02)
+    _wait_for(lambda: (run / "checkpoint.npz").exists(), proc)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the whole process group
     _, err = proc.communicate(timeout=60)
-    if proc.returncode == 0:
-        pytest.skip("training finished before SIGINT")
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err
     assert len(workers) == 1 and all(_gone(pid) for pid in workers)
@@ -399,7 +414,8 @@ def test_physics_workers_exit_when_training_is_killed(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     workers = _children(proc.pid, 1)
-    time.sleep(0.3)
+    _wait_for(lambda: _rows(tmp_path / "run") > 0, proc)  # training is under way: its workers step
+    assert proc.poll() is None
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert len(workers) == 1 and all(_gone(pid) for pid in workers)

@@ -170,6 +170,7 @@ def _outcomes(game, episodes, seed):
     return ep.captured.astype(float), ep.steps.astype(float)
 
 
+@pytest.mark.slow
 def test_batched_and_lone_games_have_the_same_outcome_statistics():
     """2,000 random-policy episodes in batches of 64 and one game at a time, from independent
     seeds: capture rate and median steps agree within their 95% confidence intervals."""

@@ -18,6 +18,7 @@ from ..constants import (
 )
 from ..env.config import GAME_SETTINGS, GameConfig, check_game_settings
 from ..maps import Map
+from .registry import is_learner, unknown_learner
 
 __all__ = ["check_teams", "teams_of", "MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "EvalConfig", "TrainConfig"]
 
@@ -26,8 +27,6 @@ MAX_EPISODES = 1_000_000_000
 MAX_EPISODE_STEPS = 1_000_000
 """Longest episode (the paper: 999 steps)."""
 MAX_SEED = 2**63 - 1
-LEARNERS = ("q", "sarsa")
-"""Learning rules of ``train --learner``."""
 
 
 @dataclass
@@ -43,7 +42,7 @@ class TrainConfig:
     share_tables: bool = False
     """one Q-table per team, learning from all its members, instead of one per agent"""
     learner: str = "q"
-    """the learning rule: q (Q-learning, the paper's) or sarsa"""
+    """the learning rule: q (Q-learning, the paper's), sarsa, or a registered plugin's (see --plugin)"""
     pursuer_policy: str = "learn"
     """how the pursuers play: learn, or frozen as random, chase or learned:RUN (the final pursuers of run RUN)"""
     evader_policy: str = "learn"
@@ -98,8 +97,8 @@ class TrainConfig:
         check_float(self, "epsilon_start", 0.0, 1.0)
         check_float(self, "epsilon_end", 0.0, 1.0)
         check_float(self, "epsilon_decay", 0.0, 1.0)
-        if self.learner not in LEARNERS:
-            raise ConfigError("learner", f"must be one of {', '.join(LEARNERS)}, got {self.learner!r}")
+        if not is_learner(self.learner):
+            raise ConfigError("learner", unknown_learner(self.learner))
         for team, baseline in (("pursuer", "chase"), ("evader", "flee")):
             name = f"{team}_policy"
             value = getattr(self, name)

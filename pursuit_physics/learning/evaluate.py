@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..constants import EVADER, PURSUER, TEAMS
+from ..constants import EVADER, N_ACTIONS, PURSUER, TEAMS
 from ..env.config import GameConfig
 from ..env.core import Game, Rollout, RolloutStep
 from ..world import resolve_workers
@@ -30,7 +30,8 @@ from .baselines import (
 )
 from .config import EvalConfig, TrainConfig, teams_of
 from .learner import Learner, seat_layout
-from .qlearning import LEARNING_RULES, QLearner
+from .qlearning import QLearner
+from .registry import make_learner
 
 __all__ = ["Episodes", "evaluate_run", "make_policies", "play_episodes", "run_learners", "summarize", "team_learners"]
 
@@ -187,9 +188,12 @@ def _play_pairings(
     return results
 
 
-def frozen_team(game: GameConfig, team: int, spec: str, epsilon: float = 0.0) -> tuple[Policy, dict[str, np.ndarray]]:
-    """The policy of a team that does not learn (``random``, ``chase``, ``flee`` or ``learned:RUN``)
-    and the tables it plays by (those of RUN, for ``learned:RUN``; none for the baselines)."""
+def frozen_team(
+    game: GameConfig, team: int, spec: str, epsilon: float = 0.0
+) -> tuple[Policy, dict[str, dict[str, np.ndarray]], dict[str, str]]:
+    """The policy of a team that does not learn (``random``, ``chase``, ``flee`` or ``learned:RUN``),
+    the learner states it plays by and their kinds (those of RUN, for ``learned:RUN``; none for the
+    baselines)."""
     if spec.startswith("learned:"):
         source = Path(spec[len("learned:") :])
         saved = runs.read_config(source)
@@ -203,12 +207,14 @@ def frozen_team(game: GameConfig, team: int, spec: str, epsilon: float = 0.0) ->
                 f"{source}: its {TEAMS[team]}s were trained on map {source_game.map.name} with state shape "
                 f"{source_game.shape}, this game is {game.map.name} with {game.shape}"
             )
-        tables = {k: v.state()["table"] for k, v in learners.items()}
-        return learned_policy(team_learners(game, learners, team), epsilon), tables
+        loaded = runs.load_qtables(source)
+        states = {k: loaded["states"][k] for k in learners}
+        kinds = {k: loaded["kinds"].get(k, saved["config"].learner) for k in learners}
+        return learned_policy(team_learners(game, learners, team), epsilon), states, kinds
     policies = make_policies(game, None)[TEAMS[team]]
     if spec not in policies:
         raise ConfigError(f"{TEAMS[team]}_policy", f"no {spec!r} policy for the {TEAMS[team]}s")
-    return policies[spec], {}
+    return policies[spec], {}, {}
 
 
 def _is_team(learner_name: str, team: int) -> bool:
@@ -216,7 +222,8 @@ def _is_team(learner_name: str, team: int) -> bool:
 
 
 def run_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[str, Learner]:
-    """A run folder's final learners (its tables, checked against the game it was trained in)."""
+    """A run folder's final learners, rebuilt through the learner registry from their kinds and
+    states (checked by each learner, and against the game it was trained in)."""
     loaded = runs.load_qtables(run_dir)
     game_map = game.map
     if loaded["grid"] != (game_map.width, game_map.height) or (
@@ -228,14 +235,22 @@ def run_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[s
     ]
     # a side frozen as learned:RUN keeps RUN's tables as they were: any names of that team
     frozen = [
-        k for k in loaded["tables"] if any(_is_team(k, t) and config.policy_of(TEAMS[t]) != "learn" for t in (0, 1))
+        k for k in loaded["states"] if any(_is_team(k, t) and config.policy_of(TEAMS[t]) != "learn" for t in (0, 1))
     ]
-    if sorted(set(loaded["tables"]) - set(frozen)) != sorted(expected):
+    if sorted(set(loaded["states"]) - set(frozen)) != sorted(expected):
         raise runs.RunError(
-            f"{run_dir / runs.QTABLES}: holds tables {sorted(loaded['tables'])}, the run's settings need {expected}"
+            f"{run_dir / runs.QTABLES}: holds learners {sorted(loaded['states'])}, the run's settings need {expected}"
         )
-    rule = LEARNING_RULES[config.learner]
-    return {name: rule.from_table(table) for name, table in loaded["tables"].items()}
+    learners = {}
+    for name, state in loaded["states"].items():
+        kind = loaded["kinds"].get(name, config.learner)
+        learner = make_learner(kind, game.shape, N_ACTIONS, config.lr, config.gamma, np.random.default_rng())
+        try:
+            learner.load_state(state)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise runs.RunError(f"{run_dir / runs.QTABLES}: {name}: {exc}") from None
+        learners[name] = learner
+    return learners
 
 
 def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]:

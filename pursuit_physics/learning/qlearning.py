@@ -10,7 +10,7 @@ import numpy as np
 from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
 from .kernels import td_update
 
-__all__ = ["LEARNING_RULES", "EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
+__all__ = ["EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
 
 # The ufuncs' own reductions: the ndarray methods and np.clip go through Python wrappers first,
 # which cost more than the work at the trainer's batch sizes.
@@ -127,7 +127,17 @@ class QLearner:
         return {"table": self.table}
 
     def load_state(self, state: dict[str, np.ndarray]) -> None:
-        self.table[...] = state["table"]
+        """Put back a :meth:`state`; ValueError (naming what is wrong) for a table of another shape or
+        with non-finite values."""
+        if set(state) != {"table"}:
+            raise ValueError(f"expected one array, table, got {', '.join(sorted(state)) or 'none'}")
+        table = state["table"]
+        if not isinstance(table, np.ndarray) or table.dtype.kind != "f" or table.shape != self.table.shape:
+            got = f"{table.dtype} of shape {table.shape}" if isinstance(table, np.ndarray) else type(table).__name__
+            raise ValueError(f"expected floats of shape {self.table.shape}, got {got}")
+        if not np.isfinite(table).all():
+            raise ValueError("holds non-finite values")
+        self.table[...] = table
 
     def update(
         self,
@@ -197,7 +207,3 @@ class SarsaLearner(QLearner):
         if next_actions is None:
             raise ValueError("SARSA needs the next actions")
         self._update(obs, actions, rewards, next_obs, terminal, next_actions)
-
-
-LEARNING_RULES: dict[str, type[QLearner]] = {"q": QLearner, "sarsa": SarsaLearner}
-"""The learner class of each ``--learner`` value."""

@@ -5,12 +5,12 @@ A run folder holds:
 * ``config.json``: every setting, the map (path and content hash), package versions, seed.
 * ``metrics.csv``: one row per episode: its number, every agent's return, its length, whether
   every evader was captured, how many were, and the epsilon it was played with.
-* ``checkpoint.npz``: tables, every generator state and the episode count (atomic).
-* ``qtables.npz``: the final table of every learner (named by agent, ``pursuer_0``, or by
-  team with shared tables, ``pursuers``) plus metadata, read with ``allow_pickle=False``.
-
-Format 1 folders (one pursuer and one evader, tables named ``pursuer`` and ``evader``) are
-read as their format 2 equivalent.
+* ``checkpoint.npz``: every learner's state, every generator state and the episode count (atomic).
+* ``qtables.npz``: the final state of every learner (named by agent, ``pursuer_0``, or by
+  team with shared tables, ``pursuers``), each learner's kind, plus metadata, read with
+  ``allow_pickle=False``. A learner's state is the arrays its ``state()`` returns: entry
+  ``pursuer_0`` for its ``table``, ``pursuer_0.KEY`` for any other ``KEY``. A Q-learner's
+  file is so one table per learner, as in format 2, which is read too.
 """
 
 from __future__ import annotations
@@ -31,13 +31,13 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..constants import N_HEADINGS, Action, agent_names
+from ..constants import Action, agent_names
 from ..env.config import GameConfig
 from ..files import atomic_write, storage_error
 from ..maps import MAX_CELLS, Map
-from ..sensors import make_sensor
 from ..sensors.registry import is_sensor, unknown_sensor
 from .config import TrainConfig
+from .registry import is_learner, unknown_learner
 
 __all__ = [
     "Checkpoint",
@@ -50,19 +50,9 @@ __all__ = [
     "read_metrics",
 ]
 
-FORMAT = 2
-_NEW_IN_2 = {
-    "pursuers": 1,
-    "evaders": 1,
-    "share_tables": False,
-    "learner": "q",
-    "pursuer_policy": "learn",
-    "evader_policy": "learn",
-    "frozen_epsilon": 0.0,
-}
-"""Settings format 1 run configs lack, and the value they had then."""
-_LEGACY_NAMES = {"pursuer": "pursuer_0", "evader": "evader_0"}
-"""Format 1 table and column names, and what they are now."""
+FORMAT = 3
+READABLE_FORMATS = (2, 3)
+"""Format 2 stored one table per learner, and no learner kinds (all were the run's ``learner``)."""
 CONFIG = "config.json"
 METRICS = "metrics.csv"
 CHECKPOINT = "checkpoint.npz"
@@ -145,9 +135,8 @@ def read_config(folder: Path) -> dict[str, Any]:
     for key in settings:
         if key not in names:
             raise RunError(f"{path}: config.{key}: unknown setting")
-    if data.get("format") == 1:
-        settings = {**_NEW_IN_2, **settings}
-        data["config"] = settings
+    if data.get("format") not in READABLE_FORMATS:
+        raise RunError(f"{path}: format {data.get('format')!r}: this version reads run folders of format 2 and 3")
     for key in names:
         if key not in settings:
             raise RunError(f"{path}: config.{key}: missing setting")
@@ -199,10 +188,6 @@ def metrics_fields(agents: tuple[str, ...] | list[str]) -> tuple[str, ...]:
     return ("episode", *(f"{a}_return" for a in agents), "steps", "captured", "evaders_captured", "epsilon")
 
 
-def run_agents(config: TrainConfig) -> tuple[str, ...]:
-    return agent_names(config.pursuers, config.evaders)
-
-
 def write_metrics_header(folder: Path, fields: tuple[str, ...]) -> None:
     atomic_write(folder / METRICS, (",".join(fields) + "\n").encode())
 
@@ -225,14 +210,6 @@ def append_metrics(folder: Path, rows: np.ndarray) -> None:
         raise storage_error(folder / METRICS, exc) from None
 
 
-def _legacy_header(fields: list[str]) -> list[str]:
-    """A format 1 header in today's names (no evaders_captured column: see _metrics_rows)."""
-    return [
-        f"{_LEGACY_NAMES[f[: -len('_return')]]}_return" if f in ("pursuer_return", "evader_return") else f
-        for f in fields
-    ]
-
-
 def _metrics_lines(path: Path, fields: tuple[str, ...] | None = None) -> tuple[tuple[str, ...], list[str]]:
     """The columns and the lines after the header of ``metrics.csv``; the header must be ours
     (``fields``, when given)."""
@@ -246,16 +223,12 @@ def _metrics_lines(path: Path, fields: tuple[str, ...] | None = None) -> tuple[t
         raise RunError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines(keepends=True)
     header = lines[0].rstrip("\r\n").split(",") if lines else []
-    if header == ["episode", "pursuer_return", "evader_return", "steps", "captured", "epsilon"]:
-        header = _legacy_header(header)  # format 1
     agents = [h[: -len("_return")] for h in header if h.endswith("_return")]
-    ours = metrics_fields(agents)
-    legacy = ours[:-2] + ours[-1:]
-    if fields is not None and tuple(header) not in (fields, fields[:-2] + fields[-1:]):
+    if fields is not None and tuple(header) != fields:
         raise RunError(f"{path}:1: expected the header {','.join(fields)}")
     if (
         not agents
-        or tuple(header) not in (ours, legacy)
+        or tuple(header) != metrics_fields(agents)
         or agents
         != list(
             agent_names(sum(a.startswith("pursuer_") for a in agents), sum(a.startswith("evader_") for a in agents))
@@ -268,11 +241,9 @@ def _metrics_lines(path: Path, fields: tuple[str, ...] | None = None) -> tuple[t
 def _metrics_rows(path: Path, fields: tuple[str, ...], lines: list[str], max_steps: int | None = None) -> np.ndarray:
     """Parse and check metric rows: ``episode`` counts 0, 1, 2, ... in file order, returns are
     finite, ``steps`` a whole number >= 1 (at most ``max_steps``), ``captured`` 0 or 1,
-    ``evaders_captured`` a whole number, ``epsilon`` in [0, 1]. Rows of a format 1 file (no
-    ``evaders_captured``) get it from ``captured``."""
-    legacy = "evaders_captured" not in fields
+    ``evaders_captured`` a whole number, ``epsilon`` in [0, 1]."""
     width = len(fields)
-    rows = np.zeros((len(lines), width + legacy))
+    rows = np.zeros((len(lines), width))
     n_evaders = sum(f.startswith("evader_") for f in fields)
     for i, line in enumerate(lines):
         where = f"{path}:{i + 2}"
@@ -281,11 +252,9 @@ def _metrics_rows(path: Path, fields: tuple[str, ...], lines: list[str], max_ste
             raise RunError(f"{where}: expected {width} columns, got {len(values)}")
         for j, (name, value) in enumerate(zip(fields, values, strict=True)):
             try:
-                rows[i, j if not (legacy and name == "epsilon") else width] = float(value)
+                rows[i, j] = float(value)
             except ValueError:
                 raise RunError(f"{where}: {name}: not a number: {value[:20]!r}") from None
-        if legacy:
-            rows[i, width - 1] = rows[i, width - 2]  # evaders_captured: the one evader was, or not
         episode, *returns, steps, captured, caught, epsilon = rows[i]
         if episode != i:
             got = _number_text(episode)
@@ -317,9 +286,7 @@ def truncate_metrics(folder: Path, fields: tuple[str, ...], episodes: int, max_s
     """Keep the header and the first ``episodes`` rows (what the last checkpoint covers), which must
     be complete and valid; rows after them (an unfinished round's) are dropped."""
     path = folder / METRICS
-    header, lines = _metrics_lines(path, fields) if path.is_file() or episodes else (fields, [])
-    if header != fields:
-        raise RunError(f"{path}:1: a format 1 metrics file: resume the run with the version that started it")
+    _, lines = _metrics_lines(path, fields) if path.is_file() or episodes else (fields, [])
     kept = [line for line in lines[:episodes] if line.endswith("\n")]
     if len(kept) < episodes:
         raise RunError(f"{path}: has {len(kept)} complete rows, the checkpoint covers {episodes}")
@@ -347,8 +314,8 @@ class Checkpoint:
     """Everything a run needs to continue exactly: tables, generator states, episodes done."""
 
     episodes_done: int
-    tables: dict[str, np.ndarray]
-    """the table of every learner, by seat name"""
+    states: dict[str, dict[str, np.ndarray]]
+    """the state of every learner (its ``state()``), by seat name"""
     rng_states: dict[str, dict[str, Any]]
     """``env`` and every learner's generator state"""
     config_hash: str
@@ -364,9 +331,37 @@ def _read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
         raise RunError(f"{path}: corrupt or not a {what} ({type(exc).__name__}: {exc})"[:300]) from None
 
 
+def _state_entries(states: dict[str, dict[str, np.ndarray]], prefix: str) -> dict[str, np.ndarray]:
+    """npz entries of learner states: ``PREFIX + seat`` for a ``table``, ``PREFIX + seat.KEY`` otherwise."""
+    return {
+        f"{prefix}{seat}" if key == "table" else f"{prefix}{seat}.{key}": array
+        for seat, state in states.items()
+        for key, array in state.items()
+    }
+
+
+def _states(path: Path, data: dict[str, np.ndarray], learners: list[str], prefix: str) -> dict[str, dict[str, Any]]:
+    """The learners' states of an npz (see :func:`_state_entries`), numeric arrays."""
+    out: dict[str, dict[str, Any]] = {name: {} for name in learners}
+    for entry, array in data.items():
+        if not entry.startswith(prefix):
+            continue
+        seat, _, key = entry[len(prefix) :].partition(".")
+        if seat not in out:
+            continue
+        if array.dtype.kind not in "fiub":
+            raise RunError(f"{path}: {entry}: expected a numeric array, got {array.dtype}")
+        out[seat][key or "table"] = array
+    for name, state in out.items():
+        if not state:
+            keys = ", ".join(sorted(data))
+            raise RunError(f"{path}: {prefix}{name}: no state for learner {name!r} (keys: {keys})"[:300])
+    return out
+
+
 def write_checkpoint(folder: Path, checkpoint: Checkpoint) -> None:
-    arrays = {f"table_{name}": table for name, table in checkpoint.tables.items()}
-    arrays["learners"] = np.array(list(checkpoint.tables))
+    arrays = _state_entries(checkpoint.states, "table_")
+    arrays["learners"] = np.array(list(checkpoint.states))
     arrays["episodes_done"] = np.array(checkpoint.episodes_done, dtype=np.int64)
     arrays["rng_states"] = np.array(json.dumps(checkpoint.rng_states))
     arrays["config_hash"] = np.array(checkpoint.config_hash)
@@ -382,49 +377,23 @@ def _scalar(path: Path, data: dict[str, np.ndarray], key: str, kinds: str, what:
     return value.item()
 
 
-def _check_table(path: Path, key: str, table: np.ndarray, shape: tuple[int, ...]) -> None:
-    if table.dtype.kind != "f" or table.shape != shape:
-        raise RunError(f"{path}: {key}: expected floats of shape {shape}, got {table.dtype} of shape {table.shape}")
-    if not np.isfinite(table).all():
-        raise RunError(f"{path}: {key}: holds non-finite values")
-
-
-def _tables(path: Path, data: dict[str, np.ndarray], learners: list[str], prefix: str) -> dict[str, np.ndarray]:
-    """The learners' tables of an npz, format 1 names read as today's."""
-    legacy = {v: k for k, v in _LEGACY_NAMES.items()}
-    out = {}
-    for name in learners:
-        key = f"{prefix}{name}"
-        if key not in data and f"{prefix}{legacy.get(name, '?')}" in data:
-            key = f"{prefix}{legacy[name]}"
-        if key not in data:
-            raise RunError(
-                f"{path}: {prefix}{name}: no table for learner {name!r} (keys: {', '.join(sorted(data))})"[:300]
-            )
-        out[name] = data[key]
-    return out
-
-
 def read_checkpoint(
     folder: Path,
-    state_shape: tuple[int, ...],
     config: TrainConfig | None = None,
     learners: list[str] | None = None,
     generators: list[str] | None = None,
 ) -> Checkpoint:
-    """The checkpoint of a run, checked field by field: a table of ``state_shape`` x 6 for each of
-    ``learners`` (default: one pursuer and one evader) and a state for each of ``generators``
-    (default: ``env`` and the learners'); with ``config``, ``episodes_done`` must
-    also be where a round of that run ends (a multiple of ``checkpoint_every``, or the budget)."""
+    """The checkpoint of a run, checked field by field: a state for each of ``learners`` (default:
+    one pursuer and one evader; the learners check their own arrays when they load them) and for
+    each of ``generators`` (default: ``env`` and the learners'); with ``config``, ``episodes_done``
+    must also be where a round of that run ends (a multiple of ``checkpoint_every``, or the budget)."""
     path = folder / CHECKPOINT
     learners = learners or ["pursuer_0", "evader_0"]
     data = _read_npz(path, "checkpoint")
     required = {"episodes_done", "rng_states", "config_hash", "kind"}
     if not required <= set(data) or data["kind"].dtype.kind != "U" or str(data["kind"]) != f"{_MARKER} checkpoint":
         raise RunError(f"{path}: not a pursuit_physics checkpoint (keys: {', '.join(sorted(data))[:200]})")
-    tables = _tables(path, data, learners, "table_")
-    for name, table in tables.items():
-        _check_table(path, f"table_{name}", table, state_shape + (len(Action),))
+    states = _states(path, data, learners, "table_")
     episodes_done = int(_scalar(path, data, "episodes_done", "iu", "a whole number"))
     if config is not None:
         budget, every = config.episodes, config.checkpoint_every
@@ -442,23 +411,29 @@ def read_checkpoint(
         raise RunError(f"{path}: rng_states: corrupt generator states: {exc}") from None
     if not isinstance(rng_states, dict):
         raise RunError(f"{path}: rng_states: expected a mapping of generator states")
-    legacy = {v: k for k, v in _LEGACY_NAMES.items()}
     for name in generators or ("env", *learners):
-        if name not in rng_states and legacy.get(name) in rng_states:
-            rng_states[name] = rng_states.pop(legacy[name])
         if name not in rng_states:
             raise RunError(f"{path}: rng_states.{name}: missing generator state")
         try:
             np.random.PCG64().state = rng_states[name]  # the check: PCG64 validates every field
         except (TypeError, ValueError, KeyError, OverflowError):
             raise RunError(f"{path}: rng_states.{name}: not a PCG64 generator state") from None
-    return Checkpoint(episodes_done, tables, rng_states, config_hash)
+    return Checkpoint(episodes_done, states, rng_states, config_hash)
 
 
-def write_qtables(folder: Path, tables: dict[str, np.ndarray], game_map: Map, sensor: str, config_hash: str) -> None:
-    """The final tables, one per learner (by seat name), with what they are tables of."""
-    arrays: dict[str, np.ndarray] = dict(tables)
-    arrays["learners"] = np.array(list(tables))
+def write_qtables(
+    folder: Path,
+    states: dict[str, dict[str, np.ndarray]],
+    kinds: dict[str, str],
+    game_map: Map,
+    sensor: str,
+    config_hash: str,
+) -> None:
+    """The final state of every learner (by seat name), its kind (a registered learner's name) and
+    what it was trained on."""
+    arrays = _state_entries(states, "")
+    arrays["learners"] = np.array(list(states))
+    arrays["learner_kinds"] = np.array([kinds[name] for name in states])
     arrays["grid"] = np.array([game_map.width, game_map.height], dtype=np.int64)
     arrays["sensor"] = np.array(sensor)
     arrays["actions"] = np.array([a.name.lower() for a in Action])
@@ -472,7 +447,9 @@ def write_qtables(folder: Path, tables: dict[str, np.ndarray], game_map: Map, se
 
 def load_qtables(path: str | Path) -> dict[str, Any]:
     """Read a ``qtables.npz`` (a run folder or the file), checked field by field; a corrupt or foreign
-    file raises :class:`RunError` naming the field. Returns ``tables`` (by learner name),
+    file raises :class:`RunError` naming the field. Returns ``states`` (every learner's arrays, by
+    learner name), ``kinds`` (each learner's registered name; empty for format 2, whose learners
+    are all of the run's ``learner``), ``tables`` (the ``table`` of every learner that has one),
     ``grid``, ``sensor`` and ``map_sha256``."""
     path = Path(path)
     if path.is_dir():
@@ -487,17 +464,25 @@ def load_qtables(path: str | Path) -> dict[str, Any]:
     sensor = str(_scalar(path, data, "sensor", "U", "a string"))
     if not is_sensor(sensor):
         raise RunError(f"{path}: sensor: {unknown_sensor(sensor[:40])}")
-    map_sha256 = str(_scalar(path, data, "map_sha256", "U", "a string")) if "map_sha256" in data else ""
-    if "learners" in data:
-        names = data["learners"]
-        if names.dtype.kind != "U" or names.ndim != 1 or not 1 <= len(names) <= 64:
-            raise RunError(f"{path}: learners: expected a list of learner names")
-        learners = [str(n) for n in names]
-    else:  # format 1
-        learners = ["pursuer_0", "evader_0"]
+    sha = str(_scalar(path, data, "map_sha256", "U", "a string")) if "map_sha256" in data else ""
+    names = data.get("learners")
+    if names is None or names.dtype.kind != "U" or names.ndim != 1 or not 1 <= len(names) <= 64:
+        raise RunError(f"{path}: learners: expected a list of learner names")
+    learners = [str(n) for n in names]
+    kinds: dict[str, str] = {}
+    if "learner_kinds" in data:
+        listed = data["learner_kinds"]
+        if listed.dtype.kind != "U" or listed.shape != names.shape:
+            raise RunError(f"{path}: learner_kinds: expected one learner name per learner")
+        kinds = dict(zip(learners, (str(k) for k in listed), strict=True))
+        for name, kind in kinds.items():
+            if not is_learner(kind):
+                raise RunError(f"{path}: learner_kinds.{name}: {unknown_learner(kind[:40])}")
+    states = _states(path, data, learners, "")
+    for name, state in states.items():
+        for key, array in state.items():
+            if array.dtype.kind == "f" and not np.isfinite(array).all():
+                raise RunError(f"{path}: {name if key == 'table' else f'{name}.{key}'}: holds non-finite values")
     w, h = (int(v) for v in grid)
-    expected = (w, h, N_HEADINGS, make_sensor(sensor).n_values, len(Action))
-    tables = _tables(path, data, learners, "")
-    for name, table in tables.items():
-        _check_table(path, name, table, expected)
-    return {"tables": tables, "grid": (w, h), "sensor": sensor, "map_sha256": map_sha256}
+    tables = {name: state["table"] for name, state in states.items() if "table" in state}
+    return {"states": states, "kinds": kinds, "tables": tables, "grid": (w, h), "sensor": sensor, "map_sha256": sha}

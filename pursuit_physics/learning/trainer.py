@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import TEAMS, Action
+from ..constants import N_ACTIONS, TEAMS, Action
 from ..env.config import GameConfig, resolve_map
 from ..env.core import Game, Rollout, RolloutStep
 from ..files import StorageError, current_umask, storage_error
@@ -39,7 +39,8 @@ from .baselines import Policy
 from .config import TrainConfig
 from .evaluate import frozen_team
 from .learner import Learner, Seat, seat_layout
-from .qlearning import LEARNING_RULES, EpsilonSchedule
+from .qlearning import EpsilonSchedule
+from .registry import checked_state, make_learner
 
 __all__ = ["TrainResult", "Trainer", "config_hash", "train"]
 
@@ -88,25 +89,29 @@ class Trainer:
         env_seed, *seat_seeds = np.random.SeedSequence(config.seed).spawn(1 + len(seats))
         self.env_rng = np.random.default_rng(env_seed)
         self.state_shape = self.game_config.shape
-        rule = LEARNING_RULES[config.learner]
         learning = [config.policy_of(TEAMS[seat.team]) == "learn" for seat in seats]
         self.seats = [seat for seat, learns in zip(seats, learning, strict=True) if learns]
         self.learners: dict[str, Learner] = {
-            seat.name: rule(self.state_shape, config.lr, config.gamma, np.random.default_rng(seed))
+            seat.name: make_learner(
+                config.learner, self.state_shape, N_ACTIONS, config.lr, config.gamma, np.random.default_rng(seed)
+            )
             for seat, seed, learns in zip(seats, seat_seeds, learning, strict=True)
             if learns
         }
         # A frozen side plays a fixed policy, drawing from the generator of its team's first seat.
         self.frozen: list[tuple[str, np.ndarray, Policy, np.random.Generator]] = []
-        self.frozen_tables: dict[str, np.ndarray] = {}
+        self.frozen_states: dict[str, dict[str, np.ndarray]] = {}
+        """the states of a side frozen as learned:RUN, kept in this run's final file as RUN had them"""
+        self.frozen_kinds: dict[str, str] = {}
         for team, name in enumerate(TEAMS):
             spec = config.policy_of(name)
             if spec != "learn":
-                policy, tables = frozen_team(self.game_config, team, spec, config.frozen_epsilon)
+                policy, states, kinds = frozen_team(self.game_config, team, spec, config.frozen_epsilon)
                 first = next(i for i, seat in enumerate(seats) if seat.team == team)
                 rng = np.random.default_rng(seat_seeds[first])
                 self.frozen.append((f"frozen_{name}s", self.game_config.team_agents(team), policy, rng))
-                self.frozen_tables.update(tables)
+                self.frozen_states.update(states)
+                self.frozen_kinds.update(kinds)
         self.metrics_fields = runs.metrics_fields(self.game_config.agents)
         self.episodes_done = 0
         self.env_steps = 0
@@ -128,9 +133,13 @@ class Trainer:
 
     # ------------------------------------------------------------------ state
 
+    def states(self) -> dict[str, dict[str, np.ndarray]]:
+        """Every learner's whole state, by seat name (checked to be storable)."""
+        return {name: checked_state(self.config.learner, learner) for name, learner in self.learners.items()}
+
     def tables(self) -> dict[str, np.ndarray]:
-        """Every learner's table, by seat name."""
-        return {name: learner.state()["table"] for name, learner in self.learners.items()}
+        """The ``table`` of every learner that has one (a Q-learner's), by seat name."""
+        return {name: state["table"] for name, state in self.states().items() if "table" in state}
 
     @property
     def generators(self) -> dict[str, np.random.Generator]:
@@ -144,14 +153,18 @@ class Trainer:
     def checkpoint(self) -> runs.Checkpoint:
         return runs.Checkpoint(
             episodes_done=self.episodes_done,
-            tables=self.tables(),
+            states=self.states(),
             rng_states={name: rng.bit_generator.state for name, rng in self.generators.items()},
             config_hash=self.hash,
         )
 
-    def restore(self, checkpoint: runs.Checkpoint) -> None:
+    def restore(self, checkpoint: runs.Checkpoint, where: Path | None = None) -> None:
+        """Put back a checkpoint; a state its learner refuses is a RunError naming ``where`` and the learner."""
         for name, learner in self.learners.items():
-            learner.load_state({"table": checkpoint.tables[name]})
+            try:
+                learner.load_state(checkpoint.states[name])
+            except (ValueError, KeyError, TypeError) as exc:
+                raise runs.RunError(f"{where or 'checkpoint'}: {name}: {exc}") from None
         for name, rng in self.generators.items():
             rng.bit_generator.state = checkpoint.rng_states[name]
         self.episodes_done = checkpoint.episodes_done
@@ -300,12 +313,10 @@ def train(
     with trainer:  # stops the physics workers however training ends
         if resume:
             if (run_dir / runs.CHECKPOINT).exists():
-                checkpoint = runs.read_checkpoint(
-                    run_dir, trainer.state_shape, config, list(trainer.learners), list(trainer.generators)
-                )
+                checkpoint = runs.read_checkpoint(run_dir, config, list(trainer.learners), list(trainer.generators))
                 if checkpoint.config_hash != trainer.hash:
                     raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
-                trainer.restore(checkpoint)
+                trainer.restore(checkpoint, run_dir / runs.CHECKPOINT)
             runs.truncate_metrics(run_dir, trainer.metrics_fields, trainer.episodes_done, config.max_steps)
             if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
                 log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
@@ -380,9 +391,10 @@ def train(
         if bar is not None:
             bar.close()
         try:
-            # a side frozen as learned:RUN keeps RUN's tables, untouched, beside the learners'
-            tables = {**trainer.frozen_tables, **trainer.tables()}
-            runs.write_qtables(run_dir, tables, trainer.map, config.sensor, trainer.hash)
+            # a side frozen as learned:RUN keeps RUN's states, untouched, beside the learners'
+            states = {**trainer.frozen_states, **trainer.states()}
+            kinds = {**trainer.frozen_kinds, **dict.fromkeys(trainer.learners, config.learner)}
+            runs.write_qtables(run_dir, states, kinds, trainer.map, config.sensor, trainer.hash)
         except OSError as exc:
             raise StorageError(
                 f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "

@@ -1,0 +1,98 @@
+"""Learners by name: the bundled learning rules and those that plugins register.
+
+A learner is anything that implements :class:`~pursuit_physics.learning.learner.Learner`; a
+factory builds one from ``(state_shape, *, n_actions, lr, gamma, rng)``. Once registered,
+``train --learner NAME`` trains it, and ``eval``, ``render``, ``exploit``, ``sweep`` and frozen
+``learned:RUN`` sides rebuild it from a run folder: the folder keeps each learner's name and
+its whole :meth:`~pursuit_physics.learning.learner.Learner.state`.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+
+import numpy as np
+
+from ..plugins import PluginError, load_plugins
+from .learner import Learner
+from .qlearning import QLearner, SarsaLearner
+
+__all__ = ["is_learner", "learner_names", "make_learner", "register_learner", "unknown_learner"]
+
+LearnerFactory = Callable[..., Learner]
+_FACTORIES: dict[str, LearnerFactory] = {"q": QLearner, "sarsa": SarsaLearner}
+_METHODS = ("act", "greedy", "update", "state", "load_state")
+
+
+def register_learner(name: str, factory: LearnerFactory, *, replace: bool = False) -> None:
+    """Make ``--learner name`` (``TrainConfig(learner=name)``) build ``factory(state_shape, n_actions=...,
+    lr=..., gamma=..., rng=...)``. Registering a taken name raises ValueError unless ``replace``."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"a learner name must be an identifier, got {name!r}")
+    if not callable(factory):
+        raise ValueError(f"learner {name!r}: the factory must be callable, got {factory!r}")
+    if name in _FACTORIES and not replace and _FACTORIES[name] is not factory:
+        raise ValueError(f"learner {name!r} is registered already (pass replace=True to replace it)")
+    _FACTORIES[name] = factory
+
+
+def learner_names() -> tuple[str, ...]:
+    """The registered learners' names (after importing the plugins named so far)."""
+    load_plugins()
+    return tuple(_FACTORIES)
+
+
+def is_learner(name: object) -> bool:
+    """``name`` is a registered learner (plugins are imported first, once)."""
+    if not isinstance(name, str):
+        return False
+    if name not in _FACTORIES:
+        load_plugins()
+    return name in _FACTORIES
+
+
+def unknown_learner(name: object) -> str:
+    """The one-line reason a learner name is refused, with the nearest registered name."""
+    names = learner_names()
+    hint = difflib.get_close_matches(str(name), names, n=1)
+    more = f"; did you mean {hint[0]!r}?" if hint else ""
+    return (
+        f"must be a registered learner ({', '.join(names)}), got {name!r}{more} "
+        "(a plugin's learner needs --plugin MODULE_OR_FILE or PURSUIT_PHYSICS_PLUGINS)"
+    )
+
+
+def make_learner(
+    name: str, state_shape: tuple[int, ...], n_actions: int, lr: float, gamma: float, rng: np.random.Generator
+) -> Learner:
+    """A new learner of the kind registered as ``name``; :class:`PluginError` if its factory fails or
+    returns something without the Learner protocol's methods."""
+    if not is_learner(name):
+        raise KeyError(name)
+    try:
+        learner = _FACTORIES[name](tuple(state_shape), n_actions=n_actions, lr=lr, gamma=gamma, rng=rng)
+    except Exception as exc:  # noqa: BLE001 - third-party code, named
+        raise PluginError(f"learner {name!r}: its factory raised {type(exc).__name__}: {exc}") from None
+    missing = [m for m in _METHODS if not callable(getattr(learner, m, None))]
+    if missing or not isinstance(getattr(learner, "on_policy", None), bool):
+        what = f"no {', '.join(missing)}" if missing else "no on_policy flag (True or False)"
+        raise PluginError(f"learner {name!r}: the factory returned {type(learner).__name__}, with {what}")
+    if getattr(learner, "rng", None) is not rng:
+        raise PluginError(f"learner {name!r}: it must keep the generator it is given as .rng (for checkpoints)")
+    return learner
+
+
+def checked_state(name: str, learner: Learner) -> dict[str, np.ndarray]:
+    """A learner's :meth:`state`, checked to be what a run folder can store: a mapping of identifier
+    keys to numeric arrays."""
+    state = learner.state()
+    if not isinstance(state, dict) or not state:
+        raise PluginError(f"learner {name!r}: state() returned {type(state).__name__}, expected a dict of arrays")
+    for key, value in state.items():
+        if not isinstance(key, str) or not key.isidentifier():
+            raise PluginError(f"learner {name!r}: state() key {key!r} is not an identifier")
+        if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiub":
+            got = value.dtype if isinstance(value, np.ndarray) else type(value).__name__
+            raise PluginError(f"learner {name!r}: state()[{key!r}] is {got}, expected a numeric array")
+    return state

@@ -12,7 +12,7 @@ import os
 import queue
 import threading
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -499,11 +499,3 @@ class VideoWriter:
             self._cv.release()
             if self._tmp is not None:
                 self._tmp.unlink(missing_ok=True)
-
-
-def write_video(path: str | Path, frames: Iterable[np.ndarray], fmt: str = "mp4", fps: float = 10.0) -> Path:
-    """Write all ``frames`` to one video file."""
-    with VideoWriter(path, fmt, fps) as writer:
-        for frame in frames:
-            writer.write(frame)
-    return writer.path

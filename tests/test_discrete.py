@@ -5,7 +5,7 @@ import pytest
 
 from pursuit_physics.constants import NOT_SENSED, SENSED
 from pursuit_physics.discrete import cells, heading_bins, in_view, observe
-from pursuit_physics.env.core import Game, step_rewards
+from pursuit_physics.env.core import Game
 
 
 def test_cells_floor_and_clip():
@@ -106,8 +106,8 @@ def test_observe_layout():
 
 def test_rewards_table():
     sensed = np.array([[False, False], [True, False], [False, True], [True, True], [True, True]])
-    captured = np.array([False, False, False, False, True])
-    r = step_rewards(sensed, captured)
+    caught = np.array([[False, False]] * 4 + [[False, True]])  # the evader caught in the last step
+    r = Game("small", 5).score(sensed, caught)
     assert r.tolist() == [[-1, 1], [1, 1], [-1, -1], [1, -1], [100, -100]]
 
 
@@ -123,11 +123,13 @@ def test_team_rewards():
     teams = np.array([0, 0, 1, 1])
     sensed = np.array([[True, False, False, True], [False, False, True, False], [True, True, True, True]])
     caught = np.array([[False] * 4, [False, False, True, False], [False, False, True, True]])
-    r = step_rewards(sensed, caught, teams)
+    game = Game("open", 3, pursuers=2, evaders=2)
+    assert game.teams.tolist() == teams.tolist()
+    r = game.score(sensed, caught)
     assert r.tolist() == [
         [1, -1, 1, -1],  # no capture: step and sensor rewards per agent
         [100, 100, -100, 1],  # one capture: +100 to every pursuer, -100 to the captured evader
         [200, 200, -100, -100],  # two in one step: +100 per capture to every pursuer
     ]
     in_play = np.array([[True, True, True, False]] * 3)  # an evader captured earlier gets nothing
-    assert step_rewards(sensed, caught, teams, in_play)[:, 3].tolist() == [0, 0, 0]
+    assert game.score(sensed, caught, in_play)[:, 3].tolist() == [0, 0, 0]

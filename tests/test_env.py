@@ -8,7 +8,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import pursuit_physics  # noqa: F401 - registers the Gymnasium ids
 from pursuit_physics import PursuitEvasionEnv, SingleAgentEnv
-from pursuit_physics.env.core import Game, step_rewards
+from pursuit_physics.env.core import Game
 from pursuit_physics.maps import load_map
 
 from .conftest import BUNDLED, step_twins, twin_games
@@ -159,7 +159,10 @@ def test_batched_game_matches_single_envs():
             assert np.array_equal(res.obs[g], one.obs[0])
             assert np.array_equal(res.rewards[g], one.rewards[0])
             assert np.allclose(batched.poses[g], s.poses[0], atol=1e-3)  # close, not bit-equal (README)
-        assert np.array_equal(res.rewards, step_rewards(res.sensed, res.captured))
+        # the paper's table: -1 / +1 a step, +2 / -2 while sensing, +100 / -100 at capture
+        expected = np.where(res.sensed, [1.0, -1.0], [-1.0, 1.0])
+        expected[res.captured] = [100.0, -100.0]
+        assert np.array_equal(res.rewards, expected)
 
 
 def test_single_agent_opponent_policy():

@@ -1,7 +1,7 @@
 """Environments: the PettingZoo ParallelEnv, single-agent Gymnasium wrappers and the batched game core."""
 
 from .config import GameConfig, Rewards, resolve_map
-from .core import Game, Rollout, StepResult, step_rewards
+from .core import Game, Rollout, StepResult
 from .parallel import PursuitEvasionEnv
 from .single import SingleAgentEnv, random_policy
 from .vector import PursuitEvasionVectorEnv
@@ -17,5 +17,4 @@ __all__ = [
     "StepResult",
     "random_policy",
     "resolve_map",
-    "step_rewards",
 ]

@@ -22,40 +22,10 @@ from ..sensors import SensorView
 from ..world import PhysicsWorkers, World
 from .config import GameConfig, Rewards
 
-__all__ = ["EpisodeSlots", "Finished", "Game", "Rollout", "RolloutStep", "StepResult", "restart_games", "step_rewards"]
+__all__ = ["EpisodeSlots", "Finished", "Game", "Rollout", "RolloutStep", "StepResult", "restart_games"]
 
 SPAWN_TRIES = 10_000
 """Rounds of drawing start poses before a map whose spawn cells cannot hold the teams apart is refused."""
-
-
-def step_rewards(
-    sensed: np.ndarray,
-    captured: np.ndarray,
-    teams: np.ndarray | None = None,
-    in_play: np.ndarray | None = None,
-    rewards: Rewards | None = None,
-) -> np.ndarray:
-    """Per-step rewards ``(K, R)`` from each agent's own sensor and the captures of the step.
-
-    Args:
-        sensed: ``(K, R)`` each agent's sensor sees an opponent.
-        captured: ``(K, R)`` the evaders captured in this step (pursuers' entries are ignored);
-            ``(K,)`` for one pursuer and one evader.
-        teams: ``(R,)`` team of each agent (default: pursuer, evader).
-        in_play: ``(K, R)`` the agents that played this step (default all); the others get 0.
-        rewards: the reward table (default: the paper's).
-
-    No capture: pursuers -1, evaders +1, plus +2 / -2 for an agent whose own sensor sees an
-    opponent. A captured evader gets -100; in a step with captures every pursuer gets +100 per
-    captured evader, instead of its step and sensor rewards.
-    """
-    teams = _PAIR if teams is None else teams
-    captured = np.asarray(captured, dtype=bool)
-    if captured.ndim == 1:  # one pursuer and one evader: the game's capture flag
-        captured = np.stack([np.zeros_like(captured), captured], axis=1)
-    return _score(
-        _reward_vectors(rewards or _DEFAULT_REWARDS, teams), np.asarray(sensed, dtype=bool), captured, in_play
-    )
 
 
 def _reward_vectors(rewards: Rewards, teams: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -79,11 +49,9 @@ def _score(
     return out
 
 
-_DEFAULT_REWARDS = Rewards()
 _any = np.logical_or.reduce  # the ndarray methods go through a Python wrapper first
 _min = np.minimum.reduce
 _max = np.maximum.reduce
-_PAIR = np.array([PURSUER, EVADER])
 
 
 @dataclass
@@ -293,7 +261,7 @@ class Game:
         caught &= self._evader_mask
         if active is not None:
             caught &= np.asarray(active, dtype=bool)[:, None]
-        rewards = _score(self._rewards, sensed, caught, before)
+        rewards = self.score(sensed, caught, before)
         if not _any(caught, axis=None):  # no capture, no termination: in_play stays, and what is cached from it
             captured = np.zeros(self.n_games, dtype=bool)
             truncated = self.world.steps >= self.max_steps
@@ -312,6 +280,21 @@ class Game:
             self.world.remove(games, robots)
             obs, sensed, distance, _ = self._observe()  # the others no longer sense it
         return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play, self.world.poses)
+
+    def score(self, sensed: np.ndarray, caught: np.ndarray, in_play: np.ndarray | None = None) -> np.ndarray:
+        """The rewards ``(K, R)`` of a step from each agent's own sensing and the step's captures.
+
+        Args:
+            sensed: ``(K, R)`` each agent sees an opponent in its front field of view.
+            caught: ``(K, R)`` the evaders captured in this step (pursuers' entries are ignored).
+            in_play: ``(K, R)`` the agents that played this step (default all); the others get 0.
+
+        No capture: the step reward (the paper: pursuers -1, evaders +1), plus the sensor reward
+        (+2 / -2) for an agent that sees an opponent. A captured evader gets the capture reward
+        (-100); in a step with captures every pursuer gets +100 per captured evader, instead of
+        its step and sensor rewards.
+        """
+        return _score(self._rewards, np.asarray(sensed, dtype=bool), np.asarray(caught, dtype=bool), in_play)
 
     @property
     def poses(self) -> np.ndarray:

@@ -396,3 +396,48 @@ def test_fuzzed_files_give_a_map_or_a_map_error(tmp_path_factory, parts, raw, us
             assert "\n" not in str(exc) and str(exc).startswith(str(path))
         else:
             assert isinstance(result, Map) and "\n" not in result.summary()
+
+
+EXAMPLE_FORMAT = Path(__file__).resolve().parents[1] / "examples" / "custom_map_format.py"
+
+
+def test_a_new_format_is_one_module_and_one_registration(tmp_path, monkeypatch):
+    from pursuit_physics.maps import map_formats
+    from pursuit_physics.plugins import add_plugins
+
+    monkeypatch.setenv("PURSUIT_PHYSICS_PLUGINS", "")  # add_plugins adds to it: restored after the test
+    grid = tmp_path / "corridor.csv"
+    grid.write_text("0,0,0,0\n1,1,0,1\n0,0,0,0\n")
+    with pytest.raises(MapError, match="unknown map format '.csv'"):
+        load_map(grid)
+    add_plugins([str(EXAMPLE_FORMAT)])
+    assert "csv_grid" in [f.name for f in map_formats()]
+    game_map = load_map(grid)
+    assert (game_map.width, game_map.height) == (4, 3)
+    assert game_map.solid[:, 1].tolist() == [True, True, False, True]  # the middle row, y = 1
+    (tmp_path / "bad.csv").write_text("0,0\n0,2\n")
+    with pytest.raises(MapError, match=r"bad.csv:2:2: expected 0 or 1, got '2'"):
+        load_map(tmp_path / "bad.csv")
+    from pursuit_physics import PursuitEvasionEnv
+
+    env = PursuitEvasionEnv(map=str(grid))
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"pursuer_0", "evader_0"}
+
+
+def test_formats_sharing_a_suffix_are_told_apart_by_content(tmp_path):
+    from pursuit_physics.maps import map_formats
+
+    yaml_formats = [f.name for f in map_formats() if ".yaml" in f.suffixes]
+    assert sorted(yaml_formats) == ["ros", "yaml"]
+    assert load_map("floorplan").meta["resolution"] > 0  # a ROS file: it names an image
+    assert load_map(maps_dir() / "paper.yaml").meta == {}  # a plain YAML map
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(MapError, match="list.yaml: expected a mapping of keys at the top level"):
+        load_map(tmp_path / "list.yaml")
+
+
+def test_custom_map_format_example_runs():
+    proc = subprocess.run([sys.executable, str(EXAMPLE_FORMAT)], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("blocks: 8x6 cells, 42 free")

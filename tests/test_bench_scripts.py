@@ -6,19 +6,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+from benchmarks import probe_drive
+from benchmarks.native_share import trainer_native_share
 from pursuit_physics.cli import main
 from pursuit_physics.learning import TrainConfig
-from pursuit_physics.world import _pymunk
+from pursuit_physics.world import _pymunk, testing
 
-SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_path):
-    sys.path.insert(0, str(SCRIPTS))
-    try:
-        from native_share import trainer_native_share
-    finally:
-        sys.path.remove(str(SCRIPTS))
     native = _pymunk.native_step
     speed, share = trainer_native_share(TrainConfig(map="small", envs=8, workers=1, max_steps=60), 16)
     assert speed > 0 and 0.0 < share < 1.0
@@ -30,7 +27,8 @@ def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_pa
     out = subprocess.run(
         [
             sys.executable,
-            str(SCRIPTS / "native_share.py"),
+            "-m",
+            "benchmarks.native_share",
             "--run",
             str(run),
             "--at",
@@ -43,16 +41,12 @@ def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_pa
         capture_output=True,
         text=True,
         check=True,
+        cwd=ROOT,
     ).stdout
     assert "8 episodes from episode 20" in out and "native steps" in out
 
 
 def test_drive_probe_builds_its_variant_only_inside_the_block():
-    sys.path.insert(0, str(SCRIPTS))
-    try:
-        import probe_drive
-    finally:
-        sys.path.remove(str(SCRIPTS))
     from pursuit_physics.constants import WALL_RADIUS
     from pursuit_physics.maps import load_map
     from pursuit_physics.world import World, space
@@ -60,11 +54,11 @@ def test_drive_probe_builds_its_variant_only_inside_the_block():
     build, step = space._Space._build_robots, space._Space.step
     with probe_drive.patched(probe_drive.VARIANTS["gearless-8"]):
         world = World(load_map("open"), 1, substeps=8)
-        parts = world._local.spaces[0]._parts[0]
+        parts = testing.local_spaces(world)[0]._parts[0]
         assert len(parts) == 4 and parts[1].moment == float("inf")  # no gear joint; contacts cannot spin it
         assert space.WALL_RADIUS == 0.15
         errors = probe_drive.bench_physics.motion_errors(5, 8)
         assert errors["turn_deg"] <= 1.0 and errors["forward"] <= 0.02  # the heading is still commanded
     assert (space._Space._build_robots, space._Space.step, space.WALL_RADIUS) == (build, step, WALL_RADIUS)
     world = World(load_map("open"), 1)
-    assert len(world._local.spaces[0]._parts[0]) == 5
+    assert len(testing.local_spaces(world)[0]._parts[0]) == 5

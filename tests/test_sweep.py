@@ -125,9 +125,6 @@ def test_the_ray_backend_gives_the_same_trial_files(reference, tmp_path):
     assert json.loads((out / "summary.json").read_text()) == json.loads((reference / "summary.json").read_text())
 
 
-SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
-
-
 @pytest.mark.slow
 def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path):
     summary = json.loads((reference / "summary.json").read_text())
@@ -142,7 +139,7 @@ def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path
             )
         )
     table = subprocess.run(
-        [sys.executable, str(SCRIPTS / "paper_seeds_table.py"), str(one), *map(str, grid)],
+        [sys.executable, "-m", "pursuit_physics.analysis.paper_table", str(one), *map(str, grid)],
         capture_output=True,
         text=True,
         check=True,
@@ -158,12 +155,21 @@ def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path
     ]
     assert sum(line.startswith("| eval,") for line in table) == 2 * 9  # capture rate and median steps per pairing
     refused = subprocess.run(
-        [sys.executable, str(SCRIPTS / "paper_seeds_table.py"), str(reference)], capture_output=True, text=True
+        [sys.executable, "-m", "pursuit_physics.analysis.paper_table", str(reference)], capture_output=True, text=True
     )
     assert refused.returncode != 0 and "one setting" in refused.stderr
 
     late = subprocess.run(
-        [sys.executable, str(SCRIPTS / "late_training.py"), str(reference), "--from", "100", "--block", "70"],
+        [
+            sys.executable,
+            "-m",
+            "pursuit_physics.analysis.late_training",
+            str(reference),
+            "--from",
+            "100",
+            "--block",
+            "70",
+        ],
         capture_output=True,
         text=True,
         check=True,

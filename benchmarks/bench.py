@@ -10,8 +10,8 @@ so the ratios hold on a shared, noisy machine:
 (c) the batched trainer at K in {1, 64, 256, 1024} games with ``workers`` 1, auto and 2,
     on an otherwise idle machine and again with a competing CPU load (one busy process);
 (d) a plain Python grid implementation of the paper's game, with no physics;
-(e) the shared fixed references, run in this command: ``shared/bench/grid_reference.py``
-    (the grid Q-learner a user would write) and ``shared/bench/pymunk_floor.py`` (a
+(e) the fixed references, run in this command: ``benchmarks/grid_reference.py``
+    (the grid Q-learner a user would write) and ``benchmarks/pymunk_floor.py`` (a
     body-by-body pymunk loop of the paper's world);
 
 plus the trainer's time over the native physics alone (the bare loop (a), and the native
@@ -19,7 +19,7 @@ steps timed inside a 1000-episode training round at K = 64 and 256: the same wor
 trained games' wall contacts and the round's idle tail), and the peak memory (RSS) of a
 training process at K = 256.
 
-    python scripts/bench.py [--map paper] [--seconds 4] [--shared ../shared/bench] [--json]
+    python -m benchmarks.bench [--map paper] [--seconds 4] [--shared FOLDER] [--json]
 """
 
 from __future__ import annotations
@@ -34,20 +34,20 @@ import time
 from pathlib import Path
 
 import numpy as np
-from native_share import trainer_native_share  # scripts/native_share.py, beside this one
 
+from benchmarks.native_share import trainer_native_share
 from pursuit_physics import PursuitEvasionEnv
 from pursuit_physics.learning import TrainConfig, Trainer
 from pursuit_physics.maps import load_map
-from pursuit_physics.world import World, _pymunk
+from pursuit_physics.world import World, testing
 
 
 def bare_pymunk(map_name: str, k: int, seconds: float) -> float:
     """Microseconds per game-action of the native physics steps alone (robots driving forward)."""
     world = World(load_map(map_name), k)
     world.step(np.ones((k, 2), dtype=np.int64))  # set the control bodies moving
-    spaces = [s._pointer for s in world._local.spaces]
-    native, dt = _pymunk.native_step, world.dt
+    spaces = testing.native_spaces(world)
+    native, dt = testing.native_step, world.dt
     actions = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -61,7 +61,7 @@ def bare_pymunk(map_name: str, k: int, seconds: float) -> float:
 def pymunk_body_by_body(map_name: str, seconds: float) -> float:
     """Microseconds per action of one game driven through pymunk's Python API, body by body."""
     world = World(load_map(map_name), 1)
-    space = world._local.spaces[0]
+    space = testing.local_spaces(world)[0]
     robots, controls, pivots = space.robots[:2], space.controls[:2], space.pivots[:2]
     table = space._action_table
     rng = np.random.default_rng(0)
@@ -227,8 +227,8 @@ def main() -> None:
     parser.add_argument(
         "--shared",
         type=Path,
-        default=Path(__file__).resolve().parents[2] / "shared" / "bench",
-        help="folder of the shared reference scripts",
+        default=Path(__file__).resolve().parent,
+        help="folder of the reference scripts grid_reference.py and pymunk_floor.py (default: these benchmarks')",
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args()

@@ -7,7 +7,7 @@ in that phase (the paper's figures smooth over about that many episodes), and ho
 those 101-episode windows have the step limit as their median (more than half of their
 episodes uncaptured).
 
-    python scripts/late_training.py SWEEP_OR_RUN [...] [--from 50000] [--block 10000]
+    python -m pursuit_physics.analysis.late_training SWEEP_OR_RUN [...] [--from 50000] [--block 10000]
 """
 
 from __future__ import annotations

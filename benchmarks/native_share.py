@@ -7,7 +7,7 @@ still step, for the longest one), which a bare loop of driving robots does not h
 ``--run`` the round continues a run's checkpoint from episode ``--at``: the late phase of a
 long run, where episodes are shorter and exploration rare.
 
-    python scripts/native_share.py [--envs 64] [--episodes 1000] [--run RUN_DIR --at 70000]
+    python -m benchmarks.native_share [--envs 64] [--episodes 1000] [--run RUN_DIR --at 70000]
 
 The Python and numpy share is 1 minus the native share; the issue's target is at most a quarter.
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 
 from pursuit_physics.learning import TrainConfig, Trainer, runs
 from pursuit_physics.maps import Map
-from pursuit_physics.world import _pymunk
+from pursuit_physics.world import testing
 
 
 def trainer_native_share(
@@ -30,25 +30,14 @@ def trainer_native_share(
     """Env-steps per second of one round of ``episodes`` episodes and the share of its wall time
     spent inside the native steps (from ``run``'s checkpoint at episode ``at`` when given)."""
     config = dataclasses.replace(config, episodes=max(10**9, at + episodes), checkpoint_every=10**9)
-    native = _pymunk.native_step
-    spent = [0.0]
-
-    def timed(space: object, dt: float) -> None:
-        start = time.perf_counter()
-        native(space, dt)
-        spent[0] += time.perf_counter() - start
-
     with Trainer(config, game_map) as trainer:
         if run is not None:
             trainer.restore(runs.read_checkpoint(run))
             trainer.episodes_done = at  # the exploration rate of that phase
-        _pymunk.native_step = timed  # the steps look it up at every call
-        try:
+        with testing.native_timer() as spent:
             start = time.perf_counter()
             trainer.run_round(episodes)
             total = time.perf_counter() - start
-        finally:
-            _pymunk.native_step = native
         return trainer.env_steps / total, spent[0] / total
 
 

@@ -3,7 +3,7 @@
 Each load runs in a fresh Python process, so its peak memory (``ru_maxrss``, less
 the process's size after the imports) is the load's own:
 
-    python scripts/bench_maps.py [--sizes 20,50,100,200,500] [--large 100] [--json]
+    python -m benchmarks.bench_maps [--sizes 20,50,100,200,500] [--large 100] [--json]
 
 Maps: a random ASCII map (30% wall cells: the worst case for wall segments), and
 a YAML map of the same size with one polyline of 4 x side points wandering

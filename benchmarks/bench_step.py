@@ -1,14 +1,14 @@
 """CPU time of one PettingZoo step against the shared body-by-body pymunk floor, in one process.
 
 On a shared machine wall time swings with other users' jobs; CPU time of this process swings
-much less. Rounds interleave the floor (``shared/bench/pymunk_floor.py``'s world and loop)
+much less. Rounds interleave the floor (``benchmarks/pymunk_floor.py``'s world and loop)
 with the env's step, so both see the same conditions, and the medians over rounds are
 compared. ``--against CHECKOUT`` adds the step of another checkout of this repository (say a
 ``git worktree`` of an older commit), loaded under another package name, for a before/after
 ratio of a change.
 
-    python scripts/bench_step.py [--rounds 5] [--seconds 1.5] [--against ../old-checkout]
-                                 [--trainer 64 256 --episodes 256 --workers 1 --run RUN --at 70000]
+    python -m benchmarks.bench_step [--rounds 5] [--seconds 1.5] [--against ../old-checkout]
+                                       [--trainer 64 256 --episodes 256 --workers 1 --run RUN --at 70000]
 
 ``--trainer`` adds the time per env-step of a training round at each K, interleaved too: CPU
 time in one process, wall time with ``--workers`` 2 or more; ``--run`` and ``--at`` continue a
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import inspect
 import math
 import shutil
@@ -33,7 +34,6 @@ from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
 clock = time.process_time
 
 
@@ -101,7 +101,13 @@ def load_checkout(checkout: Path, folder: Path) -> str:
         sys.exit(f"{checkout}: not a checkout of this repository (no pursuit_physics/__init__.py)")
     shutil.copytree(checkout / "pursuit_physics", folder / "pp_against")
     shutil.copytree(checkout / "maps", folder / "maps")
-    sys.path.insert(0, str(folder))
+    package = folder / "pp_against"
+    spec = importlib.util.spec_from_file_location(
+        "pp_against", package / "__init__.py", submodule_search_locations=[str(package)]
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["pp_against"] = module  # its modules import each other by relative names
+    spec.loader.exec_module(module)
     return "pp_against"
 
 
@@ -111,7 +117,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=1.5, help="CPU seconds per figure per round")
     parser.add_argument("--against", type=Path, help="another checkout to compare with")
     parser.add_argument(
-        "--shared", type=Path, default=ROOT.parent / "shared" / "bench", help="folder of pymunk_floor.py"
+        "--shared", type=Path, default=Path(__file__).resolve().parent, help="folder of pymunk_floor.py"
     )
     parser.add_argument(
         "--trainer",
@@ -128,11 +134,13 @@ def main() -> None:
     parser.add_argument("--run", type=Path, help="--trainer rounds continue this paper-map run's checkpoint ...")
     parser.add_argument("--at", type=int, default=0, help="... from this episode (its exploration rate)")
     args = parser.parse_args()
-    if not (args.shared / "pymunk_floor.py").is_file():
+    floor = args.shared / "pymunk_floor.py"
+    if not floor.is_file():
         sys.exit(f"{args.shared}: no pymunk_floor.py there (give --shared)")
-    sys.path.insert(0, str(args.shared))
-    build = importlib.import_module("pymunk_floor").build
-    sys.path.insert(0, str(ROOT))
+    spec = importlib.util.spec_from_file_location("pymunk_floor", floor)
+    floor_module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(floor_module)
+    build = floor_module.build
     with tempfile.TemporaryDirectory() as tmp:
         packages = ["pursuit_physics"] + ([load_checkout(args.against.resolve(), Path(tmp))] if args.against else [])
         figures: dict[str, list[float]] = {"floor": [], **{p: [] for p in packages}}

@@ -6,7 +6,7 @@ times the ``render`` command as a whole process (start-up, the search for typica
 captures, drawing and encoding) on a run trained for 300 episodes on the paper map, as
 frames written per second against the same baseline:
 
-    python scripts/bench_render.py [--frames 300] [--baseline-frames 40] [--command] [--json]
+    python -m benchmarks.bench_render [--frames 300] [--baseline-frames 40] [--command] [--json]
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ For each setting (solver iterations x substeps), in one process:
   ``passed`` counts robots whose centre entered a solid cell (must be 0);
 * robots: the closest approach of two robots' centres, minus their diameter (limit -0.2).
 
-    python scripts/bench_physics.py [--soak-steps 300] [--settings 20x10,10x10,5x10,5x8] [--json]
+    python -m benchmarks.bench_physics [--soak-steps 300] [--settings 20x10,10x10,5x10,5x8] [--json]
 
 ``--soak-steps`` is per map and policy at K = 64; the README's table used the default.
 """

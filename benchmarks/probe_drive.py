@@ -13,9 +13,9 @@ in this process only, for the time of its measurement:
 
 For each: the native steps' time per game-action at K = 256 on the paper map (random
 actions; rounds interleave the variants, medians), then the motion errors and soak margins of
-``scripts/bench_physics.py`` (the limits are the suite's).
+``benchmarks/bench_physics.py`` (the limits are the suite's).
 
-    python scripts/probe_drive.py [--rounds 5] [--soak-steps 300] [--variants tank,gearless,gearless-8,slop-0.02]
+    python -m benchmarks.probe_drive [--rounds 5] [--soak-steps 300] [--variants tank,gearless,gearless-8,slop-0.02]
 """
 
 from __future__ import annotations
@@ -25,22 +25,16 @@ import contextlib
 import math
 import statistics
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import bench_physics  # noqa: E402 - a sibling script
-
-from pursuit_physics.constants import SOLVER_ITERATIONS, SUBSTEPS, WALL_RADIUS  # noqa: E402
-from pursuit_physics.env.core import Game  # noqa: E402
-from pursuit_physics.maps import load_map  # noqa: E402
-from pursuit_physics.world import World, _pymunk  # noqa: E402
-from pursuit_physics.world import space as space_module  # noqa: E402
+from benchmarks import bench_physics
+from pursuit_physics.constants import SOLVER_ITERATIONS, SUBSTEPS, WALL_RADIUS
+from pursuit_physics.env.core import Game
+from pursuit_physics.maps import load_map
+from pursuit_physics.world import World, testing
 
 
 @dataclass(frozen=True)
@@ -67,12 +61,13 @@ VARIANTS = {
 
 @contextlib.contextmanager
 def patched(variant: Variant) -> Iterator[None]:
-    """The world builds ``variant``'s robots and walls until the block ends."""
-    space_class = space_module._Space
-    init, build, step = space_class.__init__, space_class._build_robots, space_class.step
-    radius = space_module.WALL_RADIUS
+    """The world builds ``variant``'s robots and walls until the block ends (through the testing hook;
+    the replacements are written against the space's internals)."""
+    methods = {}
+    with testing.patch_spaces() as space_class:  # the originals, to call from the replacements
+        init, build, step = space_class.__init__, space_class._build_robots, space_class.step
 
-    def init_with_slop(self, spec: space_module.SpaceSpec) -> None:
+    def init_with_slop(self, spec) -> None:
         init(self, spec)
         self.space.collision_slop = variant.collision_slop
 
@@ -90,16 +85,12 @@ def patched(variant: Variant) -> Iterator[None]:
         self._state[self._robot_rows, 5] = row[:, 5]  # the commanded angular speed
         step(self, actions)
 
-    space_module.WALL_RADIUS = variant.wall_radius
     if variant.gearless:
-        space_class._build_robots, space_class.step = build_gearless, step_gearless
+        methods.update(_build_robots=build_gearless, step=step_gearless)
     if variant.collision_slop is not None:
-        space_class.__init__ = init_with_slop
-    try:
+        methods["__init__"] = init_with_slop
+    with testing.patch_spaces(wall_radius=variant.wall_radius, **methods):
         yield
-    finally:
-        space_class.__init__, space_class._build_robots, space_class.step = init, build, step
-        space_module.WALL_RADIUS = radius
 
 
 def native_us(substeps: int, k: int = 256, steps: int = 60) -> float:
@@ -112,19 +103,9 @@ def native_us(substeps: int, k: int = 256, steps: int = 60) -> float:
     for _ in range(5):
         world.step(rng.integers(6, size=(k, 2)))
     actions = [rng.integers(6, size=(k, 2)) for _ in range(steps)]
-    native, spent = _pymunk.native_step, [0.0]
-
-    def timed(space: object, dt: float) -> None:
-        start = time.perf_counter()
-        native(space, dt)
-        spent[0] += time.perf_counter() - start
-
-    _pymunk.native_step = timed  # the steps look it up at every call
-    try:
+    with testing.native_timer() as spent:
         for a in actions:
             world.step(a)
-    finally:
-        _pymunk.native_step = native
     return spent[0] / steps / k * 1e6
 
 

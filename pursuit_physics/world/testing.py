@@ -1,0 +1,74 @@
+"""A documented hook into the physics' internals, for benchmarks and probes, not for simulations.
+
+The benchmarks (``benchmarks/``) time the native pymunk steps, drive bare native loops and try
+other drive constructions; they reach the world's internals only through these functions. What
+they return (the internal space objects and their attributes) may change with any release.
+Every patch is undone when its ``with`` block ends.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Iterator
+from typing import Any
+
+from . import _pymunk
+from . import space as _space_module
+
+__all__ = ["local_spaces", "native_spaces", "native_step", "native_timer", "patch_spaces"]
+
+
+def native_step(space: Any, dt: float) -> None:
+    """One native ``cpSpaceStep`` of a native space pointer (see :func:`native_spaces`)."""
+    _pymunk.native_step(space, dt)
+
+
+@contextlib.contextmanager
+def native_timer() -> Iterator[list[float]]:
+    """Time every native step that any world in this process takes while the block runs; yields a
+    one-item list that holds the seconds spent in them so far."""
+    native, spent = _pymunk.native_step, [0.0]
+
+    def timed(space: Any, dt: float) -> None:
+        start = time.perf_counter()
+        native(space, dt)
+        spent[0] += time.perf_counter() - start
+
+    _pymunk.native_step = timed  # the steps look it up at every call
+    try:
+        yield spent
+    finally:
+        _pymunk.native_step = native
+
+
+def local_spaces(world: Any) -> list[Any]:
+    """The internal space objects of a world stepped in this process (``workers=1``)."""
+    if world._local is None:
+        raise ValueError("the world steps its physics in worker processes: build it with workers=1")
+    return list(world._local.spaces)
+
+
+def native_spaces(world: Any) -> list[Any]:
+    """The native space pointers of a world stepped in this process, for bare loops of :func:`native_step`."""
+    return [space._pointer for space in local_spaces(world)]
+
+
+@contextlib.contextmanager
+def patch_spaces(wall_radius: float | None = None, **methods: Any) -> Iterator[type]:
+    """Replace methods of the internal space class (``__init__``, ``_build_robots``, ``step``, ...) and,
+    with ``wall_radius``, the walls' half-thickness, for worlds built inside the block. Yields the
+    class, whose original methods the replacements may call."""
+    cls = _space_module._Space
+    saved = {name: getattr(cls, name) for name in methods}
+    radius = _space_module.WALL_RADIUS
+    try:
+        for name, method in methods.items():
+            setattr(cls, name, method)
+        if wall_radius is not None:
+            _space_module.WALL_RADIUS = wall_radius
+        yield cls
+    finally:
+        for name, method in saved.items():
+            setattr(cls, name, method)
+        _space_module.WALL_RADIUS = radius

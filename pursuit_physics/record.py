@@ -18,7 +18,7 @@ from .env.core import Game, Rollout
 from .env.parallel import RENDER_FPS
 from .learning import runs
 from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy
-from .learning.config import MAX_SEED, check_teams, teams_of
+from .learning.config import MAX_SEED, TeamOverrides, check_teams, teams_of
 from .learning.evaluate import make_policies, run_learners
 from .render import FORMATS, MAX_IMAGE_SIDE, Renderer, VideoWriter, contact_sheet, write_png
 
@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 
 
 @dataclass
-class RenderConfig:
+class RenderConfig(TeamOverrides):
     """Settings of ``pursuit-physics render``."""
 
     episodes: int = 5
@@ -67,11 +67,6 @@ class RenderConfig:
     """pixels along the longer side of the map"""
     sheet_every: int = 0
     """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
-    pursuers: int = 0
-    """pursuers in the recorded games (0: the run's); a learned pursuer beyond the trained team plays by the
-    table of its last trained member"""
-    evaders: int = 0
-    """evaders in the recorded games (0: the run's), as --pursuers"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""

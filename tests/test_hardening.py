@@ -301,3 +301,22 @@ def test_a_100_by_100_map_trains_end_to_end(tmp_path, capsys):
     assert tables["pursuer_0"].shape == tables["evader_0"].shape == (100, 100, 4, 2, 6)
     assert np.abs(tables["pursuer_0"]).sum() > 0  # it learned something
     assert len(runs.read_metrics(run)["episode"]) == 8
+
+
+def test_every_job_setting_has_its_help_text_and_a_class_without_source_is_an_error():
+    import dataclasses
+
+    from pursuit_physics.config import field_docs
+    from pursuit_physics.learning.config import EvalConfig, TrainConfig
+    from pursuit_physics.learning.exploit import ExploitConfig
+    from pursuit_physics.learning.sweep import SweepConfig
+    from pursuit_physics.record import RenderConfig
+
+    for job in (TrainConfig, EvalConfig, RenderConfig, ExploitConfig, SweepConfig):
+        docs = field_docs(job)
+        missing = [f.name for f in dataclasses.fields(job) if not docs.get(f.name)]
+        assert not missing, f"{job.__name__}: no docstring under {missing}"
+    assert field_docs(RenderConfig)["pursuers"] == field_docs(EvalConfig)["pursuers"]  # declared once
+    generated = dataclasses.make_dataclass("Generated", [("x", int, dataclasses.field(default=1))])
+    with pytest.raises(RuntimeError, match="the field docs of Generated need its source"):
+        field_docs(generated)

@@ -130,7 +130,18 @@ class TrainConfig:
 
 
 @dataclass
-class EvalConfig:
+class TeamOverrides:
+    """Team sizes a job plays a run's policies in, instead of the run's (eval, render)."""
+
+    pursuers: int = 0
+    """pursuers in the games played (0: the run's); a learned pursuer beyond the trained team plays by the
+    learner of its last trained member"""
+    evaders: int = 0
+    """evaders in the games played (0: the run's), as --pursuers"""
+
+
+@dataclass
+class EvalConfig(TeamOverrides):
     """Settings of ``pursuit-physics eval``."""
 
     episodes: int = 200
@@ -145,11 +156,6 @@ class EvalConfig:
     """bootstrap resamples for the 95% interval of the median steps"""
     epsilon: float = 0.0
     """learned policies explore with this probability (0: greedy; the paper trains at 0.05)"""
-    pursuers: int = 0
-    """pursuers in the evaluated games (0: the run's); a learned pursuer beyond the trained team plays by the
-    table of its last trained member"""
-    evaders: int = 0
-    """evaders in the evaluated games (0: the run's), as --pursuers"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""

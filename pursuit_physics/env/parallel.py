@@ -115,7 +115,8 @@ class PursuitEvasionEnv(ParallelEnv):
     * ``occlusion``: walls block the sensor (False, as in the paper).
     * ``drive``, ``rewards``: the robots' :class:`~pursuit_physics.world.Drive` and the reward table.
     * ``config``: a :class:`~pursuit_physics.env.config.GameConfig` instead of the settings above.
-    * ``render_mode``: ``None`` or ``"rgb_array"``.
+    * ``render_mode``: ``None``, ``"rgb_array"`` (``render()`` returns the frame) or ``"human"``
+      (a matplotlib window shows every reset and step; refused in one line without a display).
 
     ```python
     from pursuit_physics import PursuitEvasionEnv
@@ -127,7 +128,7 @@ class PursuitEvasionEnv(ParallelEnv):
 
     metadata = {
         "name": "pursuit_evasion_v0",
-        "render_modes": ["rgb_array"],
+        "render_modes": ["human", "rgb_array"],
         "render_fps": RENDER_FPS,
         "is_parallelizable": True,
     }
@@ -150,6 +151,11 @@ class PursuitEvasionEnv(ParallelEnv):
         self.game = Game(self.config, 1)
         self.map = self.game.map
         self.render_mode = render_mode
+        if render_mode == "human":
+            from ..window import check_display
+
+            check_display()
+        self._window = None
         self.possible_agents = list(self.config.agents)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -221,6 +227,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self._last = {"captured": np.zeros(self.config.n_agents, dtype=bool), "sensed": sensed[0]}
         if self._renderer is not None:
             self._renderer.reset()
+        if self.render_mode == "human":
+            self.render()
         return self._obs(obs, self.agents), self._infos(self.agents, self._last["captured"], sensed[0], distance[0])
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -252,6 +260,8 @@ class PursuitEvasionEnv(ParallelEnv):
         obs = self._obs(result.obs, playing)
         infos = self._infos(playing, captured, result.sensed[0], result.distance[0])
         self.agents = [] if finished else [a for a in playing if not terminations[a]]
+        if self.render_mode == "human":
+            self.render()
         return obs, rewards, terminations, truncations, infos
 
     def _obs(self, obs: np.ndarray, agents: list[str]) -> dict[str, np.ndarray]:
@@ -284,9 +294,21 @@ class PursuitEvasionEnv(ParallelEnv):
         return self.game.poses[0].copy()
 
     def render(self) -> np.ndarray | None:
-        """An RGB frame of the current state when ``render_mode="rgb_array"``."""
+        """An RGB frame of the current state when ``render_mode="rgb_array"``; with ``"human"``, the
+        frame shown in the window (reset and step call this themselves), and None."""
         if self.render_mode is None:
             return None
+        frame = self._frame()
+        if self.render_mode == "human":
+            if self._window is None:
+                from ..window import HumanWindow
+
+                self._window = HumanWindow(f"pursuit_physics: {self.map.name}", self.metadata["render_fps"])
+            self._window.show(frame)
+            return None
+        return frame
+
+    def _frame(self) -> np.ndarray:
         if self._renderer is None:
             from ..render import Renderer  # the renderer is optional at import time
 
@@ -307,6 +329,9 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def close(self) -> None:
         self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
 
 def _action(agent: str, value: Any) -> int:

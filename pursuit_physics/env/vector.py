@@ -75,7 +75,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
       as :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`.
     * ``workers``: processes that step the physics (the results do not depend on it);
       ``close()`` stops them.
-    * ``render_mode``: ``None`` or ``"rgb_array"`` (``render()`` returns one frame per game).
+    * ``render_mode``: ``None``, ``"rgb_array"`` (``render()`` returns one frame per game) or
+      ``"human"`` (a matplotlib window shows game 0 at every step; refused without a display).
 
     ``pickle`` and ``copy.deepcopy`` work (SuperSuit and Stable-Baselines3 copy envs this way);
     see :meth:`__getstate__` for how close a copy's physics stays to the original's.
@@ -84,7 +85,11 @@ class PursuitEvasionVectorEnv(VectorEnv):
     and ``step`` ``(K,)``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": RENDER_FPS,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
 
     def __init__(
         self,
@@ -121,6 +126,11 @@ class PursuitEvasionVectorEnv(VectorEnv):
         if role not in config.agents:
             raise ValueError(f"role must be 'pursuer', 'evader' or one of {list(config.agents)}, got {role!r}")
         self.render_mode = render_mode
+        if render_mode == "human":
+            from ..window import check_display
+
+            check_display()
+        self._window = None
         self._renderer: Any = None
         self.num_envs = int(num_envs)
         self.config = config
@@ -149,6 +159,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._started = True
         self._needs_reset[:] = False
         self._captured[:] = False
+        if self.render_mode == "human":
+            self.render()
         return self._obs[:, self.me].copy(), self._infos()
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
@@ -178,6 +190,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._captured = terminated
         # the learner's episode ends at its own termination (or every robot's truncation)
         self._needs_reset = terminated | truncated
+        if self.render_mode == "human":
+            self.render()
         return obs[:, self.me].copy(), rewards, terminated, truncated, self._infos()
 
     def _infos(self) -> dict[str, Any]:
@@ -188,9 +202,21 @@ class PursuitEvasionVectorEnv(VectorEnv):
         }
 
     def render(self) -> tuple[np.ndarray, ...] | None:
-        """One RGB frame per game (as Gymnasium's ``CartPoleVectorEnv``) when ``render_mode="rgb_array"``."""
+        """One RGB frame per game (as Gymnasium's ``CartPoleVectorEnv``) when ``render_mode="rgb_array"``;
+        with ``"human"``, game 0's frame shown in the window (reset and step call this), and None."""
         if self.render_mode is None:
             return None
+        frames = self._frames()
+        if self.render_mode == "human":
+            if self._window is None:
+                from ..window import HumanWindow
+
+                self._window = HumanWindow(f"pursuit_physics: {self.game.map.name}", self.metadata["render_fps"])
+            self._window.show(frames[0])
+            return None
+        return frames
+
+    def _frames(self) -> tuple[np.ndarray, ...]:
         if self._renderer is None:
             from ..render import Renderer  # the renderer is optional at import time
 
@@ -248,6 +274,10 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._captured = state["captured"]
 
     def close(self, **kwargs: Any) -> None:
+        window = getattr(self, "_window", None)
+        if window is not None:
+            window.close()
+            self._window = None
         game = getattr(self, "game", None)  # None when __init__ raised (close also runs from __del__)
         if game is not None:
             game.close()

@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import pursuit_physics  # noqa: F401 - registers the Gymnasium ids
@@ -23,7 +24,12 @@ def test_pettingzoo_api_and_seed(map_name):
 @pytest.mark.parametrize("env_id", ["pursuit_physics/Pursuer-v0", "pursuit_physics/Evader-v0"])
 def test_gymnasium_check_env(env_id):
     env = gym.make(env_id)
-    check_env(env.unwrapped)
+    # check_env makes the env again in every render mode; "human" needs a display, which the
+    # window test (tests/test_window.py) provides and where check_env runs with render checks
+    check_env(env.unwrapped, skip_render_check=True)
+    frames = gym.make(env_id, render_mode="rgb_array").unwrapped
+    frames.reset(seed=0)
+    env_render_passive_checker(frames)
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert "pose" in info

@@ -18,6 +18,9 @@ import pursuit_physics as pp
 from pursuit_physics.render import COLOURS
 
 render_test(lambda render_mode=None: parallel_to_aec(pp.PursuitEvasionEnv(map="paper", render_mode=render_mode)))
+import gymnasium as gym
+from gymnasium.utils.env_checker import check_env
+check_env(gym.make("pursuit_physics/Pursuer-v0", map="small").unwrapped)  # every render mode, human included
 env = pp.PursuitEvasionEnv(map="paper", render_mode="human")
 env.reset(seed=0)
 for _ in range(5):

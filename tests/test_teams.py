@@ -33,7 +33,8 @@ def test_framework_checkers_for_teams(pursuers, evaders, map_name):
     parallel_api_test(env, num_cycles=300)
     parallel_seed_test(make)
     for env_id in ("pursuit_physics/Pursuer-v0", "pursuit_physics/Evader-v0"):
-        check_env(gym.make(env_id, map=map_name, pursuers=pursuers, evaders=evaders).unwrapped)
+        # render modes are checked by test_env and, human included, by the window test
+        check_env(gym.make(env_id, map=map_name, pursuers=pursuers, evaders=evaders).unwrapped, skip_render_check=True)
 
 
 def test_a_captured_evader_leaves_and_the_game_goes_on():

@@ -10,6 +10,7 @@ import dataclasses
 import json
 import logging
 import os
+import shlex
 import sys
 import time
 import warnings
@@ -161,6 +162,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     print(f"{result.run_dir}: {result.episodes} episodes in {result.seconds:.1f} s")
+    _report_hint(result.run_dir)
     return 0
 
 
@@ -203,6 +205,26 @@ def cmd_exploit(args: argparse.Namespace) -> int:
         return 130
     print(exploit_table(result))
     print(f"wrote {run_dir / f'exploit_{config.against}.json'}")
+    _report_hint(run_dir)
+    return 0
+
+
+def _report_hint(folder: Path) -> None:
+    print(f"report: pursuit-physics report {shlex.quote(str(folder))}")
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .learning import RunError
+    from .report import write_report
+
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        _check_output(out, folder=False)
+    try:
+        path = write_report(Path(args.run), out, progress=not args.quiet)
+    except (RunError, MapError) as exc:
+        raise UsageError(str(exc)) from None
+    print(f"wrote {path}")
     return 0
 
 
@@ -282,6 +304,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         else:
             print(f"{what}: {len(s['seeds'])} seeds")
     print(f"wrote {out / 'summary.json'} and {out / 'summary.csv'}")
+    _report_hint(out)
     return 0
 
 
@@ -422,6 +445,18 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", help="folder for the videos (default: videos/RUN_NAME)")
     render.add_argument("--quiet", action="store_true", help="no progress bar")
     render.set_defaults(func=cmd_render)
+
+    report = sub.add_parser(
+        "report",
+        help="write one self-contained HTML page of a run or a sweep (opens offline in any browser)",
+        description="A run: settings, learning curves, evaluation, exploitability and a capture animation. A sweep: "
+        "the settings grid, the summary over seeds with 95%% intervals and the curves with bands. Every picture is "
+        "embedded; nothing is fetched from elsewhere.",
+    )
+    report.add_argument("run", help="run or sweep folder")
+    report.add_argument("--out", help="the HTML file to write (default: RUN/report.html)")
+    report.add_argument("--quiet", action="store_true", help="no progress bar")
+    report.set_defaults(func=cmd_report)
 
     return parser
 

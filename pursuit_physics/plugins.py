@@ -8,13 +8,15 @@ point. They are imported when a name is looked up that is not registered yet.
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import importlib.util
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
-__all__ = ["ENV_VAR", "PluginError", "add_plugins", "load_plugins"]
+__all__ = ["ENV_VAR", "PluginError", "Registry", "add_plugins", "load_plugins"]
 
 ENV_VAR = "PURSUIT_PHYSICS_PLUGINS"
 ENTRY_POINTS = "pursuit_physics.plugins"
@@ -79,3 +81,48 @@ def _import(spec: str) -> None:
 def _reason(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+class Registry:
+    """Factories by name, for one kind of extension (a sensor, a learner); a name not registered
+    yet imports the plugins named so far before it is refused."""
+
+    def __init__(self, kind: str, bundled: dict[str, Any]) -> None:
+        self.kind = kind
+        self._factories: dict[str, Any] = dict(bundled)
+
+    def register(self, name: str, factory: Any, replace: bool = False) -> None:
+        """Add ``factory`` as ``name``; a taken name raises ValueError unless ``replace``."""
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ValueError(f"a {self.kind} name must be an identifier, got {name!r}")
+        if not callable(factory):
+            raise ValueError(f"{self.kind} {name!r}: the factory must be callable, got {factory!r}")
+        if name in self._factories and not replace and self._factories[name] is not factory:
+            raise ValueError(f"{self.kind} {name!r} is registered already (pass replace=True to replace it)")
+        self._factories[name] = factory
+
+    def names(self) -> tuple[str, ...]:
+        load_plugins()
+        return tuple(self._factories)
+
+    def __contains__(self, name: object) -> bool:
+        if not isinstance(name, str):
+            return False
+        if name not in self._factories:
+            load_plugins()
+        return name in self._factories
+
+    def factory(self, name: str) -> Any:
+        if name not in self:
+            raise KeyError(name)
+        return self._factories[name]
+
+    def unknown(self, name: object) -> str:
+        """The one-line reason ``name`` is refused, with the nearest registered name."""
+        names = self.names()
+        hint = difflib.get_close_matches(str(name), names, n=1)
+        more = f"; did you mean {hint[0]!r}?" if hint else ""
+        return (
+            f"must be a registered {self.kind} ({', '.join(names)}), got {name!r}{more} "
+            f"(a plugin's {self.kind} needs --plugin MODULE_OR_FILE or {ENV_VAR})"
+        )

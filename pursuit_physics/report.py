@@ -92,7 +92,7 @@ def _run_sections(folder: Path) -> list[tuple[str, Any]]:
     saved = runs.read_config(folder)  # checked before anything is drawn
     return [
         ("settings", lambda: _settings(saved)),
-        ("curves", lambda: _run_curves(folder)),
+        ("curves", lambda: _curves(folder, sweep=False)),
         ("evaluation", lambda: _evaluation(folder)),
         ("exploitability", lambda: _exploitability(folder)),
         ("capture", lambda: _capture(folder)),
@@ -118,14 +118,15 @@ def _settings(saved: dict[str, Any]) -> str:
     return text
 
 
-def _run_curves(folder: Path) -> str:
-    from .plots import plot_run
+def _curves(folder: Path, sweep: bool) -> str:
+    from .plots import plot_run, plot_sweep
 
+    title = "Learning curves, mean over seeds with 95% bands" if sweep else "Learning curves"
     try:
-        paths = plot_run(folder)
+        paths = (plot_sweep if sweep else plot_run)(folder)
     except runs.RunError as exc:
-        return f"<h2>Learning curves</h2><p class='note'>{html.escape(str(exc))}</p>"
-    return "<h2>Learning curves</h2>" + _figures(paths)
+        return f"<h2>{title}</h2><p class='note'>{html.escape(str(exc))}</p>"
+    return f"<h2>{title}</h2>" + _figures(paths)
 
 
 def _evaluation(folder: Path) -> str:
@@ -197,7 +198,7 @@ def _sweep_sections(folder: Path) -> list[tuple[str, Any]]:
     return [
         ("grid", lambda: _grid(description)),
         ("summary", lambda: _summary(folder)),
-        ("curves", lambda: _sweep_curves(folder)),
+        ("curves", lambda: _curves(folder, sweep=True)),
     ]
 
 
@@ -234,16 +235,6 @@ def _summary(folder: Path) -> str:
             ["pursuer", "evader", "metric", "mean", "95% CI", "seeds"], rows, left=3
         )
     return text
-
-
-def _sweep_curves(folder: Path) -> str:
-    from .plots import plot_sweep
-
-    try:
-        paths = plot_sweep(folder)
-    except runs.RunError as exc:
-        return f"<h2>Learning curves</h2><p class='note'>{html.escape(str(exc))}</p>"
-    return "<h2>Learning curves, mean over seeds with 95% bands</h2>" + _figures(paths)
 
 
 # --------------------------------------------------------------------------- pieces

@@ -9,58 +9,40 @@ its whole :meth:`~pursuit_physics.learning.learner.Learner.state`.
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Callable
 
 import numpy as np
 
-from ..plugins import PluginError, load_plugins
+from ..plugins import PluginError, Registry
 from .learner import Learner
 from .qlearning import QLearner, SarsaLearner
 
 __all__ = ["is_learner", "learner_names", "make_learner", "register_learner", "unknown_learner"]
 
 LearnerFactory = Callable[..., Learner]
-_FACTORIES: dict[str, LearnerFactory] = {"q": QLearner, "sarsa": SarsaLearner}
+LEARNERS = Registry("learner", {"q": QLearner, "sarsa": SarsaLearner})
 _METHODS = ("act", "greedy", "update", "state", "load_state")
 
 
 def register_learner(name: str, factory: LearnerFactory, *, replace: bool = False) -> None:
     """Make ``--learner name`` (``TrainConfig(learner=name)``) build ``factory(state_shape, n_actions=...,
     lr=..., gamma=..., rng=...)``. Registering a taken name raises ValueError unless ``replace``."""
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ValueError(f"a learner name must be an identifier, got {name!r}")
-    if not callable(factory):
-        raise ValueError(f"learner {name!r}: the factory must be callable, got {factory!r}")
-    if name in _FACTORIES and not replace and _FACTORIES[name] is not factory:
-        raise ValueError(f"learner {name!r} is registered already (pass replace=True to replace it)")
-    _FACTORIES[name] = factory
+    LEARNERS.register(name, factory, replace)
 
 
 def learner_names() -> tuple[str, ...]:
     """The registered learners' names (after importing the plugins named so far)."""
-    load_plugins()
-    return tuple(_FACTORIES)
+    return LEARNERS.names()
 
 
 def is_learner(name: object) -> bool:
     """``name`` is a registered learner (plugins are imported first, once)."""
-    if not isinstance(name, str):
-        return False
-    if name not in _FACTORIES:
-        load_plugins()
-    return name in _FACTORIES
+    return name in LEARNERS
 
 
 def unknown_learner(name: object) -> str:
     """The one-line reason a learner name is refused, with the nearest registered name."""
-    names = learner_names()
-    hint = difflib.get_close_matches(str(name), names, n=1)
-    more = f"; did you mean {hint[0]!r}?" if hint else ""
-    return (
-        f"must be a registered learner ({', '.join(names)}), got {name!r}{more} "
-        "(a plugin's learner needs --plugin MODULE_OR_FILE or PURSUIT_PHYSICS_PLUGINS)"
-    )
+    return LEARNERS.unknown(name)
 
 
 def make_learner(
@@ -68,10 +50,9 @@ def make_learner(
 ) -> Learner:
     """A new learner of the kind registered as ``name``; :class:`PluginError` if its factory fails or
     returns something without the Learner protocol's methods."""
-    if not is_learner(name):
-        raise KeyError(name)
+    factory = LEARNERS.factory(name)
     try:
-        learner = _FACTORIES[name](tuple(state_shape), n_actions=n_actions, lr=lr, gamma=gamma, rng=rng)
+        learner = factory(tuple(state_shape), n_actions=n_actions, lr=lr, gamma=gamma, rng=rng)
     except Exception as exc:  # noqa: BLE001 - third-party code, named
         raise PluginError(f"learner {name!r}: its factory raised {type(exc).__name__}: {exc}") from None
     missing = [m for m in _METHODS if not callable(getattr(learner, m, None))]

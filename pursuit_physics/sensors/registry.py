@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Callable
 
-from ..plugins import PluginError, load_plugins
+from ..plugins import PluginError, Registry
 from .base import Sensor
 from .front import BinarySensor, RangeSensor
 
 __all__ = ["make_sensor", "register_sensor", "sensor_names"]
 
-_FACTORIES: dict[str, Callable[[], Sensor]] = {"binary": BinarySensor, "range": RangeSensor}
+SENSORS = Registry("sensor", {"binary": BinarySensor, "range": RangeSensor})
 
 
 def register_sensor(name: str, factory: Callable[[], Sensor], *, replace: bool = False) -> None:
@@ -20,47 +19,30 @@ def register_sensor(name: str, factory: Callable[[], Sensor], *, replace: bool =
     ``factory`` is a :class:`Sensor` subclass or any callable that returns a Sensor. Registering a
     taken name raises ValueError unless ``replace``.
     """
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ValueError(f"a sensor name must be an identifier, got {name!r}")
-    if not callable(factory):
-        raise ValueError(f"sensor {name!r}: the factory must be callable, got {factory!r}")
-    if name in _FACTORIES and not replace and _FACTORIES[name] is not factory:
-        raise ValueError(f"sensor {name!r} is registered already (pass replace=True to replace it)")
-    _FACTORIES[name] = factory
+    SENSORS.register(name, factory, replace)
 
 
 def sensor_names() -> tuple[str, ...]:
     """The registered sensors' names (after importing the plugins named so far)."""
-    load_plugins()
-    return tuple(_FACTORIES)
+    return SENSORS.names()
 
 
-def is_sensor(name: str) -> bool:
+def is_sensor(name: object) -> bool:
     """``name`` is a registered sensor (plugins are imported first, once)."""
-    if name in _FACTORIES:
-        return True
-    load_plugins()
-    return name in _FACTORIES
+    return name in SENSORS
 
 
 def unknown_sensor(name: object) -> str:
     """The one-line reason a sensor name is refused, with the nearest registered name."""
-    names = sensor_names()
-    hint = difflib.get_close_matches(str(name), names, n=1)
-    more = f"; did you mean {hint[0]!r}?" if hint else ""
-    return (
-        f"must be a registered sensor ({', '.join(names)}), got {name!r}{more} "
-        "(a plugin's sensor needs --plugin MODULE_OR_FILE or PURSUIT_PHYSICS_PLUGINS)"
-    )
+    return SENSORS.unknown(name)
 
 
 def make_sensor(name: str) -> Sensor:
     """A new instance of the sensor registered as ``name``; :class:`PluginError` if its factory fails
     or returns something else than a :class:`Sensor` with a whole ``n_values`` of at least 1."""
-    if not is_sensor(name):
-        raise KeyError(name)
+    factory = SENSORS.factory(name)
     try:
-        sensor = _FACTORIES[name]()
+        sensor = factory()
     except Exception as exc:  # noqa: BLE001 - third-party code, named
         raise PluginError(f"sensor {name!r}: its factory raised {type(exc).__name__}: {exc}") from None
     if not isinstance(sensor, Sensor):

@@ -20,6 +20,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from .constants import MAX_STEPS
 from .files import atomic_write
 from .learning import runs
 from .learning.sweep import is_sweep, read_sweep
@@ -197,7 +198,7 @@ def _sweep_sections(folder: Path) -> list[tuple[str, Any]]:
     description, _ = read_sweep(folder)
     return [
         ("grid", lambda: _grid(description)),
-        ("summary", lambda: _summary(folder)),
+        ("summary", lambda: _summary(folder, int(description.get("base", {}).get("max_steps", MAX_STEPS)))),
         ("curves", lambda: _curves(folder, sweep=True)),
     ]
 
@@ -215,26 +216,39 @@ def _grid(description: dict[str, Any]) -> str:
     )
 
 
-def _summary(folder: Path) -> str:
+def _summary(folder: Path, max_steps: int) -> str:
     path = folder / "summary.json"
     if not path.is_file():
         return "<h2>Summary</h2><p class='note'>No summary yet: the sweep has not finished.</p>"
     data = _json(path)
-    text = "<h2>Summary over seeds</h2><p class='note'>Mean and 95% Student-t interval over seeds.</p>"
+    text = (
+        "<h2>Summary over seeds</h2><p class='note'>Mean and 95% Student-t interval over seeds; a rate's "
+        f"interval clipped to [0, 100%], a median's to [0, {max_steps}] steps.</p>"
+    )
     for setting in data.get("settings", []):
         name = ", ".join(f"{k} {v}" for k, v in setting.get("setting", {}).items()) or "the one setting"
         rows = [
-            (m["pursuer"], m["evader"], m["metric"], _number(m["mean"]), _interval(m["ci"]), m["n"])
+            (m["pursuer"], m["evader"], m["metric"], *_mean_and_interval(m, max_steps), m["n"])
             for m in setting.get("metrics", [])
         ]
         rows += [
-            ("training", "", t["metric"], _number(t["mean"]), _interval(t["ci"]), t["n"])
+            ("training", "", t["metric"], *_mean_and_interval(t, max_steps), t["n"])
             for t in setting.get("training", [])
         ]
-        text += f"<h3>{html.escape(name)}</h3>" + _table(
-            ["pursuer", "evader", "metric", "mean", "95% CI", "seeds"], rows, left=3
-        )
+        head = ["pursuer", "evader", "metric", "mean", "95% CI", "seeds"]
+        text += f"<h3>{html.escape(name)}</h3>" + _table(head, rows, left=3)
     return text
+
+
+def _mean_and_interval(figure: dict[str, Any], max_steps: int) -> tuple[str, str]:
+    """A summary figure as printed: rates in percent, intervals clipped to what the figure can be."""
+    mean, (low, high) = figure["mean"], figure["ci"]
+    if "capture_rate" in figure["metric"]:
+        low, high = max(low, 0.0), min(high, 1.0)
+        return f"{100 * mean:.1f}%", f"{100 * low:.1f} to {100 * high:.1f}%"
+    if "steps" in figure["metric"]:
+        low, high = max(low, 0.0), min(high, float(max_steps))
+    return _number(mean), f"{_number(low)} to {_number(high)}"
 
 
 # --------------------------------------------------------------------------- pieces
@@ -252,10 +266,6 @@ def _json(path: Path) -> dict[str, Any]:
 
 def _number(value: float) -> str:
     return f"{value:.3g}" if abs(value) < 10 else f"{value:.1f}"
-
-
-def _interval(ci: list[float]) -> str:
-    return f"{_number(ci[0])} to {_number(ci[1])}"
 
 
 def _data_uri(data: bytes, mime: str) -> str:

@@ -110,7 +110,7 @@ def trainer(map_name: str, k: int, seconds: float, workers: int | str = 1) -> fl
     wait for the longest episode, weighs as in a real run of 1000-episode rounds at K = 64-256.
     Early training (epsilon near 1) is the costly phase: robots bump into walls the most.
     """
-    config = TrainConfig(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9, workers=workers)
+    config = TrainConfig.make(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9, workers=workers)
     with Trainer(config) as t:
         t.run_round(k)  # starts the workers, if any: not part of the steady state
         steps = t.env_steps
@@ -184,7 +184,7 @@ def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1)
     code = (
         "import resource, tempfile, pathlib\n"
         "from pursuit_physics.learning import TrainConfig, train\n"
-        f"c = TrainConfig(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
+        f"c = TrainConfig.make(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
         f"workers={workers})\n"
         "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
@@ -254,7 +254,7 @@ def main() -> None:
                 else:
                     speed = trainer(args.map, k, args.seconds, w)
                 rows.append({"envs": k, "workers": w, "competing_load": busy, "steps_per_s": round(speed)})
-    shares = {k: trainer_native_share(TrainConfig(map=args.map, envs=k, workers=1), 1000) for k in (64, 256)}
+    shares = {k: trainer_native_share(TrainConfig.make(map=args.map, envs=k, workers=1), 1000) for k in (64, 256)}
     rss = training_peak_rss_mb(args.map, 256, 512)
     rss_split = training_peak_rss_mb(args.map, 256, 512, 2)
     reference = shared_grid["env_steps_per_s"] if shared_grid else grid

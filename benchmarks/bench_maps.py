@@ -85,7 +85,7 @@ def measure_downstream(map_name: str | Path, folder: Path) -> dict:
         game.step(rng.integers(6, size=(64, 2)))
     step_us = (time.perf_counter() - start) / 50 / 64 * 1e6
     # one round, so the world is built once (its build time is the figure above)
-    config = TrainConfig(map=str(map_name), episodes=256, envs=64, max_steps=300, checkpoint_every=256, lr=0.1)
+    config = TrainConfig.make(map=str(map_name), episodes=256, envs=64, max_steps=300, checkpoint_every=256, lr=0.1)
     result = train(config, folder / f"run-{game_map.name}", progress=False)
     w, h = game_map.width, game_map.height
     return {

@@ -79,7 +79,7 @@ def bench_command(out: Path, videos: int = 2) -> float:
     from pursuit_physics.learning import TrainConfig, train
 
     run = out / "run"
-    train(TrainConfig(map="paper", episodes=300, seed=1), run, progress=False)
+    train(TrainConfig.make(map="paper", episodes=300, seed=1), run, progress=False)
     cli = [sys.executable, "-m", "pursuit_physics.cli", "render", str(run), "--episodes", str(videos), "--quiet"]
     subprocess.run([*cli, "--out", str(out / "warm")], check=True, capture_output=True)  # numba's cache, codecs
     start = time.perf_counter()

@@ -78,7 +78,9 @@ def trainer_step(package: str, k: int, episodes: int, workers: int = 1, run: Pat
     process with one process, wall time with workers (after a first round that starts them).
     With ``run``, the round continues that run's tables from episode ``at`` (the late phase)."""
     learning = importlib.import_module(f"{package}.learning")
-    config = learning.TrainConfig(map="paper", episodes=10**9, envs=k, workers=workers, checkpoint_every=10**9)
+    # checkouts before the game's settings were grouped take them flat in the constructor
+    make = getattr(learning.TrainConfig, "make", learning.TrainConfig)
+    config = make(map="paper", episodes=10**9, envs=k, workers=workers, checkpoint_every=10**9)
     timer = clock if workers == 1 else time.perf_counter
     with learning.Trainer(config) as trainer:
         if run is not None:

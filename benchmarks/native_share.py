@@ -49,7 +49,7 @@ def main() -> None:
     parser.add_argument("--run", type=Path, help="continue this run's checkpoint (its tables)")
     parser.add_argument("--at", type=int, default=0, help="the episode the round starts at (with --run)")
     args = parser.parse_args()
-    config = TrainConfig(map=args.map, envs=args.envs, workers=1)
+    config = TrainConfig.make(map=args.map, envs=args.envs, workers=1)
     game_map = None
     if args.run is not None:
         saved = runs.read_config(args.run)

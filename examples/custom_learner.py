@@ -92,7 +92,7 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         run = args.out or Path(tmp) / "double_q"
-        config = TrainConfig(
+        config = TrainConfig.make(
             map="small", learner="double_q", evader_policy="random", episodes=args.episodes, lr=0.1, envs=64
         )
         train(config, run, progress=False)

@@ -65,7 +65,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         run = args.out or Path(tmp) / "bumper"
-        config = TrainConfig(map="small", sensor="bumper", evader_policy="random", episodes=args.episodes, lr=0.1)
+        config = TrainConfig.make(map="small", sensor="bumper", evader_policy="random", episodes=args.episodes, lr=0.1)
         config.envs = 16
         train(config, run, progress=False)
         print(f"trained {args.episodes} episodes with the bumper into {run}")

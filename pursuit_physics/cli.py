@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .config import ConfigError, field_docs
+from .config import ConfigError, field_docs, flat_fields, from_flat, nested_type
 from .files import StorageError, safe_name
 from .maps import MapError, MapWarning, load_map, one_line
 
@@ -87,13 +87,24 @@ def _check_output(path: Path, folder: bool) -> None:
 # --------------------------------------------------------------------------- jobs
 
 
+def _docs(cls: type) -> dict[str, str]:
+    """The help texts of a job's flat fields: its own and those of the groups it holds (the game's)."""
+    docs = dict(field_docs(cls))
+    for f in dataclasses.fields(cls):
+        group = nested_type(f)
+        if group is not None:
+            docs.update(field_docs(group))
+    return docs
+
+
 def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[str, ...] = ()) -> None:
-    """One ``--flag`` per dataclass field, typed by its default, with its docstring as help.
+    """One ``--flag`` per dataclass field (a held group's fields flat among them, as ``--max-steps``
+    of the game), typed by its default, with its docstring as help.
 
     Flags not given stay out of the namespace (``SUPPRESS``), so a job can tell what was set.
     """
-    docs = field_docs(cls)
-    for f in dataclasses.fields(cls):
+    docs = _docs(cls)
+    for f in flat_fields(cls):
         if f.name in skip:
             continue
         flag = "--" + f.name.replace("_", "-")
@@ -110,13 +121,14 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
 
 
 def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
-    return {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)}
+    """The flat settings given on the command line."""
+    return {f.name: getattr(args, f.name) for f in flat_fields(cls) if hasattr(args, f.name)}
 
 
 def _job_config(args: argparse.Namespace, cls: type) -> Any:
     """The job's dataclass from the flags given, validated; a bad value is a usage error naming its flag."""
-    config = cls(**_given(args, cls))
     try:
+        config = from_flat(cls, _given(args, cls))
         config.validate()
     except ConfigError as exc:
         raise UsageError(exc.flag) from None
@@ -149,7 +161,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.out:
             run_dir = Path(args.out)
         else:
-            run_dir = Path("runs") / f"{safe_name(Path(config.map).stem)}-{time.strftime('%Y%m%d-%H%M%S')}"
+            run_dir = Path("runs") / f"{safe_name(Path(config.game.map).stem)}-{time.strftime('%Y%m%d-%H%M%S')}"
         _check_output(run_dir, folder=True)
     try:
         result = train(config, run_dir, resume=bool(args.resume), force=args.force, progress=not args.quiet)
@@ -233,8 +245,8 @@ def _grid_flags(parser: argparse.ArgumentParser) -> None:
     from .learning import TrainConfig
     from .learning.sweep import NOT_GRIDDED
 
-    docs = field_docs(TrainConfig)
-    for f in dataclasses.fields(TrainConfig):
+    docs = _docs(TrainConfig)
+    for f in flat_fields(TrainConfig):
         if f.name in NOT_GRIDDED:
             continue
         flag = "--" + f.name.replace("_", "-")
@@ -250,7 +262,7 @@ def _grid_values(args: argparse.Namespace) -> tuple[dict[str, list[Any]], dict[s
 
     grid: dict[str, list[Any]] = {}
     base: dict[str, Any] = {}
-    for f in dataclasses.fields(TrainConfig):
+    for f in flat_fields(TrainConfig):
         text = getattr(args, f"grid_{f.name}", None)
         if text is None:
             continue

@@ -10,7 +10,18 @@ import textwrap
 from functools import cache
 from typing import Any
 
-__all__ = ["ConfigError", "check_float", "check_int", "check_workers", "field_docs", "from_dict", "parse_workers"]
+__all__ = [
+    "ConfigError",
+    "check_float",
+    "check_int",
+    "check_workers",
+    "field_docs",
+    "flat_fields",
+    "from_dict",
+    "from_flat",
+    "parse_workers",
+    "to_flat",
+]
 
 
 class ConfigError(ValueError):
@@ -51,6 +62,59 @@ def field_docs(cls: type) -> dict[str, str]:
             ):
                 docs[node.target.id] = " ".join(following.value.value.split())
     return docs
+
+
+def nested_type(f: dataclasses.Field) -> type | None:
+    """The dataclass a field holds as a group of settings (a default factory that is a dataclass), or None."""
+    factory = f.default_factory
+    return factory if isinstance(factory, type) and dataclasses.is_dataclass(factory) else None
+
+
+def flat_fields(cls: type) -> list[dataclasses.Field]:
+    """The fields of a job dataclass as the command line and its JSON see them: a nested group's
+    fields in place of the group."""
+    out = []
+    for f in dataclasses.fields(cls):
+        group = nested_type(f)
+        out.extend(dataclasses.fields(group) if group else [f])
+    return out
+
+
+def from_flat(cls: type, flat: dict[str, Any]) -> Any:
+    """``cls`` from flat settings (a nested group's fields among the others); an unknown setting is a
+    :class:`ConfigError` naming it (with the nearest known name)."""
+    kwargs: dict[str, Any] = {}
+    used: set[str] = set()
+    for f in dataclasses.fields(cls):
+        group = nested_type(f)
+        if group is None:
+            if f.name in flat:
+                kwargs[f.name] = flat[f.name]
+                used.add(f.name)
+            continue
+        part = {g.name: flat[g.name] for g in dataclasses.fields(group) if g.name in flat}
+        used.update(part)
+        kwargs[f.name] = group(**part)
+    unknown = [k for k in flat if k not in used]
+    if unknown:
+        import difflib
+
+        names = [f.name for f in flat_fields(cls)]
+        hint = difflib.get_close_matches(str(unknown[0]), names, n=1)
+        raise ConfigError(str(unknown[0]), "unknown setting" + (f"; did you mean {hint[0]!r}?" if hint else ""))
+    return cls(**kwargs)
+
+
+def to_flat(config: Any) -> dict[str, Any]:
+    """A job dataclass's settings flat (the inverse of :func:`from_flat`), as plain values."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if nested_type(f) is not None:
+            out.update({g.name: getattr(value, g.name) for g in dataclasses.fields(value)})
+        else:
+            out[f.name] = value
+    return out
 
 
 def from_dict(cls: type, data: dict[str, Any], where: str) -> Any:

@@ -101,9 +101,8 @@ def _run_sections(folder: Path) -> list[tuple[str, Any]]:
 
 
 def _settings(saved: dict[str, Any]) -> str:
-    import dataclasses
 
-    config = dataclasses.asdict(saved["config"])
+    config = saved["config"].flat()
     rows = [(k, v) for k, v in config.items()]
     versions = saved.get("versions", {})
     recorded = saved.get("map", {})

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_path):
     native = _pymunk.native_step
-    speed, share = trainer_native_share(TrainConfig(map="small", envs=8, workers=1, max_steps=60), 16)
+    speed, share = trainer_native_share(TrainConfig.make(map="small", envs=8, workers=1, max_steps=60), 16)
     assert speed > 0 and 0.0 < share < 1.0
     assert _pymunk.native_step is native  # the timing wrapper is gone
 

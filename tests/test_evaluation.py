@@ -13,7 +13,7 @@ from pursuit_physics.learning import TrainConfig, load_qtables, train
 @pytest.fixture(scope="module")
 def barely_trained(tmp_path_factory):
     run = tmp_path_factory.mktemp("runs") / "barely"
-    config = TrainConfig(map="small", episodes=60, envs=16, lr=0.1, max_steps=150, seed=3, checkpoint_every=60)
+    config = TrainConfig.make(map="small", episodes=60, envs=16, lr=0.1, max_steps=150, seed=3, checkpoint_every=60)
     train(config, run, progress=False)
     return run
 
@@ -106,7 +106,7 @@ def test_a_frozen_side_does_not_learn_and_the_run_says_what_it_was(barely_traine
 def test_render_min_steps_and_typical_captures(tmp_path):
     run = tmp_path / "run"
     train(
-        TrainConfig(map="small", evader_policy="random", episodes=1500, envs=32, lr=0.1, max_steps=300),
+        TrainConfig.make(map="small", evader_policy="random", episodes=1500, envs=32, lr=0.1, max_steps=300),
         run,
         progress=False,
     )

@@ -43,7 +43,7 @@ class TwoTables(QLearner):
 def test_a_registered_learner_trains_and_its_whole_state_comes_back(tmp_path):
     pp.register_learner("two_tables_test", TwoTables, replace=True)
     run = tmp_path / "run"
-    config = TrainConfig(map="small", learner="two_tables_test", episodes=40, envs=8, max_steps=80, lr=0.1)
+    config = TrainConfig.make(map="small", learner="two_tables_test", episodes=40, envs=8, max_steps=80, lr=0.1)
     train(config, run, progress=False)
     loaded = load_qtables(run)
     assert loaded["kinds"] == {"pursuer_0": "two_tables_test", "evader_0": "two_tables_test"}
@@ -67,26 +67,26 @@ def test_a_registered_learner_trains_and_its_whole_state_comes_back(tmp_path):
 
 def test_learner_names_are_checked_and_broken_learners_named():
     with pytest.raises(ConfigError, match="did you mean 'sarsa'"):
-        TrainConfig(map="small", learner="sarsaa").validate()
+        TrainConfig.make(map="small", learner="sarsaa").validate()
     with pytest.raises(ValueError, match="registered already"):
         pp.register_learner("q", TwoTables)
     pp.register_learner("no_methods_test", lambda *a, **k: object(), replace=True)
     with pytest.raises(PluginError, match="learner 'no_methods_test': the factory returned object, with no act"):
-        pp.learning.Trainer(TrainConfig(map="small", learner="no_methods_test", episodes=4))
+        pp.learning.Trainer(TrainConfig.make(map="small", learner="no_methods_test", episodes=4))
 
     class BadState(QLearner):
         def state(self):
             return {"table": self.table.tolist()}
 
     pp.register_learner("bad_state_test", BadState, replace=True)
-    trainer = pp.learning.Trainer(TrainConfig(map="small", learner="bad_state_test", episodes=4))
+    trainer = pp.learning.Trainer(TrainConfig.make(map="small", learner="bad_state_test", episodes=4))
     with pytest.raises(PluginError, match=r"learner 'bad_state_test': state\(\)\['table'\] is list"):
         trainer.checkpoint()
 
 
 def test_a_state_its_learner_refuses_is_a_one_line_error_naming_the_file(tmp_path, capsys):
     run = tmp_path / "run"
-    train(TrainConfig(map="small", episodes=8, envs=4, max_steps=40), run, progress=False)
+    train(TrainConfig.make(map="small", episodes=8, envs=4, max_steps=40), run, progress=False)
     with np.load(run / "qtables.npz", allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files}
     arrays["evader_0"] = arrays["evader_0"][..., :5]

@@ -120,7 +120,7 @@ def test_unknown_format():
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("render") / "run"
-    train(TrainConfig(map="small", episodes=30, envs=8, max_steps=60, lr=0.1), run, progress=False)
+    train(TrainConfig.make(map="small", episodes=30, envs=8, max_steps=60, lr=0.1), run, progress=False)
     return run
 
 

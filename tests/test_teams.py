@@ -121,7 +121,7 @@ OLD_COLUMNS = [0, 1, 2, 3, 4, 6]  # episode, the two returns, steps, captured, e
 
 @pytest.mark.parametrize(("envs", "episodes"), [(1, 30), (16, 120)])
 def test_one_against_one_is_unchanged_by_teams(envs, episodes):
-    config = TrainConfig(map="small", episodes=episodes, envs=envs, workers=1, max_steps=150, seed=7, lr=0.1)
+    config = TrainConfig.make(map="small", episodes=episodes, envs=envs, workers=1, max_steps=150, seed=7, lr=0.1)
     config.checkpoint_every = 50
     with Trainer(config) as trainer:
         rows = []
@@ -152,7 +152,7 @@ def test_one_against_one_env_and_occluding_range_sensor_are_unchanged_by_teams()
         poses.append(env.state())
         rewards.append([r["pursuer_0"], r["evader_0"]])
     assert _digest(poses, rewards) == ONE_AGAINST_ONE["env"]
-    config = TrainConfig(
+    config = TrainConfig.make(
         map="rooms", episodes=40, envs=16, workers=1, max_steps=150, seed=4, sensor="range", occlusion=True
     )
     with Trainer(config) as trainer:
@@ -179,7 +179,7 @@ def _learned_and_random(config: TrainConfig, run_dir):
 def test_two_learned_pursuers_catch_a_random_evader_in_half_the_steps_of_two_random_ones(tmp_path):
     # measured: at 4,000 episodes 2 seeds of 3 pass (the co-learning evader wins the third);
     # at 8,000 the learned pair needs 24 and 29 median steps (seeds 3, 1) where two random pursuers need 102
-    config = TrainConfig(
+    config = TrainConfig.make(
         map="small", pursuers=2, episodes=8000, envs=32, lr=0.1, max_steps=300, checkpoint_every=8000, seed=1
     )
     learned, baseline, tables = _learned_and_random(config, tmp_path / "run")
@@ -189,7 +189,7 @@ def test_two_learned_pursuers_catch_a_random_evader_in_half_the_steps_of_two_ran
 
 
 def test_shared_tables_one_per_team_and_metrics_per_agent(tmp_path):
-    config = TrainConfig(
+    config = TrainConfig.make(
         map="open", pursuers=2, evaders=2, share_tables=True, episodes=40, envs=8, max_steps=60, seed=2
     )
     train(config, tmp_path / "run", progress=False)
@@ -206,7 +206,7 @@ def test_shared_tables_one_per_team_and_metrics_per_agent(tmp_path):
 
 @pytest.mark.slow
 def test_sarsa_fits_the_learner_protocol_and_learns(tmp_path):
-    config = TrainConfig(map="small", learner="sarsa", episodes=3000, envs=32, lr=0.1, max_steps=300, seed=1)
+    config = TrainConfig.make(map="small", learner="sarsa", episodes=3000, envs=32, lr=0.1, max_steps=300, seed=1)
     config.checkpoint_every = 3000
     learned, baseline, _ = _learned_and_random(config, tmp_path / "run")
     assert learned["median_steps"] < baseline["median_steps"], (learned, baseline)
@@ -237,7 +237,7 @@ def test_format_2_run_folders_still_evaluate_plot_and_render_and_format_1_is_ref
     from pursuit_physics.cli import main
 
     run = tmp_path / "old"
-    train(TrainConfig(map="small", episodes=20, envs=4, max_steps=60, seed=1), run, progress=False)
+    train(TrainConfig.make(map="small", episodes=20, envs=4, max_steps=60, seed=1), run, progress=False)
     config = json.loads((run / "config.json").read_text())
     config["format"] = 2
     (run / "config.json").write_text(json.dumps(config))

@@ -29,7 +29,7 @@ SMALL_MAPS = {
 def quick(map_name, **kw):
     settings = dict(map=str(map_name), episodes=5000, envs=32, lr=0.1, max_steps=300, checkpoint_every=5000, seed=1)
     settings.update(kw)
-    return TrainConfig(**settings)
+    return TrainConfig.make(**settings)
 
 
 @pytest.mark.slow
@@ -43,7 +43,7 @@ def test_small_budget_really_learns(map_name, tmp_path):
     # still wins some seeds (measured at 5 solver iterations: 1 seed of 3 passes; at 8,000 all 3)
     config = quick(map_name, episodes=8000 if map_name == "small" else 5000)
     train(config, run, progress=False)
-    game = config.game(load_map(map_name))
+    game = config.game_config(load_map(map_name))
     tables = load_qtables(run)["tables"]
     results = evaluate(
         game,

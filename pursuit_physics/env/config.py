@@ -33,7 +33,7 @@ from ..sensors import FieldOfView, Sensor, make_sensor
 from ..sensors.registry import is_sensor, unknown_sensor
 from ..world import Drive
 
-__all__ = ["GAME_SETTINGS", "GameConfig", "Rewards", "check_game_settings", "resolve_map"]
+__all__ = ["GAME_SETTINGS", "GameConfig", "GameSettings", "Rewards", "check_game_settings", "resolve_map"]
 
 
 def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) -> Map:
@@ -91,16 +91,13 @@ def _check_whole(name: str, value: Any, low: int, high: int) -> int:
 
 
 @dataclass(frozen=True, eq=False)
-class GameConfig:
-    """Everything that defines a game: the map, the teams, the robots, the sensor and the rules.
+class GameSettings:
+    """A game's plain settings, its map as a name or path: what a job holds (``TrainConfig.game``) and
+    a run folder records. The one declaration of these fields; :class:`GameConfig` is the same
+    settings with the map loaded. Construction checks every setting that needs no map."""
 
-    Build one with :meth:`make` from plain settings (a map name or path, the sensor by name), as the
-    envs take them as keyword arguments; constructing it directly validates it the same way. Bad
-    values raise :class:`~pursuit_physics.config.ConfigError` (a ValueError) naming the setting.
-    """
-
-    map: Map
-    """the map, at the robots' clearance"""
+    map: str = DEFAULT_MAP
+    """bundled map name or path to a map file"""
     pursuers: int = 1
     """robots of the pursuing team"""
     evaders: int = 1
@@ -117,6 +114,34 @@ class GameConfig:
     """sensor: binary (the paper's), range (distance in 5 bins) or a registered plugin's"""
     occlusion: bool = False
     """walls block the sensor (the paper: they do not)"""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
+            raise ConfigError("map", f"expected a map name or path, got {self.map!r}")
+        plain = {f.name: getattr(self, f.name) for f in dataclasses.fields(GameSettings) if f.name != "map"}
+        for name, value in check_game_settings(plain).items():
+            object.__setattr__(self, name, value)
+
+    def config(self, game_map: Map | None = None) -> GameConfig:
+        """The game these settings play: on ``game_map`` when given, else on the map they name (loaded
+        at the robots' clearance). Validated: a ConfigError names a bad setting, a MapError the map."""
+        plain = {f.name: getattr(self, f.name) for f in dataclasses.fields(GameSettings) if f.name != "map"}
+        return GameConfig(game_map if game_map is not None else resolve_map(self.map, self.robot_radius), **plain)
+
+
+@dataclass(frozen=True, eq=False)
+class GameConfig(GameSettings):
+    """Everything that defines a game: the map, the teams, the robots, the sensor and the rules.
+
+    Build one with :meth:`make` from plain settings (a map name or path, the sensor by name), as the
+    envs take them as keyword arguments, or with :meth:`GameSettings.config`; constructing it
+    directly validates it the same way. Bad values raise :class:`~pursuit_physics.config.ConfigError`
+    (a ValueError) naming the setting. Its fields are :class:`GameSettings`' (the map loaded), the
+    drive and the rewards.
+    """
+
+    map: Map  # type: ignore[assignment] - the settings' map, loaded
+    """the map, at the robots' clearance"""
     drive: Drive = field(default_factory=Drive)
     """the robots' drive"""
     rewards: Rewards = field(default_factory=Rewards)

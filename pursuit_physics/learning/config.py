@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
-from ..config import ConfigError, check_float, check_int, check_workers, parse_workers
+from ..config import ConfigError, check_float, check_int, check_workers, from_flat, parse_workers, to_flat
 from ..constants import (
-    CAPTURE_DISTANCE,
-    DEFAULT_MAP,
     DISCOUNT,
     EPISODES,
     LEARNING_RATE,
-    MAX_STEPS,
     MAX_TEAM,
-    ROBOT_RADIUS,
-    SUBSTEPS,
 )
-from ..env.config import GAME_SETTINGS, GameConfig, check_game_settings
+from ..env.config import GameConfig, GameSettings
 from ..maps import Map
 from .registry import is_learner, unknown_learner
 
@@ -31,14 +27,14 @@ MAX_SEED = 2**63 - 1
 
 @dataclass
 class TrainConfig:
-    """Settings of ``pursuit-physics train``; stored in the run folder as ``config.json``."""
+    """Settings of ``pursuit-physics train``; stored in the run folder as ``config.json``.
 
-    map: str = DEFAULT_MAP
-    """bundled map name or path to a map file"""
-    pursuers: int = 1
-    """robots of the pursuing team"""
-    evaders: int = 1
-    """robots of the evading team"""
+    The game's settings are one :class:`~pursuit_physics.env.config.GameSettings` (``game``); on the
+    command line and in ``config.json`` they stand flat beside the job's own (``--map``,
+    ``--max-steps``). :meth:`make` takes them flat too."""
+
+    game: GameSettings = field(default_factory=GameSettings)
+    """the game: map, teams, robots, sensor and rules (flags --map, --pursuers, --max-steps, ...)"""
     share_tables: bool = False
     """one Q-table per team, learning from all its members, instead of one per agent"""
     learner: str = "q"
@@ -57,23 +53,11 @@ class TrainConfig:
     """discount factor, in [0, 1] (the paper: 0.9)"""
     seed: int = 0
     """seed of every random generator of the run"""
-    sensor: str = "binary"
-    """sensor: binary (the paper's), range (distance in 5 bins) or a registered plugin's (see --plugin)"""
-    occlusion: bool = False
-    """walls block the sensor (the paper: they do not)"""
     envs: int = 1
     """games played at once in one physics world; 1 keeps the paper's sequential updates"""
     workers: int | str = field(default="auto", metadata={"parse": parse_workers})
     """processes that step the physics, this one included, or auto: one per idle core from 128 games on (results
     do not depend on it)"""
-    max_steps: int = MAX_STEPS
-    """steps after which an episode is truncated (the paper: 999)"""
-    capture_distance: float = CAPTURE_DISTANCE
-    """an evader is captured when a pursuer's centre is this close, in cells (the paper's code: 1.5)"""
-    robot_radius: float = ROBOT_RADIUS
-    """robot radius in cells"""
-    substeps: int = SUBSTEPS
-    """physics steps per action"""
     epsilon_start: float = 1.0
     """exploration rate of the first episode"""
     epsilon_end: float = 0.05
@@ -90,8 +74,8 @@ class TrainConfig:
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "checkpoint_every", 1, MAX_EPISODES)
-        if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
-            raise ConfigError("map", f"expected a map name or path, got {self.map!r}")
+        if not isinstance(self.game, GameSettings):
+            raise ConfigError("game", f"expected GameSettings, got {type(self.game).__name__}")
         check_float(self, "lr", 0.0, 1.0, low_open=True)
         check_float(self, "gamma", 0.0, 1.0)
         check_float(self, "epsilon_start", 0.0, 1.0)
@@ -111,22 +95,27 @@ class TrainConfig:
         check_float(self, "frozen_epsilon", 0.0, 1.0)
         if not isinstance(self.share_tables, bool):
             raise ConfigError("share_tables", f"must be true or false, got {self.share_tables!r}")
-        # the game's own checks, those that need no map (the map is checked when loaded)
-        check_game_settings(self.game_settings())
-        if self.max_steps > MAX_EPISODE_STEPS:
-            raise ConfigError("max_steps", f"must be in [1, {MAX_EPISODE_STEPS}], got {self.max_steps}")
+        # the game checked its own settings when it was built (the map is checked when loaded)
+        if self.game.max_steps > MAX_EPISODE_STEPS:
+            raise ConfigError("max_steps", f"must be in [1, {MAX_EPISODE_STEPS}], got {self.game.max_steps}")
+
+    @classmethod
+    def make(cls, **settings: Any) -> TrainConfig:
+        """A config from flat settings, the game's among the job's (``map="small", max_steps=60, lr=0.1``);
+        an unknown setting is a ConfigError naming it."""
+        return from_flat(cls, settings)
+
+    def flat(self) -> dict[str, Any]:
+        """Every setting flat, the game's among the job's: what ``config.json`` stores."""
+        return to_flat(self)
 
     def policy_of(self, team: str) -> str:
         """How a team plays in this run (``learn`` or a frozen policy)."""
         return getattr(self, f"{team}_policy")
 
-    def game_settings(self) -> dict:
-        """The settings of this job that are game settings (see :class:`GameConfig`), by name."""
-        return {name: getattr(self, name) for name in GAME_SETTINGS if hasattr(self, name)}
-
-    def game(self, game_map: Map) -> GameConfig:
-        """The game these settings play on ``game_map`` (validated: ConfigError names a bad setting)."""
-        return GameConfig(game_map, **self.game_settings())
+    def game_config(self, game_map: Map | None = None) -> GameConfig:
+        """The game these settings play, on ``game_map`` when given (else the map they name)."""
+        return self.game.config(game_map)
 
 
 @dataclass

@@ -229,7 +229,7 @@ def run_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[s
     if loaded["grid"] != (game_map.width, game_map.height) or (
         loaded["map_sha256"] and loaded["map_sha256"] != game_map.content_hash()
     ):
-        raise runs.RunError(f"{run_dir / runs.QTABLES}: trained on another map than {config.map!r} is now")
+        raise runs.RunError(f"{run_dir / runs.QTABLES}: trained on another map than {config.game.map!r} is now")
     expected = [
         seat.name for seat in seat_layout(game, config.share_tables) if config.policy_of(TEAMS[seat.team]) == "learn"
     ]

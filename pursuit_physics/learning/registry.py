@@ -25,7 +25,7 @@ _METHODS = ("act", "greedy", "update", "state", "load_state")
 
 
 def register_learner(name: str, factory: LearnerFactory, *, replace: bool = False) -> None:
-    """Make ``--learner name`` (``TrainConfig(learner=name)``) build ``factory(state_shape, n_actions=...,
+    """Make ``--learner name`` (``TrainConfig.make(learner=name)``) build ``factory(state_shape, n_actions=...,
     lr=..., gamma=..., rng=...)``. Registering a taken name raises ValueError unless ``replace``."""
     LEARNERS.register(name, factory, replace)
 

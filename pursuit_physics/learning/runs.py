@@ -16,7 +16,6 @@ A run folder holds:
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import json
 import os
@@ -30,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError
+from ..config import ConfigError, flat_fields
 from ..constants import Action, agent_names
 from ..env.config import GameConfig
 from ..files import atomic_write, storage_error
@@ -101,7 +100,7 @@ def write_config(folder: Path, config: TrainConfig, game: GameConfig) -> None:
         "format": FORMAT,
         "kind": _MARKER,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "config": dataclasses.asdict(config),
+        "config": config.flat(),
         "seed": config.seed,
         "game": game.settings(),
         "agents": list(game.agents),
@@ -131,7 +130,7 @@ def read_config(folder: Path) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("kind") != _MARKER or not isinstance(data.get("config"), dict):
         raise RunError(f"{path}: not a pursuit_physics run config")
     settings = data["config"]
-    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    names = [f.name for f in flat_fields(TrainConfig)]
     for key in settings:
         if key not in names:
             raise RunError(f"{path}: config.{key}: unknown setting")
@@ -141,7 +140,7 @@ def read_config(folder: Path) -> dict[str, Any]:
         if key not in settings:
             raise RunError(f"{path}: config.{key}: missing setting")
     try:
-        data["config"] = TrainConfig(**settings)
+        data["config"] = TrainConfig.make(**settings)
         data["config"].validate()
     except ConfigError as exc:
         raise RunError(f"{path}: config.{exc}") from None
@@ -162,20 +161,20 @@ def run_map(folder: Path, saved: dict[str, Any]) -> Map:
     config: TrainConfig = saved["config"]
     recorded = saved.get("map", {})
     try:
-        game_map = resolve_map(config.map, config.robot_radius)
+        game_map = resolve_map(config.game.map, config.game.robot_radius)
     except MapError:
         if not recorded.get("path") or not Path(recorded["path"]).is_file():
             raise
-        game_map = resolve_map(recorded["path"], config.robot_radius)
+        game_map = resolve_map(recorded["path"], config.game.robot_radius)
     if recorded.get("sha256") and recorded["sha256"] != game_map.content_hash():
-        raise RunError(f"{folder / CONFIG}: the map {config.map!r} changed since the run started")
+        raise RunError(f"{folder / CONFIG}: the map {config.game.map!r} changed since the run started")
     return game_map
 
 
 def run_game(folder: Path, saved: dict[str, Any]) -> GameConfig:
     """The game a run was trained in (its map as :func:`run_map` finds it)."""
     try:
-        return saved["config"].game(run_map(folder, saved))
+        return saved["config"].game_config(run_map(folder, saved))
     except ConfigError as exc:
         raise RunError(f"{folder / CONFIG}: config.{exc}") from None
 

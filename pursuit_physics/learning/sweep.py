@@ -109,13 +109,13 @@ class Trial:
     folder: Path
 
     def train_config(self, base: dict[str, Any]) -> TrainConfig:
-        return TrainConfig(**{**base, **self.setting, "seed": self.seed, "workers": 1})
+        return TrainConfig.make(**{**base, **self.setting, "seed": self.seed, "workers": 1})
 
     def spec(self, base: dict[str, Any], eval_episodes: int) -> dict[str, Any]:
         """What a trial process needs, as JSON."""
         return {
             "folder": str(self.folder),
-            "train": dataclasses.asdict(self.train_config(base)),
+            "train": self.train_config(base).flat(),
             "eval": dataclasses.asdict(EvalConfig(episodes=eval_episodes, seed=self.seed, workers=1)),
         }
 
@@ -214,7 +214,7 @@ def run_trial(spec: dict[str, Any]) -> None:
     from .trainer import train
 
     folder = Path(spec["folder"])
-    config = TrainConfig(**spec["train"])
+    config = TrainConfig.make(**spec["train"])
     if not (folder / runs.QTABLES).is_file():
         resume = (folder / runs.CONFIG).is_file()
         train(config, folder, resume=resume, force=not resume and folder.exists(), progress=False)

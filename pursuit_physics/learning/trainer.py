@@ -10,7 +10,6 @@ uninterrupted run with the same seed (for a given number of games K).
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import logging
@@ -53,7 +52,7 @@ EXECUTION_SETTINGS = ("workers",)
 
 def config_hash(config: TrainConfig) -> str:
     """A short hash of every setting that shapes the results; a checkpoint only resumes the run it came from."""
-    settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in EXECUTION_SETTINGS}
+    settings = {k: v for k, v in config.flat().items() if k not in EXECUTION_SETTINGS}
     blob = json.dumps(settings, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -72,15 +71,15 @@ class Trainer:
 
     Args:
         config: the run's settings.
-        game_map: the map (resolved from ``config.map`` when not given).
+        game_map: the map (resolved from ``config.game.map`` when not given).
     """
 
     def __init__(self, config: TrainConfig, game_map: Map | None = None) -> None:
         config.validate()
         self.config = config
-        game_map = game_map if game_map is not None else resolve_map(config.map, config.robot_radius)
+        game_map = game_map if game_map is not None else resolve_map(config.game.map, config.game.robot_radius)
         # every rule checked here, before a run folder is touched (the games are built per round)
-        self.game_config = config.game(game_map)
+        self.game_config = config.game_config(game_map)
         self.map = self.game_config.map
         self.schedule = EpsilonSchedule(
             config.epsilon_start, config.epsilon_end, int(round(config.epsilon_decay * config.episodes))
@@ -317,7 +316,7 @@ def train(
                 if checkpoint.config_hash != trainer.hash:
                     raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
                 trainer.restore(checkpoint, run_dir / runs.CHECKPOINT)
-            runs.truncate_metrics(run_dir, trainer.metrics_fields, trainer.episodes_done, config.max_steps)
+            runs.truncate_metrics(run_dir, trainer.metrics_fields, trainer.episodes_done, config.game.max_steps)
             if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
                 log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
                 return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
@@ -328,8 +327,8 @@ def train(
                 "training %s on %s, %d pursuer(s) against %d evader(s): %d episodes, %d game(s) at once",
                 run_dir,
                 trainer.map.name,
-                config.pursuers,
-                config.evaders,
+                config.game.pursuers,
+                config.game.evaders,
                 config.episodes,
                 config.envs,
             )
@@ -394,7 +393,7 @@ def train(
             # a side frozen as learned:RUN keeps RUN's states, untouched, beside the learners'
             states = {**trainer.frozen_states, **trainer.states()}
             kinds = {**trainer.frozen_kinds, **dict.fromkeys(trainer.learners, config.learner)}
-            runs.write_qtables(run_dir, states, kinds, trainer.map, config.sensor, trainer.hash)
+            runs.write_qtables(run_dir, states, kinds, trainer.map, config.game.sensor, trainer.hash)
         except OSError as exc:
             raise StorageError(
                 f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "

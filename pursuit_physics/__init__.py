@@ -6,6 +6,7 @@ import gymnasium as _gym
 
 from .constants import Action, Heading
 from .env import GameConfig, PursuitEvasionEnv, SingleAgentEnv
+from .env.config import GameSettings
 from .learning import Learner, register_learner
 from .maps import Map, MapError, bundled_maps, load_map
 from .plugins import PluginError
@@ -20,6 +21,7 @@ __all__ = [
     "Action",
     "FieldOfView",
     "GameConfig",
+    "GameSettings",
     "Heading",
     "Learner",
     "Map",

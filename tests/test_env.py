@@ -164,7 +164,7 @@ def test_batched_game_matches_single_envs():
         for g, (s, one) in enumerate(zip(singles, ones, strict=True)):
             assert np.array_equal(res.obs[g], one.obs[0])
             assert np.array_equal(res.rewards[g], one.rewards[0])
-            assert np.allclose(batched.poses[g], s.poses[0], atol=1e-3)  # close, not bit-equal (README)
+            assert np.allclose(batched.poses[g], s.poses[0], atol=1e-3)  # close, not bit-equal (docs/environments.md)
         # the paper's table: -1 / +1 a step, +2 / -2 while sensing, +100 / -100 at capture
         expected = np.where(res.sensed, [1.0, -1.0], [-1.0, 1.0])
         expected[res.captured] = [100.0, -100.0]

@@ -1,4 +1,4 @@
-"""Analysis of runs and sweeps behind the README's tables, each module runnable with ``python -m``.
+"""Analysis of runs and sweeps behind the tables of the docs (docs/paper.md), each module runnable with ``python -m``.
 
 * :mod:`.paper_table`: the paper, the plain-grid control and a sweep over seeds in one table
   (``python -m pursuit_physics.analysis.paper_table SWEEP GRID.json ...``).

@@ -294,7 +294,7 @@ def truncate_metrics(folder: Path, fields: tuple[str, ...], episodes: int, max_s
 
 
 def read_metrics(folder: Path) -> dict[str, np.ndarray]:
-    """``metrics.csv`` as columns (:func:`metrics_fields`), every row checked (see the README for
+    """``metrics.csv`` as columns (:func:`metrics_fields`), every row checked (see docs/training.md for
     the row order)."""
     path = folder / METRICS
     header, lines = _metrics_lines(path)

@@ -188,3 +188,48 @@ def test_custom_sensor_example_runs(tmp_path):
     assert "parallel_api_test passed with sensor='bumper'" in proc.stdout
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| learned | random |")]
     assert len(rows) == 1 and (tmp_path / "run" / "qtables.npz").is_file()
+
+
+class _Whiskers(pp.Sensor):
+    """Four rays (ahead, left, behind, right): distances to the walls as float features."""
+
+    n_values = 2
+    n_features = 4
+
+    def measure(self, view):
+        return view.sensed.astype(np.int64)
+
+    def features(self, view):
+        angles = view.poses[..., 2:3] + np.arange(4) * math.pi / 2
+        origins = np.broadcast_to(view.poses[..., None, :2], (*angles.shape, 2))
+        return pp.cast_rays(view.map.walls, origins, angles, max_range=20.0)
+
+
+def test_a_sensors_features_reach_the_envs_infos():
+    pp.register_sensor("whiskers_test", _Whiskers, replace=True)
+    env = pp.PursuitEvasionEnv(map="small", sensor="whiskers_test")
+    _, infos = env.reset(seed=0)
+    x, y, theta = infos["pursuer_0"]["pose"]
+    features = infos["pursuer_0"]["features"]
+    assert features.dtype == np.float32 and features.shape == (4,)
+    heading = round(theta / (math.pi / 2)) % 4  # the robots start axis-aligned, at a cell centre
+    to_wall = [10 - 0.1 - x, 10 - 0.1 - y, x - 0.1, y - 0.1]  # the small map's outer walls, ahead first
+    expected = np.roll(to_wall, -heading)
+    assert np.all(features <= expected + 1e-4)  # the block in the middle may be nearer
+    assert np.isclose(features, expected, atol=1e-4).any()
+    vec = pp.env.vector.PursuitEvasionVectorEnv(num_envs=3, map="small", sensor="whiskers_test")
+    _, vinfos = vec.reset(seed=0)
+    assert vinfos["features"].shape == (3, 4)
+    vec.close()
+
+
+def test_features_of_the_wrong_shape_are_a_one_line_plugin_error():
+    class Wrong(_Whiskers):
+        def features(self, view):
+            return np.zeros(3)
+
+    pp.register_sensor("wrong_features_test", Wrong, replace=True)
+    with pytest.raises(
+        PluginError, match=r"features returned float64 array of shape \(3,\), expected numbers of shape"
+    ):
+        pp.PursuitEvasionEnv(map="small", sensor="wrong_features_test").reset(seed=0)

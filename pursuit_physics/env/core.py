@@ -119,6 +119,7 @@ class Game:
         )
         self.sensor = config.sensor_model
         self.field_of_view = config.field_of_view
+        self.view: SensorView | None = None
         self.n_games = n_games
         self.max_steps = config.max_steps
         self.capture_distance = config.capture_distance
@@ -223,8 +224,26 @@ class Game:
             self.world.line_of_sight,
         )
         z = self._measure(view)
+        self.view = view  # the latest observation's, what features() reads
         distance = _min(np.where(facing, pair_distance, np.inf), axis=2)
         return observe(poses, z, self.map.width, self.map.height), sensed, distance, pair_distance
+
+    def features(self) -> np.ndarray | None:
+        """``(K, R, n_features)`` float32 features of the sensor at the latest observation, or None for a
+        sensor without them; a sensor that returns another shape is a one-line PluginError."""
+        n = self.sensor.n_features
+        if not n:
+            return None
+        if self.view is None:
+            self.observe()
+        got = self.sensor.features(self.view)
+        shape = (*self.view.sensed.shape, n)
+        if not isinstance(got, np.ndarray) or got.shape != shape or got.dtype.kind not in "fiu":
+            what = f"{got.dtype} array of shape {got.shape}" if isinstance(got, np.ndarray) else type(got).__name__
+            raise PluginError(
+                f"sensor {self.config.sensor!r}: features returned {what}, expected numbers of shape {shape}"
+            )
+        return got.astype(np.float32, copy=False)
 
     def _measure(self, view: SensorView) -> np.ndarray:
         """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""

@@ -64,7 +64,8 @@ class PursuitEvasionEnv(ParallelEnv):
     Teammates are not sensed. ``infos[agent]`` holds the continuous ``pose``
     ``(x, y, theta)`` (theta in radians), ``captured`` (for an evader: it was caught;
     for a pursuer: every evader was), ``sensed``, ``distance`` (to the nearest
-    opponent still in the game), ``evaders_captured`` and ``step``.
+    opponent still in the game), ``evaders_captured`` and ``step``; with a sensor that has
+    float features (``Sensor.n_features``), also ``features``, the agent's own ``(n_features,)``.
 
     ## Rewards
 
@@ -275,7 +276,7 @@ class PursuitEvasionEnv(ParallelEnv):
         step = int(self.game.steps[0])
         n_captured = self.config.n_agents - int(np.count_nonzero(self.game.in_play[0]))
         captured, sensed, distance = captured.tolist(), sensed.tolist(), distance.tolist()
-        return {
+        infos = {
             a: {
                 "pose": poses[i],
                 "captured": captured[i],
@@ -287,6 +288,11 @@ class PursuitEvasionEnv(ParallelEnv):
             for a in agents
             for i in (self._index[a],)
         }
+        features = self.game.features()
+        if features is not None:  # a sensor with float features: each agent's own
+            for a in agents:
+                infos[a]["features"] = features[0, self._index[a]].copy()
+        return infos
 
     def state(self) -> np.ndarray:
         """The continuous poses ``(R, 3)`` of every robot, in agent order (see ``state_space``);

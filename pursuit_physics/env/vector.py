@@ -195,11 +195,15 @@ class PursuitEvasionVectorEnv(VectorEnv):
         return obs[:, self.me].copy(), rewards, terminated, truncated, self._infos()
 
     def _infos(self) -> dict[str, Any]:
-        return {
+        infos = {
             "pose": self.game.poses[:, self.me].copy(),
             "captured": self._captured.copy(),
             "step": self.game.steps.copy(),
         }
+        features = self.game.features()
+        if features is not None:  # a sensor with float features: the learner's, one row per game
+            infos["features"] = features[:, self.me].copy()
+        return infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One RGB frame per game (as Gymnasium's ``CartPoleVectorEnv``) when ``render_mode="rgb_array"``;

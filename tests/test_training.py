@@ -419,3 +419,17 @@ def test_physics_workers_exit_when_training_is_killed(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert len(workers) == 1 and all(_gone(pid) for pid in workers)
+
+
+@pytest.mark.slow
+def test_metrics_are_byte_identical_with_workers_1_2_and_auto(tmp_path):
+    # 128 games (four spaces) is where auto may start workers; whatever it picks, nothing changes
+    flags = ["--map", "small", "--episodes", "256", "--envs", "128", "--lr", "0.1", "--max-steps", "100"]
+    flags += ["--checkpoint-every", "128", "--seed", "3", "--quiet"]
+    files = {}
+    for workers in ("1", "2", "auto"):
+        out = tmp_path / f"workers-{workers}"
+        assert main(["train", *flags, "--workers", workers, "--out", str(out)]) == 0
+        files[workers] = ((out / "metrics.csv").read_bytes(), (out / "qtables.npz").read_bytes())
+    assert files["1"] == files["2"] == files["auto"]
+    assert len(files["1"][0].splitlines()) == 257  # the header and every episode

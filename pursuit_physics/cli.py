@@ -500,9 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         plugins, argv = _take_plugins(list(sys.argv[1:] if argv is None else argv))
         if plugins:
             add_plugins(plugins)
-    except UsageError as exc:
-        return _fail(str(exc), 2)
-    except PluginError as exc:
+    except (UsageError, PluginError) as exc:
         return _fail(str(exc), 2)
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -17,7 +17,6 @@ __all__ = [
     "check_workers",
     "field_docs",
     "flat_fields",
-    "from_dict",
     "from_flat",
     "parse_workers",
     "to_flat",
@@ -115,15 +114,6 @@ def to_flat(config: Any) -> dict[str, Any]:
         else:
             out[f.name] = value
     return out
-
-
-def from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
-    """Build dataclass ``cls`` from ``data``, rejecting unknown keys (naming ``where``)."""
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ConfigError(f"{where}: {unknown[0]}", f"unknown setting (known: {', '.join(sorted(names))})")
-    return cls(**data)
 
 
 def check_int(cfg: object, name: str, low: int, high: int) -> None:

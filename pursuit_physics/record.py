@@ -290,7 +290,7 @@ def _play(
     rollout = Rollout(game, env_rng, n_episodes)
     pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
     actions = np.zeros((game.n_games, game.config.n_agents), dtype=np.int64)
-    _, sensed, _ = game.observe()
+    sensed = game.view.sensed  # the start's, observed by the rollout's reset
     current = [_Episode([p], [s], [i], []) for p, s, i in zip(game.poses, sensed, game.in_play, strict=True)]
     done: list[_Episode] = []
     while not rollout.all_finished:
@@ -307,7 +307,7 @@ def _play(
             episode.in_play.append(result.in_play[g])
             episode.rewards.append(result.rewards[g])
         if len(step.finished.games):
-            _, sensed, _ = game.observe()
+            sensed = game.view.sensed  # the restarted games' start, observed by their reset
             for g, steps, captured in zip(
                 step.finished.games, step.finished.steps, step.finished.captured, strict=True
             ):

@@ -118,15 +118,18 @@ class GameSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
             raise ConfigError("map", f"expected a map name or path, got {self.map!r}")
-        plain = {f.name: getattr(self, f.name) for f in dataclasses.fields(GameSettings) if f.name != "map"}
-        for name, value in check_game_settings(plain).items():
+        for name, value in check_game_settings(self._plain()).items():
             object.__setattr__(self, name, value)
+
+    def _plain(self) -> dict[str, Any]:
+        """The settings besides the map, by name."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(GameSettings) if f.name != "map"}
 
     def config(self, game_map: Map | None = None) -> GameConfig:
         """The game these settings play: on ``game_map`` when given, else on the map they name (loaded
         at the robots' clearance). Validated: a ConfigError names a bad setting, a MapError the map."""
-        plain = {f.name: getattr(self, f.name) for f in dataclasses.fields(GameSettings) if f.name != "map"}
-        return GameConfig(game_map if game_map is not None else resolve_map(self.map, self.robot_radius), **plain)
+        game_map = game_map if game_map is not None else resolve_map(self.map, self.robot_radius)
+        return GameConfig(game_map, **self._plain())
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,7 +299,7 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
         out["capture_distance"] = _check_number(
             "capture_distance", out["capture_distance"], low, MAX_CELLS * math.sqrt(2), low_open=True
         )
-    if "sensor" in out and not (isinstance(out["sensor"], str) and is_sensor(out["sensor"])):
+    if "sensor" in out and not is_sensor(out["sensor"]):
         raise ConfigError("sensor", unknown_sensor(out["sensor"]))
     if "occlusion" in out:
         if not isinstance(out["occlusion"], bool | np.bool_):

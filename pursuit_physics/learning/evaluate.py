@@ -198,7 +198,7 @@ def frozen_team(
         source = Path(spec[len("learned:") :])
         saved = runs.read_config(source)
         source_game = runs.run_game(source, saved)
-        learners = run_learners(source, source_game, saved["config"])
+        learners, loaded = _load_learners(source, source_game, saved["config"])
         if not any(_is_team(name, team) for name in learners):
             raise runs.RunError(f"{source / runs.QTABLES}: holds no learned {TEAMS[team]} (a frozen side there)")
         learners = {k: v for k, v in learners.items() if _is_team(k, team)}
@@ -207,7 +207,6 @@ def frozen_team(
                 f"{source}: its {TEAMS[team]}s were trained on map {source_game.map.name} with state shape "
                 f"{source_game.shape}, this game is {game.map.name} with {game.shape}"
             )
-        loaded = runs.load_qtables(source)
         states = {k: loaded["states"][k] for k in learners}
         kinds = {k: loaded["kinds"].get(k, saved["config"].learner) for k in learners}
         return learned_policy(team_learners(game, learners, team), epsilon), states, kinds
@@ -224,6 +223,11 @@ def _is_team(learner_name: str, team: int) -> bool:
 def run_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[str, Learner]:
     """A run folder's final learners, rebuilt through the learner registry from their kinds and
     states (checked by each learner, and against the game it was trained in)."""
+    return _load_learners(run_dir, game, config)[0]
+
+
+def _load_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> tuple[dict[str, Learner], dict[str, Any]]:
+    """:func:`run_learners` and the :func:`~pursuit_physics.learning.runs.load_qtables` they came from."""
     loaded = runs.load_qtables(run_dir)
     game_map = game.map
     if loaded["grid"] != (game_map.width, game_map.height) or (
@@ -250,7 +254,7 @@ def run_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> dict[s
         except (ValueError, KeyError, TypeError) as exc:
             raise runs.RunError(f"{run_dir / runs.QTABLES}: {name}: {exc}") from None
         learners[name] = learner
-    return learners
+    return learners, loaded
 
 
 def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]:

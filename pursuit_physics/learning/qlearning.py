@@ -94,6 +94,7 @@ class QLearner:
         self.rng = rng if rng is not None else np.random.default_rng()
         self.table = np.zeros(self.state_shape + (n_actions,), dtype=np.float64)
         self._flat = self.table.reshape(-1, n_actions)
+        self._values = self.table.reshape(-1)  # a view: the compiled update writes through it
         self._strides = state_strides(self.state_shape)
         self._minus_ones = np.zeros(0, dtype=np.int64)
 
@@ -173,7 +174,7 @@ class QLearner:
         next_actions: np.ndarray,
     ) -> None:
         td_update(
-            self._flat.reshape(-1),
+            self._values,
             self.n_actions,
             self.state_index(obs),
             np.asarray(actions, dtype=np.int64),

@@ -13,6 +13,8 @@ so the ratios hold on a shared, noisy machine:
 (e) the fixed references, run in this command: ``benchmarks/grid_reference.py``
     (the grid Q-learner a user would write) and ``benchmarks/pymunk_floor.py`` (a
     body-by-body pymunk loop of the paper's world);
+(f) each tracker's own cost per game-step, and the trainer at K = 64 with it over the trainer
+    without one (``benchmarks/bench_tracking.py``);
 
 plus the trainer's time over the native physics alone (the bare loop (a), and the native
 steps timed inside a 1000-episode training round at K = 64 and 256: the same work, with the
@@ -103,14 +105,16 @@ def pettingzoo_env(map_name: str, seconds: float) -> float:
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def trainer(map_name: str, k: int, seconds: float, workers: int | str = 1) -> float:
+def trainer(map_name: str, k: int, seconds: float, workers: int | str = 1, tracker: str = "none") -> float:
     """Env-steps per second of the batched trainer (both agents learning) with K games.
 
     Each round plays 4 K episodes (at least 64), so the round's tail, where finished games
     wait for the longest episode, weighs as in a real run of 1000-episode rounds at K = 64-256.
     Early training (epsilon near 1) is the costly phase: robots bump into walls the most.
     """
-    config = TrainConfig.make(map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9, workers=workers)
+    config = TrainConfig.make(
+        map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9, workers=workers, tracker=tracker
+    )
     with Trainer(config) as t:
         t.run_round(k)  # starts the workers, if any: not part of the steady state
         steps = t.env_steps
@@ -255,6 +259,9 @@ def main() -> None:
                     speed = trainer(args.map, k, args.seconds, w)
                 rows.append({"envs": k, "workers": w, "competing_load": busy, "steps_per_s": round(speed)})
     shares = {k: trainer_native_share(TrainConfig.make(map=args.map, envs=k, workers=1), 1000) for k in (64, 256)}
+    from benchmarks.bench_tracking import print_rows, tracking_figures
+
+    tracking = tracking_figures(args.map, args.seconds)
     rss = training_peak_rss_mb(args.map, 256, 512)
     rss_split = training_peak_rss_mb(args.map, 256, 512, 2)
     reference = shared_grid["env_steps_per_s"] if shared_grid else grid
@@ -283,6 +290,7 @@ def main() -> None:
         },
         "training_peak_rss_mb_k256": round(rss, 1),
         "training_peak_rss_mb_k256_2_workers": round(rss_split, 1),
+        "tracking": tracking,
     }
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -317,6 +325,7 @@ def main() -> None:
         )
     print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
     print(f"| peak memory, training at K=256, 2 workers (all processes) | {rss_split:.0f} MB | |")
+    print_rows(tracking)
 
 
 if __name__ == "__main__":

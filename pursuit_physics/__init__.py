@@ -10,7 +10,17 @@ from .env.config import GameSettings
 from .learning import Learner, register_learner
 from .maps import Map, MapError, bundled_maps, load_map
 from .plugins import PluginError
-from .sensors import FieldOfView, Sensor, SensorView, cast_rays, register_sensor, sensor_names
+from .sensors import (
+    FieldOfView,
+    Sensor,
+    SensorView,
+    Tracker,
+    cast_rays,
+    register_sensor,
+    register_tracker,
+    sensor_names,
+    tracker_names,
+)
 
 try:
     __version__ = version("pursuit_physics")
@@ -31,13 +41,16 @@ __all__ = [
     "Sensor",
     "SensorView",
     "SingleAgentEnv",
+    "Tracker",
     "__version__",
     "bundled_maps",
     "cast_rays",
     "load_map",
     "register_learner",
     "register_sensor",
+    "register_tracker",
     "sensor_names",
+    "tracker_names",
 ]
 
 for _role in ("Pursuer", "Evader"):

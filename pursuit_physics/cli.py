@@ -112,7 +112,9 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
         # argparse formats help with %: a literal one (as in "95%") must be doubled
         help_text = f"{docs.get(f.name, '')} (default: {default})".replace("%", "%%")
         if isinstance(default, bool):
-            parser.add_argument(flag, dest=f.name, action="store_true", default=argparse.SUPPRESS, help=help_text)
+            # a setting on by default is turned off with --no-NAME
+            action = argparse.BooleanOptionalAction if default else "store_true"
+            parser.add_argument(flag, dest=f.name, action=action, default=argparse.SUPPRESS, help=help_text)
         else:
             parse = f.metadata.get("parse", type(default))
             parser.add_argument(

@@ -6,7 +6,7 @@ import logging
 import math
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +67,8 @@ class RenderConfig(TeamOverrides):
     """pixels along the longer side of the map"""
     sheet_every: int = 0
     """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
+    belief: bool = True
+    """with a tracker, draw pursuer_0's belief of its first opponent as a heat map (and a Kalman tracker's ellipse)"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""
@@ -122,6 +124,9 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     )
     pick = "capture" if config.until_capture else config.pick
     chosen_episodes = _choose(game_config, pursuer, evader, config, pick, progress)
+    if not config.belief:
+        for episode in chosen_episodes:
+            episode.beliefs, episode.estimates = [], []
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     bar = None
@@ -169,6 +174,11 @@ class _Episode:
     steps: int = 0
     order: int = 0
     """its place in the seed's sequence of finished episodes"""
+    beliefs: list[np.ndarray] = field(default_factory=list)
+    """pursuer_0's belief of its first opponent per frame, as ``uint8`` shares of its largest cell
+    (empty without a tracker)"""
+    estimates: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    """a Gaussian tracker's ``(mean, cov)`` per frame (empty for others)"""
 
     def frames(self, renderer: Renderer, index: int, game_config: GameConfig) -> Iterator[np.ndarray]:
         """Every frame of the episode, the start and one per step."""
@@ -182,7 +192,12 @@ class _Episode:
                 returns += self.rewards[t - 1]
                 if t == len(self.poses) - 1 and self.captured:
                     marks = marks | pursuers
-            yield renderer.draw(poses, sensed, marks, t, returns, episode=index, teams=teams)
+            # the last frame's belief is the one before it (its game restarted in the same step)
+            belief = self.beliefs[min(t, len(self.beliefs) - 1)] if self.beliefs else None
+            estimate = self.estimates[min(t, len(self.estimates) - 1)] if self.estimates else None
+            yield renderer.draw(
+                poses, sensed, marks, t, returns, episode=index, teams=teams, belief=belief, estimate=estimate
+            )
 
 
 def _choose(
@@ -293,7 +308,16 @@ def _play(
     sensed = game.view.sensed  # the start's, observed by the rollout's reset
     current = [_Episode([p], [s], [i], []) for p, s, i in zip(game.poses, sensed, game.in_play, strict=True)]
     done: list[_Episode] = []
+    tracked = game.tracker is not None
     while not rollout.all_finished:
+        if tracked:  # the belief at each active game's latest frame
+            belief, estimate = game.drawn_belief()
+            top = np.maximum(belief.max(axis=(1, 2), keepdims=True), 1e-300)
+            shares = np.rint(belief / top * 255).astype(np.uint8)
+            for g in np.flatnonzero(rollout.slots.active):
+                current[g].beliefs.append(shares[g])
+                if estimate is not None:
+                    current[g].estimates.append((estimate[0][g].copy(), estimate[1][g].copy()))
         obs, poses, in_play = rollout.obs, game.poses, game.in_play
         actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, p_rng)
         actions[:, evaders] = evader(obs[:, evaders], poses, in_play, e_rng)

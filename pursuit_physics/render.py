@@ -35,6 +35,7 @@ COLOURS = {
     "evader": (31, 119, 180),
     "text": (20, 20, 20),
     "capture": (255, 170, 0),
+    "belief": (148, 0, 211),
 }
 """RGB colours of the drawing."""
 
@@ -162,6 +163,30 @@ class Renderer:
         img[: self.margin_top] = self.colours["background"]
         return img
 
+    def _draw_belief(self, img: np.ndarray, belief: np.ndarray) -> None:
+        """A heat map of ``belief`` (W, H): each cell tinted by its share of the largest cell's mass."""
+        top = float(belief.max()) if belief.size else 0.0
+        if belief.shape != (self.map.width, self.map.height) or not top > 0:
+            return
+        heat = (belief.T[::-1] / top).astype(np.float32)  # rows from the top of the map
+        height = img.shape[0] - self.margin_top
+        alpha = cv2.resize(heat, (img.shape[1], height), interpolation=cv2.INTER_NEAREST)[..., None] * 0.55
+        roi = img[self.margin_top :]
+        colour = np.array(self.colours["belief"], dtype=np.float32)
+        roi[...] = (roi * (1.0 - alpha) + colour * alpha).astype(np.uint8)
+
+    def _draw_ellipse(self, img: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> None:
+        """The two-sigma ellipse of a Gaussian estimate, and a cross at its mean."""
+        values, vectors = np.linalg.eigh(np.asarray(cov, dtype=np.float64))
+        axes = 2.0 * np.sqrt(np.maximum(values, 0.0)) * self.scale
+        angle = -math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))  # pixel rows grow downwards
+        centre = self.to_pixels(np.asarray(mean, dtype=np.float64))
+        size = (int(min(axes[1], 1e4) * 16), int(min(axes[0], 1e4) * 16))
+        at = (int(centre[0] * 16), int(centre[1] * 16))
+        colour = self.colours["belief"]
+        cv2.ellipse(img, at, size, angle, 0, 360, colour, max(2, int(self.scale / 12)), cv2.LINE_AA, 4)
+        cv2.drawMarker(img, (at[0] // 16, at[1] // 16), colour, cv2.MARKER_CROSS, int(self.scale), 2, cv2.LINE_AA)
+
     def _blend_fields(self, img: np.ndarray, polygons: list[np.ndarray], teams: np.ndarray) -> None:
         """Tint the sensor fields semi-transparently, blending only their bounding box (the costly part)."""
         points = np.concatenate(polygons) // 16
@@ -211,13 +236,17 @@ class Renderer:
         returns: Sequence[float] | np.ndarray | None = None,
         episode: int | None = None,
         teams: Sequence[int] | np.ndarray | None = None,
+        belief: np.ndarray | None = None,
+        estimate: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """One RGB frame of the ``(R, 3)`` poses; also appends them to the trails.
 
         ``teams`` gives each robot's team (default: a pursuer and an evader), drawn in the team's
         colour with its index within the team; ``captured`` marks captured evaders (per robot,
         or True for the end of a one-against-one capture). A captured evader is drawn hollow,
-        crossed out where it was caught, without its sensor field.
+        crossed out where it was caught, without its sensor field. ``belief`` ``(W, H)`` (a tracker's,
+        scaled to its largest cell) is drawn as a translucent heat map under the robots, and
+        ``estimate`` ``(mean (2,), cov (2, 2))`` as its two-sigma ellipse.
         """
         poses = np.asarray(poses, dtype=np.float64)
         n = len(poses)
@@ -230,6 +259,10 @@ class Renderer:
         if len(self._trails) != n:
             self._trails = [deque(maxlen=self._trail_length) for _ in range(n)]
         img = self._background.copy()
+        if belief is not None:
+            self._draw_belief(img, np.asarray(belief, dtype=np.float64))
+        if estimate is not None:
+            self._draw_ellipse(img, *estimate)
         field = self.field_of_view
         walls = self.map.walls if field.occlusion else None
         live = [i for i in range(n) if not caught[i]]

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from benchmarks import probe_drive
 from benchmarks.native_share import trainer_native_share
 from pursuit_physics.cli import main
@@ -62,3 +64,19 @@ def test_drive_probe_builds_its_variant_only_inside_the_block():
     assert (space._Space._build_robots, space._Space.step, space.WALL_RADIUS) == (build, step, WALL_RADIUS)
     world = World(load_map("open"), 1)
     assert len(testing.local_spaces(world)[0]._parts[0]) == 5
+
+
+@pytest.mark.slow
+def test_the_tracking_benchmark_measures_every_tracker():
+    from benchmarks.bench_tracking import TRACKERS, tracker_us_per_game_step
+
+    for name in TRACKERS:
+        assert tracker_us_per_game_step("small", name, 2, 0.01) > 0
+    out = subprocess.run(
+        [sys.executable, "-m", "benchmarks.bench_tracking", "--map", "small", "--seconds", "0.05"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    ).stdout
+    assert all(f"(f) trainer, K=64, {name} tracker" in out for name in TRACKERS)

@@ -29,8 +29,8 @@ from ..constants import (
     agent_names,
 )
 from ..maps import MAX_CELLS, Map, load_map
-from ..sensors import FieldOfView, Sensor, make_sensor
-from ..sensors.registry import is_sensor, unknown_sensor
+from ..sensors import FieldOfView, Sensor, make_sensor, make_tracker
+from ..sensors.registry import is_sensor, is_tracker, unknown_sensor, unknown_tracker
 from ..world import Drive
 
 __all__ = ["GAME_SETTINGS", "GameConfig", "GameSettings", "Rewards", "check_game_settings", "resolve_map"]
@@ -114,6 +114,9 @@ class GameSettings:
     """sensor: binary (the paper's), range (distance in 5 bins) or a registered plugin's"""
     occlusion: bool = False
     """walls block the sensor (the paper: they do not)"""
+    tracker: str = "none"
+    """tracker of the unseen opponent, read into the state: none (the paper's), histogram (a Bayes filter on the cells),
+    kalman (a constant-velocity Kalman filter), oracle (the true bearing: an upper bound) or a plugin's"""
 
     def __post_init__(self) -> None:
         if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
@@ -235,7 +238,17 @@ class GameConfig(GameSettings):
     @property
     def shape(self) -> tuple[int, int, int, int]:
         """Each agent's discrete state dimensions ``(W, H, 4, n_z)``: its Q-table is this x 6."""
-        return (self.map.width, self.map.height, N_HEADINGS, self.sensor_model.n_values)
+        return (self.map.width, self.map.height, N_HEADINGS, self.sensor_model.n_values * self.tracker_values)
+
+    @property
+    def tracker_values(self) -> int:
+        """How many readings the tracker adds per sensor reading (1 without a tracker)."""
+        n = self.__dict__.get("_tracker_values")
+        if n is None:
+            tracker = make_tracker(self.tracker)
+            n = 1 if tracker is None else tracker.n_values
+            object.__setattr__(self, "_tracker_values", n)
+        return n
 
     @property
     def sensor_model(self) -> Sensor:
@@ -301,6 +314,8 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
         )
     if "sensor" in out and not is_sensor(out["sensor"]):
         raise ConfigError("sensor", unknown_sensor(out["sensor"]))
+    if "tracker" in out and not is_tracker(out["tracker"]):
+        raise ConfigError("tracker", unknown_tracker(out["tracker"]))
     if "occlusion" in out:
         if not isinstance(out["occlusion"], bool | np.bool_):
             raise ConfigError("occlusion", f"must be true or false, got {out['occlusion']!r}")

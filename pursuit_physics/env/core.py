@@ -18,7 +18,7 @@ from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
 from ..discrete import in_view, observe
 from ..maps import Map
 from ..plugins import PluginError
-from ..sensors import SensorView
+from ..sensors import SensorView, make_tracker
 from ..world import PhysicsWorkers, World
 from .config import GameConfig, Rewards
 
@@ -52,6 +52,17 @@ def _score(
 _any = np.logical_or.reduce  # the ndarray methods go through a Python wrapper first
 _min = np.minimum.reduce
 _max = np.maximum.reduce
+
+
+def _checked_readings(z: object, n: int, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """A sensor's or tracker's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""
+    if not isinstance(z, np.ndarray) or z.shape != shape or z.dtype.kind not in "iub":
+        got = f"{z.dtype} array of shape {z.shape}" if isinstance(z, np.ndarray) else type(z).__name__
+        raise PluginError(f"{name}: measure returned {got}, expected integers of shape {shape}")
+    low, high = int(_min(z, axis=None)), int(_max(z, axis=None))
+    if low < 0 or high >= n:
+        raise PluginError(f"{name}: measure returned readings in [{low}, {high}], outside [0, {n - 1}]")
+    return z
 
 
 @dataclass
@@ -118,6 +129,13 @@ class Game:
             workers=workers,
         )
         self.sensor = config.sensor_model
+        self.tracker = make_tracker(config.tracker)
+        """this game's own tracker (None without one): its beliefs are of these K games"""
+        self._track_reset: np.ndarray | None = np.arange(n_games) if self.tracker is not None else None
+        """games whose tracker starts over at the next observation (all, until the first)"""
+        self._max_speed = float(np.abs(config.drive.body_velocities()[:, 0]).max())
+        bins = int(getattr(self.sensor, "range_bins", 0) or 0)
+        self._range_resolution = config.field_of_view.sensor_range / bins if bins > 0 else 0.0
         self.field_of_view = config.field_of_view
         self.view: SensorView | None = None
         self.n_games = n_games
@@ -184,6 +202,9 @@ class Game:
             in_play[games] = True
             in_play.flags.writeable = False
             self.in_play = in_play
+            if self.tracker is not None:
+                pending = self._track_reset
+                self._track_reset = games if pending is None else np.union1d(pending, games)
         return self.observe()[0]
 
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -222,8 +243,12 @@ class Game:
             field,
             self.config.robot_radius,
             self.world.line_of_sight,
+            self._max_speed,
+            self._range_resolution,
         )
         z = self._measure(view)
+        if self.tracker is not None:
+            z = z * self.tracker.n_values + self._track(view)
         self.view = view  # the latest observation's, what features() reads
         distance = _min(np.where(facing, pair_distance, np.inf), axis=2)
         return observe(poses, z, self.map.width, self.map.height), sensed, distance, pair_distance
@@ -245,22 +270,61 @@ class Game:
             )
         return got.astype(np.float32, copy=False)
 
+    def _track(self, view: SensorView) -> np.ndarray:
+        """The tracker's readings, after starting over the games reset since the last observation."""
+        tracker = self.tracker
+        name = f"tracker {self.config.tracker!r}"
+        try:
+            if self._track_reset is not None:
+                tracker.reset(view, self._track_reset)
+                self._track_reset = None
+            z = tracker.measure(view)
+        except PluginError:
+            raise
+        except Exception as exc:
+            if type(tracker).__module__.startswith("pursuit_physics."):
+                raise
+            raise PluginError(f"{name}: {type(exc).__name__}: {exc}") from exc
+        return _checked_readings(z, tracker.n_values, view.sensed.shape, name)
+
+    def beliefs(self) -> dict[str, np.ndarray] | None:
+        """The tracker's beliefs at the latest observation (None without a tracker): ``belief``
+        ``(K, P, W, H)`` per ``(observer, opponent)`` pair of ``pairs`` ``(P, 2)``, and for a Gaussian
+        tracker ``mean`` ``(K, P, 2)`` and ``cov`` ``(K, P, 2, 2)``. A tracker that returns another
+        shape is a one-line PluginError."""
+        tracker = self.tracker
+        if tracker is None:
+            return None
+        if self.view is None or self._track_reset is not None:
+            self.observe()
+        pairs = tracker.pairs
+        shape = (self.n_games, len(pairs), self.map.width, self.map.height)
+        belief = tracker.belief()
+        if not isinstance(belief, np.ndarray) or belief.shape != shape:
+            got = f"an array of shape {belief.shape}" if isinstance(belief, np.ndarray) else type(belief).__name__
+            raise PluginError(f"tracker {self.config.tracker!r}: belief returned {got}, expected shape {shape}")
+        out = {"pairs": pairs, "belief": belief}
+        estimate = tracker.estimate()
+        if estimate is not None:
+            out["mean"], out["cov"] = estimate
+        return out
+
+    def drawn_belief(self, observer: int = 0) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+        """What a video shows of robot ``observer``'s tracker in every game: its belief of its first
+        opponent ``(K, W, H)`` and, for a Gaussian tracker, that estimate's ``(mean (K, 2), cov (K, 2, 2))``;
+        ``(None, None)`` without a tracker."""
+        beliefs = self.beliefs()
+        if beliefs is None:
+            return None, None
+        row = int(np.flatnonzero(beliefs["pairs"][:, 0] == observer)[0])
+        estimate = (beliefs["mean"][:, row], beliefs["cov"][:, row]) if "mean" in beliefs else None
+        return beliefs["belief"][:, row], estimate
+
     def _measure(self, view: SensorView) -> np.ndarray:
         """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""
-        z = self.sensor.measure(view)
-        n = self.sensor.n_values
-        shape = view.sensed.shape
-        if not isinstance(z, np.ndarray) or z.shape != shape or z.dtype.kind not in "iub":
-            got = f"{z.dtype} array of shape {z.shape}" if isinstance(z, np.ndarray) else type(z).__name__
-            raise PluginError(
-                f"sensor {self.config.sensor!r}: measure returned {got}, expected integers of shape {shape}"
-            )
-        low, high = int(_min(z, axis=None)), int(_max(z, axis=None))
-        if low < 0 or high >= n:
-            raise PluginError(
-                f"sensor {self.config.sensor!r}: measure returned readings in [{low}, {high}], outside [0, {n - 1}]"
-            )
-        return z
+        return _checked_readings(
+            self.sensor.measure(view), self.sensor.n_values, view.sensed.shape, f"sensor {self.config.sensor!r}"
+        )
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
         """Apply ``(K, R)`` actions for one time unit in every game and score the result.
@@ -270,6 +334,8 @@ class Game:
         """
         before = self.in_play  # replaced below, never changed in place
         self.world.step(actions, active)
+        if self.tracker is not None and self._track_reset is None:
+            self.tracker.predict()
         obs, sensed, distance, pair_distance = self._observe()
         # Pursuers are robots [0, P), evaders [P, R): slices, not index arrays. An evader is caught
         # when its nearest pursuer is within the capture distance (the pursuers' own entries of

@@ -67,6 +67,15 @@ class PursuitEvasionEnv(ParallelEnv):
     opponent still in the game), ``evaders_captured`` and ``step``; with a sensor that has
     float features (``Sensor.n_features``), also ``features``, the agent's own ``(n_features,)``.
 
+    With a tracker (``tracker="histogram"``, ``"kalman"`` or ``"oracle"``) each agent keeps a
+    belief over where each opponent is, and the sensor reading ``z`` becomes
+    ``sensor_z * 8 + tracker_z``: the tracker's reading is ``2 * sector + confident``, the bearing
+    sector of its estimate relative to the heading (0 ahead, 1 left, 2 behind, 3 right) and whether
+    the opponent is within 1.5 cells of it with probability at least a half. ``infos[agent]``
+    then also holds ``belief``, an ``(opponents, W, H)`` array that sums to 1 per opponent and is
+    0 on cells no robot's centre can be in; a Kalman tracker adds ``belief_mean`` ``(opponents, 2)``
+    and ``belief_cov`` ``(opponents, 2, 2)``.
+
     ## Rewards
 
     Per step, for each agent, from its own sensor:
@@ -114,6 +123,7 @@ class PursuitEvasionEnv(ParallelEnv):
     * ``capture_distance``: capture radius between centres (1.5).
     * ``sensor``: ``"binary"`` or ``"range"``.
     * ``occlusion``: walls block the sensor (False, as in the paper).
+    * ``tracker``: ``"none"`` (the paper's), ``"histogram"``, ``"kalman"``, ``"oracle"`` or a plugin's.
     * ``drive``, ``rewards``: the robots' :class:`~pursuit_physics.world.Drive` and the reward table.
     * ``config``: a :class:`~pursuit_physics.env.config.GameConfig` instead of the settings above.
     * ``render_mode``: ``None``, ``"rgb_array"`` (``render()`` returns the frame) or ``"human"``
@@ -292,6 +302,14 @@ class PursuitEvasionEnv(ParallelEnv):
         if features is not None:  # a sensor with float features: each agent's own
             for a in agents:
                 infos[a]["features"] = features[0, self._index[a]].copy()
+        beliefs = self.game.beliefs()
+        if beliefs is not None:  # a tracker: each agent's beliefs of its opponents
+            observers = beliefs["pairs"][:, 0]
+            for a in agents:
+                rows = observers == self._index[a]
+                for key in ("belief", "mean", "cov"):
+                    if key in beliefs:
+                        infos[a][f"belief_{key}" if key != "belief" else key] = beliefs[key][0, rows].copy()
         return infos
 
     def state(self) -> np.ndarray:
@@ -324,6 +342,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 robot_radius=self.config.robot_radius,
                 sensor=self.game.sensor,
             )
+        belief, estimate = self.game.drawn_belief()
         return self._renderer.draw(
             self.game.poses[0],
             sensed=self._last.get("sensed"),
@@ -331,6 +350,8 @@ class PursuitEvasionEnv(ParallelEnv):
             step=int(self.game.steps[0]),
             returns=self._returns,
             teams=self.config.teams,
+            belief=None if belief is None else belief[0],
+            estimate=None if estimate is None else (estimate[0][0], estimate[1][0]),
         )
 
     def close(self) -> None:

@@ -203,6 +203,12 @@ class PursuitEvasionVectorEnv(VectorEnv):
         features = self.game.features()
         if features is not None:  # a sensor with float features: the learner's, one row per game
             infos["features"] = features[:, self.me].copy()
+        beliefs = self.game.beliefs()
+        if beliefs is not None:  # a tracker: the learner's beliefs of its opponents, one row per game
+            rows = beliefs["pairs"][:, 0] == self.me
+            for key in ("belief", "mean", "cov"):
+                if key in beliefs:
+                    infos["belief" if key == "belief" else f"belief_{key}"] = beliefs[key][:, rows].copy()
         return infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
@@ -233,6 +239,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         poses = self.game.poses
         _, sensed, _ = self.game.observe()
         captured = ~self.game.in_play
+        belief, estimate = self.game.drawn_belief(self.me)
         frames = []
         for g in range(self.num_envs):
             self._renderer.reset()  # no trails: one frame per game, from one shared renderer
@@ -243,6 +250,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
                     captured=captured[g],
                     step=int(self.game.steps[g]),
                     teams=self.config.teams,
+                    belief=None if belief is None else belief[g],
+                    estimate=None if estimate is None else (estimate[0][g], estimate[1][g]),
                 )
             )
         return tuple(frames)

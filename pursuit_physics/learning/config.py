@@ -12,7 +12,7 @@ from ..constants import (
     LEARNING_RATE,
     MAX_TEAM,
 )
-from ..env.config import GameConfig, GameSettings
+from ..env.config import GameConfig, GameSettings, check_game_settings
 from ..maps import Map
 from .registry import is_learner, unknown_learner
 
@@ -127,6 +127,9 @@ class TeamOverrides:
     learner of its last trained member"""
     evaders: int = 0
     """evaders in the games played (0: the run's), as --pursuers"""
+    tracker: str = ""
+    """tracker in the games played (empty: the run's): none, histogram, kalman, oracle or a plugin's, one that
+    reads as many values as the run's (the bundled trackers all do: a histogram run plays with the oracle's bearing)"""
 
 
 @dataclass
@@ -158,12 +161,26 @@ class EvalConfig(TeamOverrides):
 
 
 def check_teams(cfg: object) -> None:
-    """Team-size overrides of a job on a run: 0 (the run's) or a team size."""
+    """Team-size and tracker overrides of a job on a run: 0 or empty (the run's), a team size, a tracker."""
+    tracker = getattr(cfg, "tracker", "")
+    if tracker:
+        check_game_settings({"tracker": tracker})
     check_int(cfg, "pursuers", 0, MAX_TEAM)
     check_int(cfg, "evaders", 0, MAX_TEAM)
 
 
 def teams_of(cfg: object, game: GameConfig) -> GameConfig:
-    """``game`` with the job's team-size overrides, if any."""
-    changes = {name: getattr(cfg, name) for name in ("pursuers", "evaders") if getattr(cfg, name)}
+    """``game`` with the job's team-size and tracker overrides, if any (a tracker must read as many
+    values as the run's, else the run's tables do not fit: a ConfigError says so)."""
+    changes = {name: getattr(cfg, name) for name in ("pursuers", "evaders") if getattr(cfg, name, 0)}
+    tracker = getattr(cfg, "tracker", "")
+    if tracker and tracker != game.tracker:
+        changed = game.replace(tracker=tracker)
+        if changed.tracker_values != game.tracker_values:
+            raise ConfigError(
+                "tracker",
+                f"{tracker} reads {changed.tracker_values} values, the run's tracker {game.tracker} "
+                f"{game.tracker_values}: the run's tables do not fit it",
+            )
+        changes["tracker"] = tracker
     return game.replace(**changes) if changes else game

@@ -50,9 +50,17 @@ EXECUTION_SETTINGS = ("workers",)
 """Settings that change how fast a run goes, never its results: a run may resume with other values."""
 
 
+NEWER_SETTINGS = {"tracker": "none"}
+"""Settings added after run folders existed, hashed only when not at their default: older runs keep
+their hash and resume."""
+
+
 def config_hash(config: TrainConfig) -> str:
     """A short hash of every setting that shapes the results; a checkpoint only resumes the run it came from."""
     settings = {k: v for k, v in config.flat().items() if k not in EXECUTION_SETTINGS}
+    for name, default in NEWER_SETTINGS.items():
+        if settings.get(name) == default:
+            del settings[name]
     blob = json.dumps(settings, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 

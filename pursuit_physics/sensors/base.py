@@ -75,6 +75,11 @@ class SensorView:
     """every robot's radius, in cells."""
     line_of_sight: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
     """``line_of_sight(games, observers, targets)``: whether no wall lies between each pair of robots."""
+    max_speed: float = 1.0
+    """the farthest a robot's drive takes it in one step, in cells."""
+    range_resolution: float = 0.0
+    """the width of the distance bins in which the game's sensor reads an opponent in view, in cells
+    (0: the sensor reads no distance). Trackers take from it what the sensor tells them."""
 
     def nearest_seen(self) -> np.ndarray:
         """``(K, R)`` distance to the nearest opponent each robot sees (``inf`` where none)."""
@@ -94,6 +99,9 @@ class Sensor(ABC):
     """How many distinct readings :meth:`measure` returns (the ``z`` dimension of the state)."""
     n_features: ClassVar[int] = 0
     """Length of the float feature vector of :meth:`features` (0: none)."""
+    range_bins: ClassVar[int] = 0
+    """How many equal bins of the sensor range the sensor reads an opponent's distance in (0: it reads
+    none); trackers use the distance to that resolution."""
 
     @abstractmethod
     def measure(self, view: SensorView) -> np.ndarray:

@@ -24,6 +24,7 @@ class RangeSensor(Sensor):
     range, and ``RANGE_BINS`` when none is in view."""
 
     n_values = RANGE_BINS + 1
+    range_bins = RANGE_BINS
 
     def measure(self, view: SensorView) -> np.ndarray:
         distance = np.where(view.sensed, view.nearest_seen(), 0.0)  # inf where nothing is sensed

@@ -1,0 +1,323 @@
+"""A histogram (discrete Bayes) filter on the map's cells: where each robot believes each opponent is.
+
+Predict: the opponent moves at most its top speed in a step and never through a wall: it stays in
+its cell with probability :data:`STAY`, else it is in one of the other cells it can reach
+(:mod:`~pursuit_physics.sensors.cells`), each equally likely; with a small
+probability (:data:`LEAK`) it went two steps' worth, so that the rare physics overshoot of a
+step's reach never rules its cell out. Update: the field of view's likelihood, 0 or 1 per cell.
+Seen, the opponent is in no cell wholly outside the field (nor, with a sensor that reads the
+distance, such as ``range``, wholly outside the distance bin read); not seen, in no cell wholly
+inside it (negative information), with walls blocking the view when occlusion is on. "Wholly" is decided
+conservatively from the cell's corners (the field is convex for a field of view up to 180
+degrees) and, for occlusion, from nine sample points whose sight lines keep clear of the walls by
+the sampling gap, so a cell the opponent may be in is never emptied.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..constants import WALL_RADIUS
+from .base import SensorView
+from .cells import CellMoves, cell_moves
+from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs
+
+__all__ = ["HistogramTracker"]
+
+STAY = 0.5
+"""Probability that the opponent is still in its cell a step later (a random policy stays 60% of
+its steps on the paper map; a policy on the move less); the rest is shared by the cells it reaches."""
+LEAK = 0.02
+"""Probability that the opponent moved two steps' reach in one step (covers overshoot)."""
+MARGIN = 0.02
+"""Cells are tested against the field of view with this slack, in cells (float error, sensor edges)."""
+SIGHT_SLACK = 0.36
+"""Every point of a unit cell is within this of one of its nine sample points (corners, edge
+midpoints, centre): a sight line to a sample that keeps this much farther from the walls than the
+physics' sight test proves the sight lines to the whole cell clear."""
+
+
+class HistogramTracker(Tracker):
+    """A discrete Bayes filter over the map's cells, per robot and opponent, batched over the games.
+
+    ``belief()`` is the filter's distribution; the reading is the bearing sector of its mode
+    (the most likely cell) and whether the opponent is within :data:`CONFIDENT_RADIUS` of it with
+    probability at least a half.
+    """
+
+    def __init__(self) -> None:
+        self._moves: CellMoves | None = None
+        self._prior = np.zeros((0, 0, 0))
+        self._post = np.zeros((0, 0, 0))
+        self._mode = np.zeros((0, 0, 2))
+        self._confident = np.zeros((0, 0), dtype=bool)
+
+    def reset(self, view: SensorView, games: np.ndarray) -> None:
+        if self._moves is None or self._post.shape[0] != view.poses.shape[0]:
+            self._moves = cell_moves(view.map, view.robot_radius, view.max_speed)
+            self.pairs = opponent_pairs(view.teams)
+            self._walls = np.ascontiguousarray(np.asarray(view.map.walls, dtype=np.float64).reshape(-1, 4))
+            shape = (view.poses.shape[0], len(self.pairs), len(self._moves.cells))
+            self._prior = np.zeros(shape)
+            self._post = np.zeros(shape)
+            self._mode = np.zeros((*shape[:2], 2))
+            self._confident = np.zeros(shape[:2], dtype=bool)
+            others = self._moves.degree - 1
+            self._move = np.where(others > 0, (1.0 - STAY) / np.maximum(others, 1), 0.0)
+            self._stay = 1.0 - self._move * others
+            games = np.arange(shape[0])
+        self._prior[games] = 1.0 / self._prior.shape[2]
+
+    def predict(self) -> None:
+        moves = self._moves
+        k, p, c = self._post.shape
+        _predict(
+            self._post.reshape(k * p, c), moves.neighbours, self._move, self._stay, LEAK, self._prior.reshape(k * p, c)
+        )
+
+    def measure(self, view: SensorView) -> np.ndarray:
+        field = view.field_of_view
+        observers, targets = self.pairs[:, 0], self.pairs[:, 1]
+        seen = view.seen[:, observers, targets]
+        usable = view.in_play[:, observers] & view.in_play[:, targets]
+        _update(
+            self._prior,
+            self._post,
+            np.ascontiguousarray(view.poses[:, observers]),
+            seen,
+            usable,
+            np.ascontiguousarray(view.distance[:, observers, targets]),
+            view.range_resolution,
+            self._moves.cells,
+            self._walls,
+            field.sensor_range,
+            field.fov,
+            field.occlusion,
+            WALL_RADIUS + SIGHT_SLACK,
+            MARGIN,
+            CONFIDENT_RADIUS,
+            self._mode,
+            self._confident,
+        )
+        return bearing_readings(view.poses, self.pairs, self._mode, self._confident, usable, self.sectors)
+
+    def belief(self) -> np.ndarray:
+        moves = self._moves
+        k, p, _ = self._post.shape
+        out = np.zeros((k, p, moves.width, moves.height))
+        out[:, :, moves.cells[:, 0], moves.cells[:, 1]] = self._post
+        return out
+
+
+@njit(cache=True, nogil=True)
+def _predict(
+    post: np.ndarray, neighbours: np.ndarray, move: np.ndarray, stay: np.ndarray, leak: float, out: np.ndarray
+) -> None:
+    """``out = (1 - leak) T post + leak T T post`` row by row, ``T`` keeping ``stay[c]`` of a cell's
+    mass and giving ``move[c]`` to each other cell it reaches (a symmetric relation, so gathered
+    from the same lists)."""
+    rows, cells = post.shape
+    width = neighbours.shape[1]
+    once = np.empty(cells)
+    given = np.empty(cells)
+    for g in range(rows):
+        for c in range(cells):
+            given[c] = post[g, c] * move[c]
+        for n in range(cells):
+            s = post[g, n] * stay[n] - given[n]  # the gather below adds n's own share back
+            for m in range(width):
+                c = neighbours[n, m]
+                if c < 0:
+                    break
+                s += given[c]
+            once[n] = s
+        for c in range(cells):
+            given[c] = once[c] * move[c]
+        for n in range(cells):
+            s = once[n] * stay[n] - given[n]
+            for m in range(width):
+                c = neighbours[n, m]
+                if c < 0:
+                    break
+                s += given[c]
+            out[g, n] = (1.0 - leak) * once[n] + leak * s
+
+
+@njit(cache=True)
+def _segment_distance(px, py, qx, qy, ax, ay, bx, by) -> float:  # noqa: ANN001 - numba scalars
+    """Shortest distance between segments pq and ab."""
+    # intersecting: 0
+    d1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    d2 = (bx - ax) * (qy - ay) - (by - ay) * (qx - ax)
+    d3 = (qx - px) * (ay - py) - (qy - py) * (ax - px)
+    d4 = (qx - px) * (by - py) - (qy - py) * (bx - px)
+    if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)):
+        return 0.0
+    best = _point_segment(px, py, ax, ay, bx, by)
+    best = min(best, _point_segment(qx, qy, ax, ay, bx, by))
+    best = min(best, _point_segment(ax, ay, px, py, qx, qy))
+    return min(best, _point_segment(bx, by, px, py, qx, qy))
+
+
+@njit(cache=True)
+def _point_segment(px, py, ax, ay, bx, by) -> float:  # noqa: ANN001 - numba scalars
+    ex, ey = bx - ax, by - ay
+    length2 = ex * ex + ey * ey
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
+    dx, dy = px - (ax + t * ex), py - (ay + t * ey)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, nogil=True)
+def _update(
+    prior: np.ndarray,
+    post: np.ndarray,
+    observers: np.ndarray,
+    seen: np.ndarray,
+    usable: np.ndarray,
+    distance: np.ndarray,
+    resolution: float,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    sensor_range: float,
+    fov: float,
+    occlusion: bool,
+    sight_clearance: float,
+    margin: float,
+    confident_radius: float,
+    mode: np.ndarray,
+    confident: np.ndarray,
+) -> None:
+    """``post = prior * likelihood``, normalized, for every game and pair; also each belief's mode
+    (a cell centre) and whether its mass within ``confident_radius`` of the mode reaches a half."""
+    games, pairs, n_cells = prior.shape
+    whole_circle = fov >= 2.0 * math.pi - 1e-9
+    convex = fov <= math.pi + 1e-9
+    near = np.empty(walls.shape[0], dtype=np.int64)
+    kept = np.empty(n_cells, dtype=np.bool_)
+    for k in range(games):
+        for p in range(pairs):
+            if not usable[k, p]:  # an opponent out of the game: nothing to learn, nothing to read
+                for c in range(n_cells):
+                    post[k, p, c] = prior[k, p, c]
+                confident[k, p] = False
+                continue
+            ox, oy, theta = observers[k, p, 0], observers[k, p, 1], observers[k, p, 2]
+            # the field's two edges: inside is left of the right edge and right of the left edge
+            ax_, ay_ = math.cos(theta + fov / 2), math.sin(theta + fov / 2)
+            bx_, by_ = math.cos(theta - fov / 2), math.sin(theta - fov / 2)
+            is_seen = seen[k, p]
+            # the distance bin the sensor reads (all of its range when it reads none)
+            low, high = 0.0, sensor_range
+            if is_seen and resolution > 0.0:
+                b = math.floor(distance[k, p] / resolution)
+                low, high = b * resolution, (b + 1) * resolution
+            n_near = 0
+            if occlusion and not is_seen:
+                reach = sensor_range + 2.0
+                for w in range(walls.shape[0]):
+                    if (
+                        min(walls[w, 0], walls[w, 2]) <= ox + reach
+                        and max(walls[w, 0], walls[w, 2]) >= ox - reach
+                        and min(walls[w, 1], walls[w, 3]) <= oy + reach
+                        and max(walls[w, 1], walls[w, 3]) >= oy - reach
+                    ):
+                        near[n_near] = w
+                        n_near += 1
+            total = 0.0
+            for c in range(n_cells):
+                x0, y0 = float(cells[c, 0]), float(cells[c, 1])
+                gx = max(x0 - ox, 0.0, ox - (x0 + 1.0))
+                gy = max(y0 - oy, 0.0, oy - (y0 + 1.0))
+                nearest = math.sqrt(gx * gx + gy * gy)
+                if nearest > high + margin:  # beyond the range (or the bin read): only "seen" says much
+                    keep = not is_seen
+                elif is_seen and nearest > sensor_range + margin:
+                    keep = False
+                else:
+                    fx = max(abs(x0 - ox), abs(x0 + 1.0 - ox))
+                    fy = max(abs(y0 - oy), abs(y0 + 1.0 - oy))
+                    farthest = math.sqrt(fx * fx + fy * fy)
+                    # corners against the field's two edges
+                    in_right = 0  # corners inside the right edge's half-plane (with margin)
+                    in_left = 0
+                    out_right = 0
+                    out_left = 0
+                    for corner in range(4):
+                        vx = x0 + (corner & 1) - ox
+                        vy = y0 + (corner >> 1) - oy
+                        right = bx_ * vy - by_ * vx  # >= 0: left of the right edge
+                        left = ax_ * vy - ay_ * vx  # <= 0: right of the left edge
+                        if right >= margin:
+                            in_right += 1
+                        elif right <= -margin:
+                            out_right += 1
+                        if left <= -margin:
+                            in_left += 1
+                        elif left >= margin:
+                            out_left += 1
+                    if is_seen:
+                        # emptied if certainly outside the field or the distance bin read
+                        outside = farthest < low - margin
+                        if not outside and not whole_circle:
+                            if convex:
+                                outside = out_right == 4 or out_left == 4
+                            else:
+                                outside = out_right == 4 and out_left == 4
+                        keep = not outside
+                    else:
+                        # emptied if certainly inside the field (and in sight)
+                        inside = farthest <= sensor_range - margin
+                        if inside and not whole_circle:
+                            if convex:
+                                inside = in_right == 4 and in_left == 4
+                            else:
+                                inside = in_right == 4 or in_left == 4
+                        if inside and occlusion:
+                            for s in range(9):
+                                sx = x0 + 0.5 * (s % 3)
+                                sy = y0 + 0.5 * (s // 3)
+                                for m in range(n_near):
+                                    w = near[m]
+                                    d = _segment_distance(
+                                        ox, oy, sx, sy, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3]
+                                    )
+                                    if d < sight_clearance:
+                                        inside = False
+                                        break
+                                if not inside:
+                                    break
+                        keep = not inside
+                kept[c] = keep
+                value = prior[k, p, c] if keep else 0.0
+                post[k, p, c] = value
+                total += value
+            if total <= 1e-300:
+                # nothing left (the conservative model should not let this happen): start over
+                # from what this step's view allows, or from anywhere
+                total = 0.0
+                for c in range(n_cells):
+                    post[k, p, c] = 1.0 if kept[c] else 0.0
+                    total += post[k, p, c]
+                if total == 0.0:
+                    for c in range(n_cells):
+                        post[k, p, c] = 1.0
+                    total = float(n_cells)
+            best = 0
+            for c in range(n_cells):
+                post[k, p, c] /= total
+                if post[k, p, c] > post[k, p, best]:
+                    best = c
+            mx, my = cells[best, 0] + 0.5, cells[best, 1] + 0.5
+            mode[k, p, 0] = mx
+            mode[k, p, 1] = my
+            mass = 0.0
+            for c in range(n_cells):
+                dx = cells[c, 0] + 0.5 - mx
+                dy = cells[c, 1] + 0.5 - my
+                if dx * dx + dy * dy <= confident_radius * confident_radius:
+                    mass += post[k, p, c]
+            confident[k, p] = mass >= 0.5

@@ -18,6 +18,7 @@ nav:
       - Videos and reports: videos.md
   - The physics: physics.md
   - The paper reproduction: paper.md
+  - Tracking the unseen opponent: tracking.md
   - Benchmarks: benchmarks.md
   - Limits: limits.md
   - Extending: extending.md

@@ -80,3 +80,14 @@ def test_the_tracking_benchmark_measures_every_tracker():
         cwd=ROOT,
     ).stdout
     assert all(f"(f) trainer, K=64, {name} tracker" in out for name in TRACKERS)
+
+
+def test_the_lidar_benchmark_compares_the_two_observations():
+    out = subprocess.run(
+        [sys.executable, "-m", "benchmarks.bench_lidar", "--map", "small", "--rounds", "1", "--seconds", "0.05"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    ).stdout
+    assert "| PettingZoo env, K=1 |" in out and "| vector env, K=64 |" in out

@@ -33,7 +33,18 @@ from ..sensors import FieldOfView, Sensor, make_sensor, make_tracker
 from ..sensors.registry import is_sensor, is_tracker, unknown_sensor, unknown_tracker
 from ..world import Drive
 
-__all__ = ["GAME_SETTINGS", "GameConfig", "GameSettings", "Rewards", "check_game_settings", "resolve_map"]
+OBSERVATIONS = ("grid", "lidar")
+"""What the envs can observe (see :attr:`GameSettings.observation`)."""
+
+__all__ = [
+    "GAME_SETTINGS",
+    "OBSERVATIONS",
+    "GameConfig",
+    "GameSettings",
+    "Rewards",
+    "check_game_settings",
+    "resolve_map",
+]
 
 
 def resolve_map(game_map: str | Path | Map, robot_radius: float = ROBOT_RADIUS) -> Map:
@@ -117,6 +128,17 @@ class GameSettings:
     tracker: str = "none"
     """tracker of the unseen opponent, read into the state: none (the paper's), histogram (a Bayes filter on the cells),
     kalman (a constant-velocity Kalman filter), oracle (the true bearing: an upper bound) or a plugin's"""
+
+    observation: str = "grid"
+    """what the envs observe: grid (the paper's cell, heading and sensor reading) or lidar (a float vector: own pose
+    and speeds, lidar_rays wall distances, the opponents in view and a tracker's estimate)"""
+    lidar_rays: int = 16
+    """rays of the lidar observation, evenly spaced over 360 degrees from the heading"""
+    lidar_range: float = 10.0
+    """reach of the lidar rays, in cells (readings are scaled by it)"""
+    continuous_actions: bool = False
+    """the envs take Box(-1, 1, (2,)) actions, the linear and angular speed as fractions of the drive's maxima,
+    instead of the paper's 6"""
 
     def __post_init__(self) -> None:
         if not isinstance(self.map, str) or not self.map or not self.map.isprintable():
@@ -316,6 +338,16 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
         raise ConfigError("sensor", unknown_sensor(out["sensor"]))
     if "tracker" in out and not is_tracker(out["tracker"]):
         raise ConfigError("tracker", unknown_tracker(out["tracker"]))
+    if "observation" in out and out["observation"] not in OBSERVATIONS:
+        raise ConfigError("observation", f"must be one of {', '.join(OBSERVATIONS)}, got {out['observation']!r}")
+    if "lidar_rays" in out:
+        out["lidar_rays"] = _check_whole("lidar_rays", out["lidar_rays"], 1, 4096)
+    if "lidar_range" in out:
+        out["lidar_range"] = _check_number("lidar_range", out["lidar_range"], 0.0, MAX_CELLS * 2.0, low_open=True)
+    if "continuous_actions" in out:
+        if not isinstance(out["continuous_actions"], bool | np.bool_):
+            raise ConfigError("continuous_actions", f"must be true or false, got {out['continuous_actions']!r}")
+        out["continuous_actions"] = bool(out["continuous_actions"])
     if "occlusion" in out:
         if not isinstance(out["occlusion"], bool | np.bool_):
             raise ConfigError("occlusion", f"must be true or false, got {out['occlusion']!r}")

@@ -19,6 +19,7 @@ from ..discrete import in_view, observe
 from ..maps import Map
 from ..plugins import PluginError
 from ..sensors import SensorView, make_tracker
+from ..sensors.lidar import lidar_observation, lidar_size
 from ..world import PhysicsWorkers, World
 from .config import GameConfig, Rewards
 
@@ -138,6 +139,8 @@ class Game:
         self._range_resolution = config.field_of_view.sensor_range / bins if bins > 0 else 0.0
         self.field_of_view = config.field_of_view
         self.view: SensorView | None = None
+        self._lidar_of: SensorView | None = None
+        self._lidar: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
         self.n_games = n_games
         self.max_steps = config.max_steps
         self.capture_distance = config.capture_distance
@@ -309,6 +312,45 @@ class Game:
             out["mean"], out["cov"] = estimate
         return out
 
+    def lidar(self) -> np.ndarray:
+        """``(K, R, lidar_rays)`` the lidar's wall distances in cells at the latest observation."""
+        return self._vector()[1]
+
+    def vector_observation(self) -> np.ndarray:
+        """``(K, R, D)`` float32 lidar observations at the latest observation (see
+        :mod:`~pursuit_physics.sensors.lidar` for the layout)."""
+        return self._vector()[0]
+
+    def _vector(self) -> tuple[np.ndarray, np.ndarray]:
+        """The lidar observation and readings of the latest observation, computed once."""
+        if self.view is None or self._track_reset is not None:
+            self.observe()
+        if self._lidar_of is not self.view:
+            estimates = None
+            if self.tracker is not None:
+                point = self.tracker.point_estimate()
+                if point is not None:
+                    estimates = (self.tracker.pairs, point[0], point[1])
+            config = self.config
+            self._lidar = lidar_observation(
+                self.view,
+                self.world.velocities,
+                config.lidar_rays,
+                config.drive.cell_speed,
+                config.drive.turn_rate,
+                config.lidar_range,
+                estimates,
+            )
+            self._lidar_of = self.view
+        return self._lidar
+
+    @property
+    def vector_size(self) -> int:
+        """Length of each robot's lidar observation vector."""
+        teams = self.teams
+        opponents = max(int((teams != t).sum()) for t in teams)
+        return lidar_size(self.config.lidar_rays, opponents, self.tracker is not None)
+
     def drawn_belief(self, observer: int = 0) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
         """What a video shows of robot ``observer``'s tracker in every game: its belief of its first
         opponent ``(K, W, H)`` and, for a Gaussian tracker, that estimate's ``(mean (K, 2), cov (K, 2, 2))``;
@@ -327,7 +369,8 @@ class Game:
         )
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
-        """Apply ``(K, R)`` actions for one time unit in every game and score the result.
+        """Apply ``(K, R)`` actions (or ``(K, R, 2)`` continuous commands, see :meth:`World.step`) for
+        one time unit in every game and score the result.
 
         ``active`` ``(K,)`` marks the games in play, when some are not (see :meth:`World.step`);
         actions of agents out of the game are ignored.

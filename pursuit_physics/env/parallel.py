@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..constants import DEFAULT_MAP, N_ACTIONS
+from ..constants import ACTION_COMPONENTS, DEFAULT_MAP, N_ACTIONS
 from ..maps import Map
 from .config import GameConfig
 from .core import Game
@@ -46,6 +46,11 @@ class PursuitEvasionEnv(ParallelEnv):
     | 4   | move and turn left | 1              | +1 (a true arc)         |
     | 5   | move and turn right| 1              | -1 (a true arc)         |
 
+    With ``continuous_actions=True``: ``Box(-1, 1, (2,))`` per agent, the commanded linear and
+    angular speed as fractions of the drive's maxima (one cell and a quarter turn per step), scaled
+    down to the wheels' limit as the discrete actions are; an integer is still taken as the paper's
+    action (its command is the row above), which is how the baselines play.
+
     ## Observation Space
 
     ``MultiDiscrete([W, H, 4, n_z])`` per agent, the agent's own state:
@@ -58,6 +63,15 @@ class PursuitEvasionEnv(ParallelEnv):
     | 3   | sensor z    | 0   | n_z - 1 | binary: 0 = an opponent sensed, 1 = none sensed;     |
     |     |             |     |         | range: distance bin 0-4 of the nearest one sensed,   |
     |     |             |     |         | 5 when none is                                       |
+
+    With ``observation="lidar"``: ``Box(-1, 1, (D,))`` float32 per agent: its own pose
+    ``(x / W, y / H, cos, sin)``, forward and angular speed over the drive's maxima, ``lidar_rays``
+    (16) wall distances over ``lidar_range`` (10 cells), evenly spaced over 360 degrees from the
+    heading counter-clockwise, then per opponent slot (in view first, nearest first) in view,
+    distance over the sensor range and bearing over pi, and with a tracker its estimate's offset
+    (ahead, left) over the map's diagonal and confidence bit
+    (:func:`~pursuit_physics.sensors.lidar.lidar_layout` names every entry). ``infos[agent]["lidar"]``
+    holds the readings in cells.
 
     The sensor sees an opponent's centre within range 5 and inside the 180-degree
     field of view around the heading; with ``occlusion=True`` walls block it.
@@ -124,6 +138,8 @@ class PursuitEvasionEnv(ParallelEnv):
     * ``sensor``: ``"binary"`` or ``"range"``.
     * ``occlusion``: walls block the sensor (False, as in the paper).
     * ``tracker``: ``"none"`` (the paper's), ``"histogram"``, ``"kalman"``, ``"oracle"`` or a plugin's.
+    * ``observation``: ``"grid"`` (the paper's) or ``"lidar"``; ``lidar_rays`` (16), ``lidar_range`` (10).
+    * ``continuous_actions``: ``Box(-1, 1, (2,))`` actions instead of the paper's 6 (False).
     * ``drive``, ``rewards``: the robots' :class:`~pursuit_physics.world.Drive` and the reward table.
     * ``config``: a :class:`~pursuit_physics.env.config.GameConfig` instead of the settings above.
     * ``render_mode``: ``None``, ``"rgb_array"`` (``render()`` returns the frame) or ``"human"``
@@ -172,8 +188,13 @@ class PursuitEvasionEnv(ParallelEnv):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._agent_set = frozenset(self.possible_agents)
         self._pursuer_rows = self.config.team_agents("pursuer")
-        self._obs_space = spaces.MultiDiscrete(list(self.game.shape))
-        self._act_space = spaces.Discrete(N_ACTIONS)
+        self._lidar = self.config.observation == "lidar"
+        self._continuous = self.config.continuous_actions
+        if self._lidar:
+            self._obs_space = spaces.Box(-1.0, 1.0, (self.game.vector_size,), np.float32)
+        else:
+            self._obs_space = spaces.MultiDiscrete(list(self.game.shape))
+        self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32) if self._continuous else spaces.Discrete(N_ACTIONS)
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
         w, h, r = self.map.width, self.map.height, self.config.n_agents
@@ -196,7 +217,7 @@ class PursuitEvasionEnv(ParallelEnv):
         return {
             "settings": self._settings,
             "reset_rng_state": self._reset_rng_state,
-            "actions": np.array(self._actions, dtype=np.int64).reshape(-1, 1, self.config.n_agents),
+            "actions": list(self._actions),
             "rng_state": self.np_random.bit_generator.state,
             "agents": list(self.agents),
             "returns": self._returns.copy(),
@@ -248,14 +269,20 @@ class PursuitEvasionEnv(ParallelEnv):
         if not self._agent_set.issuperset(actions):
             unknown = set(actions) - self._agent_set
             raise ValueError(f"unknown agent(s) {sorted(unknown)}; agents are {self.possible_agents}")
-        chosen = [0] * self.config.n_agents  # the captured keep "no-op": the world ignores them
         index = self._index
         for agent in self.agents:
             if agent not in actions:
                 raise ValueError(f"missing action for {agent!r}; got actions for {sorted(actions)}")
-            chosen[index[agent]] = _action(agent, actions[agent])
+        if self._continuous:
+            chosen_array = np.zeros((1, self.config.n_agents, 2))  # the captured stand still
+            for agent in self.agents:
+                chosen_array[0, index[agent]] = _command(agent, actions[agent])
+        else:
+            chosen = [0] * self.config.n_agents  # the captured keep "no-op": the world ignores them
+            for agent in self.agents:
+                chosen[index[agent]] = _action(agent, actions[agent])
+            chosen_array = np.array([chosen], dtype=np.int64)
         playing = self.agents
-        chosen_array = np.array([chosen], dtype=np.int64)
         result = self.game.step(chosen_array)
         self._actions.append(chosen_array)
         truncated = bool(result.truncated[0])
@@ -276,6 +303,8 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def _obs(self, obs: np.ndarray, agents: list[str]) -> dict[str, np.ndarray]:
+        if self._lidar:
+            obs = self.game.vector_observation()
         rows = list(obs[0].copy())  # one copy, a row (its own view) per agent
         return {a: rows[self._index[a]] for a in agents}
 
@@ -302,6 +331,10 @@ class PursuitEvasionEnv(ParallelEnv):
         if features is not None:  # a sensor with float features: each agent's own
             for a in agents:
                 infos[a]["features"] = features[0, self._index[a]].copy()
+        if self._lidar:  # the lidar's readings in cells
+            lidar = self.game.lidar()[0]
+            for a in agents:
+                infos[a]["lidar"] = lidar[self._index[a]].copy()
         beliefs = self.game.beliefs()
         if beliefs is not None:  # a tracker: each agent's beliefs of its opponents
             observers = beliefs["pairs"][:, 0]
@@ -359,6 +392,17 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _command(agent: str, value: Any) -> np.ndarray:
+    """A continuous action: ``(linear, angular)`` in [-1, 1] (clipped), or one of the paper's actions
+    as an integer (its command, as the baselines play)."""
+    if isinstance(value, int | np.integer) and not isinstance(value, bool):
+        return ACTION_COMPONENTS[_action(agent, value)]
+    command = np.asarray(value, dtype=np.float64) if not isinstance(value, str) else None
+    if command is None or command.shape != (2,) or not np.isfinite(command).all():
+        raise ValueError(f"action for {agent!r} must be two finite numbers (linear, angular) in [-1, 1], got {value!r}")
+    return np.clip(command, -1.0, 1.0)
 
 
 def _action(agent: str, value: Any) -> int:

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..constants import DEFAULT_MAP, N_ACTIONS, TEAMS
+from ..constants import ACTION_COMPONENTS, DEFAULT_MAP, N_ACTIONS, TEAMS
 from ..maps import Map
 from .config import GameConfig
 from .core import Game, restart_games
@@ -139,8 +139,15 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._others = np.array([i for i in range(config.n_agents) if i != self.me])
         self.opponent = opponent or _random_opponent
         self.game = Game(config, self.num_envs, workers=workers)
-        self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
-        self.single_action_space = spaces.Discrete(N_ACTIONS)
+        self._lidar = config.observation == "lidar"
+        self._continuous = config.continuous_actions
+        if self._lidar:
+            self.single_observation_space = spaces.Box(-1.0, 1.0, (self.game.vector_size,), np.float32)
+        else:
+            self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
+        self.single_action_space = (
+            spaces.Box(-1.0, 1.0, (2,), np.float32) if self._continuous else spaces.Discrete(N_ACTIONS)
+        )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.np_random = np.random.default_rng()
@@ -161,21 +168,35 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._captured[:] = False
         if self.render_mode == "human":
             self.render()
-        return self._obs[:, self.me].copy(), self._infos()
+        return self._mine(self._obs), self._infos()
+
+    def _mine(self, obs: np.ndarray) -> np.ndarray:
+        """The learner's observations, one row per game."""
+        if self._lidar:
+            return self.game.vector_observation()[:, self.me]
+        return obs[:, self.me].copy()
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("step() called before reset()")
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
-            raise ValueError(f"actions must be {self.num_envs} integers, got {actions!r}")
-        if actions.min() < 0 or actions.max() >= N_ACTIONS:
-            raise ValueError(f"actions must be in [0, {N_ACTIONS}), got {actions!r}")
-        every = np.empty((self.num_envs, self.config.n_agents), dtype=np.int64)
-        every[:, self.me] = actions
         others = self.opponent(self._obs[:, self._others], self.game.poses, self.np_random)
-        every[:, self._others] = np.asarray(others).reshape(self.num_envs, len(self._others))
+        others = np.asarray(others).reshape(self.num_envs, len(self._others))
         restart = np.flatnonzero(self._needs_reset)
+        if self._continuous:
+            if actions.shape != (self.num_envs, 2) or actions.dtype.kind not in "fiu" or not np.isfinite(actions).all():
+                raise ValueError(f"actions must be {self.num_envs} pairs of finite numbers in [-1, 1], got {actions!r}")
+            every = np.empty((self.num_envs, self.config.n_agents, 2))
+            every[:, self.me] = np.clip(actions, -1.0, 1.0)
+            every[:, self._others] = ACTION_COMPONENTS[others]  # the opponents play the paper's actions
+        else:
+            if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
+                raise ValueError(f"actions must be {self.num_envs} integers, got {actions!r}")
+            if actions.min() < 0 or actions.max() >= N_ACTIONS:
+                raise ValueError(f"actions must be in [0, {N_ACTIONS}), got {actions!r}")
+            every = np.empty((self.num_envs, self.config.n_agents), dtype=np.int64)
+            every[:, self.me] = actions
+            every[:, self._others] = others
         every[restart] = 0  # their actions are ignored: these games start anew after this step
         result = self.game.step(every)
         rewards = result.rewards[:, self.me].copy()
@@ -192,7 +213,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._needs_reset = terminated | truncated
         if self.render_mode == "human":
             self.render()
-        return obs[:, self.me].copy(), rewards, terminated, truncated, self._infos()
+        return self._mine(obs), rewards, terminated, truncated, self._infos()
 
     def _infos(self) -> dict[str, Any]:
         infos = {
@@ -203,6 +224,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
         features = self.game.features()
         if features is not None:  # a sensor with float features: the learner's, one row per game
             infos["features"] = features[:, self.me].copy()
+        if self._lidar:  # the lidar's readings in cells
+            infos["lidar"] = self.game.lidar()[:, self.me].copy()
         beliefs = self.game.beliefs()
         if beliefs is not None:  # a tracker: the learner's beliefs of its opponents, one row per game
             rows = beliefs["pairs"][:, 0] == self.me

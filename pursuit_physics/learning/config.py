@@ -76,6 +76,13 @@ class TrainConfig:
         check_int(self, "checkpoint_every", 1, MAX_EPISODES)
         if not isinstance(self.game, GameSettings):
             raise ConfigError("game", f"expected GameSettings, got {type(self.game).__name__}")
+        if self.game.observation != "grid" or self.game.continuous_actions:
+            name = "observation" if self.game.observation != "grid" else "continuous_actions"
+            raise ConfigError(
+                name,
+                "the tabular learners learn on the grid observation with the paper's 6 actions; "
+                "lidar observations and continuous actions are for the envs (deep learners)",
+            )
         check_float(self, "lr", 0.0, 1.0, low_open=True)
         check_float(self, "gamma", 0.0, 1.0)
         check_float(self, "epsilon_start", 0.0, 1.0)

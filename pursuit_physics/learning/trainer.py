@@ -50,7 +50,13 @@ EXECUTION_SETTINGS = ("workers",)
 """Settings that change how fast a run goes, never its results: a run may resume with other values."""
 
 
-NEWER_SETTINGS = {"tracker": "none"}
+NEWER_SETTINGS = {
+    "tracker": "none",
+    "observation": "grid",
+    "lidar_rays": 16,
+    "lidar_range": 10.0,
+    "continuous_actions": False,
+}
 """Settings added after run folders existed, hashed only when not at their default: older runs keep
 their hash and resume."""
 

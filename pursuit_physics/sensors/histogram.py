@@ -104,6 +104,9 @@ class HistogramTracker(Tracker):
         )
         return bearing_readings(view.poses, self.pairs, self._mode, self._confident, usable, self.sectors)
 
+    def point_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._mode, self._confident
+
     def belief(self) -> np.ndarray:
         moves = self._moves
         k, p, _ = self._post.shape

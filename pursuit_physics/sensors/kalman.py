@@ -102,10 +102,14 @@ class KalmanTracker(Tracker):
         position_cov = self._cov[..., :2, :2]
         largest = np.linalg.eigvalsh(position_cov)[..., -1]
         confident = largest <= CONFIDENT_SIGMA**2
+        self._confident = confident
         return bearing_readings(view.poses, self.pairs, self._mean[..., :2], confident, usable, self.sectors)
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
         return self._mean[..., :2].copy(), self._cov[..., :2, :2].copy()
+
+    def point_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._mean[..., :2], self._confident
 
     def belief(self) -> np.ndarray:
         moves = self._moves

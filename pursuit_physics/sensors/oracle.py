@@ -35,6 +35,9 @@ class OracleTracker(Tracker):
         confident = np.ones(usable.shape, dtype=bool)
         return bearing_readings(view.poses, self.pairs, self._positions, confident, usable, self.sectors)
 
+    def point_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._positions, np.ones(self._positions.shape[:2], dtype=bool)
+
     def belief(self) -> np.ndarray:
         k, p = self._positions.shape[:2]
         out = np.zeros((k, p, *self._size))

@@ -49,37 +49,41 @@ def _cast(segments: np.ndarray, origins: np.ndarray, angles: np.ndarray, max_ran
     n = origins.shape[0]
     out = np.empty(n)
     for i in range(n):
-        ox, oy = origins[i, 0], origins[i, 1]
-        dx, dy = math.cos(angles[i]), math.sin(angles[i])
-        best = max_range
-        for k in range(segments.shape[0]):
-            ax, ay, bx, by = segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3]
-            ex, ey = bx - ax, by - ay
-            length = math.sqrt(ex * ex + ey * ey)
-            # inside the capsule already: the surface is here
-            if length > 0.0:
-                s = ((ox - ax) * ex + (oy - ay) * ey) / (length * length)
-                s = min(max(s, 0.0), 1.0)
-            else:
-                s = 0.0
-            px, py = ax + s * ex - ox, ay + s * ey - oy
-            if px * px + py * py <= r * r:
-                best = 0.0
-                break
-            # the two flat sides, the segment moved by r along either normal
-            if length > 0.0:
-                nx, ny = -ey / length * r, ex / length * r
-                for side in (1.0, -1.0):
-                    t = _ray_segment(ox, oy, dx, dy, ax + side * nx, ay + side * ny, ex, ey)
-                    if 0.0 <= t < best:
-                        best = t
-            # the two round ends
-            for cx, cy in ((ax, ay), (bx, by)):
-                t = _ray_circle(ox, oy, dx, dy, cx, cy, r)
+        out[i] = ray_distance(segments, origins[i, 0], origins[i, 1], angles[i], max_range, r)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def ray_distance(segments: np.ndarray, ox: float, oy: float, angle: float, max_range: float, r: float) -> float:
+    """One ray of :func:`cast_rays`, for compiled callers: ``segments`` ``(S, 4)`` rows ``(ax, ay, bx, by)``."""
+    dx, dy = math.cos(angle), math.sin(angle)
+    best = max_range
+    for k in range(segments.shape[0]):
+        ax, ay, bx, by = segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3]
+        ex, ey = bx - ax, by - ay
+        length = math.sqrt(ex * ex + ey * ey)
+        # inside the capsule already: the surface is here
+        if length > 0.0:
+            s = ((ox - ax) * ex + (oy - ay) * ey) / (length * length)
+            s = min(max(s, 0.0), 1.0)
+        else:
+            s = 0.0
+        px, py = ax + s * ex - ox, ay + s * ey - oy
+        if px * px + py * py <= r * r:
+            return 0.0
+        # the two flat sides, the segment moved by r along either normal
+        if length > 0.0:
+            nx, ny = -ey / length * r, ex / length * r
+            for side in (1.0, -1.0):
+                t = _ray_segment(ox, oy, dx, dy, ax + side * nx, ay + side * ny, ex, ey)
                 if 0.0 <= t < best:
                     best = t
-        out[i] = best
-    return out
+        # the two round ends
+        for cx, cy in ((ax, ay), (bx, by)):
+            t = _ray_circle(ox, oy, dx, dy, cx, cy, r)
+            if 0.0 <= t < best:
+                best = t
+    return best
 
 
 @njit(cache=True, inline="always")
@@ -107,3 +111,119 @@ def _ray_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float
         return -1.0
     t = -b - math.sqrt(disc)
     return t if t >= 0.0 else -1.0
+
+
+def wall_grid(
+    segments: np.ndarray, width: int, height: int, r: float = WALL_RADIUS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The walls by grid cell, for :func:`ray_distance_grid`: ``(rows, starts, walls)``, each wall's
+    precomputed row, and the indices of the walls whose capsule may touch cell ``(x, y)`` at
+    ``walls[starts[x * H + y]:starts[x * H + y + 1]]``."""
+    segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    buckets: list[list[int]] = [[] for _ in range(width * height)]
+    for k, (ax, ay, bx, by) in enumerate(segments):
+        x0 = max(int(math.floor(min(ax, bx) - r)), 0)
+        x1 = min(int(math.floor(max(ax, bx) + r)), width - 1)
+        y0 = max(int(math.floor(min(ay, by) - r)), 0)
+        y1 = min(int(math.floor(max(ay, by) + r)), height - 1)
+        for x in range(x0, x1 + 1):
+            for y in range(y0, y1 + 1):
+                if _capsule_touches_cell(ax, ay, bx, by, r, x, y):
+                    buckets[x * height + y].append(k)
+    starts = np.zeros(width * height + 1, dtype=np.int64)
+    starts[1:] = np.cumsum([len(b) for b in buckets])
+    walls = np.array([k for b in buckets for k in b], dtype=np.int64)
+    return _wall_rows(segments, r), starts, walls
+
+
+def _wall_rows(segments: np.ndarray, r: float) -> np.ndarray:
+    """``(S, 9)`` per wall: ``a``, ``e = b - a``, ``1 / |e|^2`` (0 for a point), the normal scaled
+    to ``r`` and ``b``: what a ray test needs, computed once."""
+    a, b = segments[:, :2], segments[:, 2:]
+    e = b - a
+    length = np.hypot(e[:, 0], e[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = np.where(length > 0, 1.0 / (length * length), 0.0)
+        normal = np.where(length[:, None] > 0, np.stack([-e[:, 1], e[:, 0]], axis=1) / length[:, None] * r, 0.0)
+    return np.ascontiguousarray(np.column_stack([a, e, inverse, normal, b]))
+
+
+def _capsule_touches_cell(ax: float, ay: float, bx: float, by: float, r: float, x: int, y: int) -> bool:
+    """Whether the segment comes within ``r`` (plus a hair) of the unit cell at ``(x, y)``: sampled
+    along the segment finely enough for a conservative answer."""
+    length = math.hypot(bx - ax, by - ay)
+    n = max(2, int(length / 0.05) + 2)
+    t = np.linspace(0.0, 1.0, n)
+    px, py = ax + t * (bx - ax), ay + t * (by - ay)
+    gx = np.maximum(np.maximum(x - px, 0.0), px - (x + 1))
+    gy = np.maximum(np.maximum(y - py, 0.0), py - (y + 1))
+    return bool((np.hypot(gx, gy) <= r + 0.05).any())
+
+
+@njit(cache=True, nogil=True)
+def ray_distance_grid(
+    rows: np.ndarray,
+    starts: np.ndarray,
+    walls: np.ndarray,
+    width: int,
+    height: int,
+    ox: float,
+    oy: float,
+    angle: float,
+    max_range: float,
+    r: float,
+) -> float:
+    """:func:`ray_distance`, testing only the walls of the grid cells the ray crosses (a DDA walk):
+    the same distance, for a cost that grows with the ray's length, not the map's walls."""
+    dx, dy = math.cos(angle), math.sin(angle)
+    cx = min(max(int(math.floor(ox)), 0), width - 1)
+    cy = min(max(int(math.floor(oy)), 0), height - 1)
+    step_x = 1 if dx > 0 else -1
+    step_y = 1 if dy > 0 else -1
+    inf = 1e300
+    next_x = ((cx + (1 if dx > 0 else 0)) - ox) / dx if dx != 0.0 else inf
+    next_y = ((cy + (1 if dy > 0 else 0)) - oy) / dy if dy != 0.0 else inf
+    delta_x = abs(1.0 / dx) if dx != 0.0 else inf
+    delta_y = abs(1.0 / dy) if dy != 0.0 else inf
+    best = max_range
+    while True:
+        cell = cx * height + cy
+        for m in range(starts[cell], starts[cell + 1]):
+            k = walls[m]
+            t = _ray_capsule(rows[k], ox, oy, dx, dy, r)
+            if 0.0 <= t < best:
+                best = t
+        leave = min(next_x, next_y)  # where the ray leaves this cell
+        if best <= leave or leave > max_range:
+            return best
+        if next_x < next_y:
+            cx += step_x
+            next_x += delta_x
+        else:
+            cy += step_y
+            next_y += delta_y
+        if cx < 0 or cy < 0 or cx >= width or cy >= height:
+            return best
+
+
+@njit(cache=True, inline="always")
+def _ray_capsule(row: np.ndarray, ox: float, oy: float, dx: float, dy: float, r: float) -> float:
+    """The first ``t >= 0`` where the ray meets the capsule of a :func:`_wall_rows` row (0 from
+    inside it), or -1."""
+    ax, ay, ex, ey, inverse, nx, ny, bx, by = row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8]
+    s = min(max(((ox - ax) * ex + (oy - ay) * ey) * inverse, 0.0), 1.0)
+    px, py = ax + s * ex - ox, ay + s * ey - oy
+    if px * px + py * py <= r * r:
+        return 0.0
+    best = -1.0
+    if inverse > 0.0:
+        for side in (1.0, -1.0):
+            t = _ray_segment(ox, oy, dx, dy, ax + side * nx, ay + side * ny, ex, ey)
+            if t >= 0.0 and (best < 0.0 or t < best):
+                best = t
+    # the round ends matter only where the ray passes within r of them
+    for cx, cy in ((ax, ay), (bx, by)):
+        t = _ray_circle(ox, oy, dx, dy, cx, cy, r)
+        if t >= 0.0 and (best < 0.0 or t < best):
+            best = t
+    return best

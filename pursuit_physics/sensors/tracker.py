@@ -119,6 +119,12 @@ class Tracker(Sensor):
         """``(K, P, W, H)`` the belief of each pair of :attr:`pairs` over the map's cells: each sums to 1
         and is 0 on cells where no robot's centre can be."""
 
+    def point_estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(positions (K, P, 2), confident (K, P))``: each pair's estimated opponent position and
+        confidence bit at the last measure, what the reading is read from (None: the tracker gives
+        none; a lidar observation then leaves its tracker entries 0)."""
+        return None
+
     def estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(mean (K, P, 2), covariance (K, P, 2, 2))`` of a Gaussian tracker, or None."""
         return None

@@ -202,23 +202,34 @@ class World:
         """Apply one action per robot for one time unit; return the new ``(K, R, 3)`` poses.
 
         Args:
-            actions: ``(K, R)`` integer actions (see :class:`~pursuit_physics.constants.Action`);
-                those of absent robots are ignored.
+            actions: ``(K, R)`` integer actions (see :class:`~pursuit_physics.constants.Action`),
+                or ``(K, R, 2)`` continuous commands, the linear and angular speed as fractions
+                of the drive's maxima in [-1, 1] (clipped; the discrete actions are the commands
+                ``ACTION_COMPONENTS[action]``); those of absent robots are ignored.
             active: ``(K,)`` which games are in play (default all). A space whose games are all
                 out of play is not stepped: its games keep their poses and step counts. The
                 other games are unaffected (spaces are independent), so results do not change;
                 a trainer's last games of a round no longer pay for the idle ones.
         """
         actions = np.asarray(actions)
-        if actions.shape != (self.n_games, self.n_robots):
+        if actions.ndim == 3:
+            if actions.shape != (self.n_games, self.n_robots, 2) or actions.dtype.kind != "f":
+                raise ValueError(
+                    f"commands must be floats of shape ({self.n_games}, {self.n_robots}, 2), got {actions.shape}"
+                )
+            if not np.isfinite(actions).all():
+                raise ValueError("commands must be finite numbers")
+            actions = actions.astype(np.float64, copy=False)
+        elif actions.shape != (self.n_games, self.n_robots):
             raise ValueError(f"actions must have shape ({self.n_games}, {self.n_robots}), got {actions.shape}")
-        if actions.dtype != np.int64:
-            if actions.dtype.kind not in "iu":
+        else:
+            if actions.dtype != np.int64:
+                if actions.dtype.kind not in "iu":
+                    raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
+                actions = actions.astype(np.int64)
+            # One reduction checks both bounds: a negative action viewed as unsigned is huge.
+            if _max(actions.view(np.uint64), axis=None) >= N_ACTIONS:
                 raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
-            actions = actions.astype(np.int64)
-        # One reduction checks both bounds: a negative action viewed as unsigned is huge.
-        if _max(actions.view(np.uint64), axis=None) >= N_ACTIONS:
-            raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
         moving = None
         if active is not None:
             active = np.asarray(active, dtype=bool).reshape(self.n_games)

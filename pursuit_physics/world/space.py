@@ -136,6 +136,30 @@ def _in_ranges(games: np.ndarray, bounds: list[int]) -> list[np.ndarray]:
     return [(games >= a) & (games < b) for a, b in pairwise(bounds)]
 
 
+STRAIGHT_BELOW = 1e-3
+"""A commanded angular speed below this (radians per time unit) drives straight: the turning centre
+of a near-straight arc would be far beyond the map."""
+
+
+def command_rows(drive: Drive, commands: np.ndarray) -> np.ndarray:
+    """``(N, 6)`` control rows, as :func:`_action_table`'s, of continuous ``(N, 2)`` commands: the
+    linear and angular speed as fractions of the drive's ``cell_speed`` and ``turn_rate``, clipped
+    to [-1, 1] and scaled down to the wheels' limit as the discrete actions are."""
+    commands = np.clip(commands, -1.0, 1.0)
+    lin = commands[:, 0] * drive.cell_speed
+    ang = commands[:, 1] * drive.turn_rate
+    left = lin - ang * drive.wheel_base / 2
+    right = lin + ang * drive.wheel_base / 2
+    fastest = np.maximum(np.abs(left), np.abs(right))
+    scale = np.where(fastest > drive.max_wheel_speed, drive.max_wheel_speed / np.maximum(fastest, 1e-12), 1.0)
+    lin, ang = lin * scale, ang * scale
+    straight = np.abs(ang) < STRAIGHT_BELOW
+    with np.errstate(divide="ignore", invalid="ignore"):
+        radius = np.where(straight, 0.0, lin / np.where(straight, 1.0, ang))
+    speed = np.where(straight, lin, 0.0)
+    return np.stack([np.zeros_like(radius), radius, radius, speed, speed, np.where(straight, 0.0, ang)], axis=1)
+
+
 def _action_table(drive: Drive) -> np.ndarray:
     """``(N_ACTIONS, 6)`` per action, lined up with a body row (angle, x, y, vx, vy, w) as
     :meth:`_Space.step` scales it: 0, the signed turning radius twice (0 on the spot or
@@ -181,6 +205,7 @@ class _Space:
         self.dt = 1.0 / spec.substeps
         self.drive = spec.drive
         self._action_table = _action_table(spec.drive)
+        self.spec_drive = spec.drive
 
         self.space = pymunk.Space()
         self.space.iterations = spec.iterations
@@ -354,11 +379,16 @@ class _Space:
             self._anchors.set(list(map(self._pivot_pointers.__getitem__, robots.tolist())), (-values).tolist())
 
     def step(self, actions: np.ndarray) -> None:
-        """Apply ``(n, R)`` actions (those of absent robots are ignored) for one time unit."""
+        """Apply ``(n, R)`` actions, or ``(n, R, 2)`` continuous commands (see :func:`command_rows`),
+        for one time unit (those of absent robots are ignored)."""
         robot = self._state[self._robot_rows]  # (live, 6): angle, x, y, vx, vy, w
         theta = robot[:, 0]
-        flat = actions.reshape(-1)
-        row = self._action_table[flat if self._all_live else flat[self._live]]
+        if actions.ndim == 3:
+            flat = actions.reshape(-1, 2)
+            row = command_rows(self.spec_drive, flat if self._all_live else flat[self._live])
+        else:
+            flat = actions.reshape(-1)
+            row = self._action_table[flat if self._all_live else flat[self._live]]
         # The turning centre, r to the left of the robot (the robot itself when r = 0); a straight
         # move slides the control body, a turn or an arc spins it about the turning centre. Each
         # control row is one product and sum over (angle, x, y, vx, vy, w):

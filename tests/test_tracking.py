@@ -105,16 +105,19 @@ def test_a_stationary_opponent_in_view_concentrates_the_belief_on_its_cell():
     # distance, keeping it in view, and the rings of the readings cross at the evader's cell.
     game = Game("open", 1, tracker="histogram", sensor="range")
     _place(game, [(6.5, 10.5, EAST), (10.5, 10.5, EAST)])
-    mass = []
+    mass, in_view = [], []
     for action in [5, 4, 1, 5, 1, 5, 1, 5, 1, 5, 1, 5, 1]:  # arcs and steps around the evader
         game.step(np.array([[action, 0]]))
         belief = game.beliefs()["belief"][0, 0]
         x, y = cells(game.poses[0, 1, :2], 20, 20)
-        near = belief[max(x - 1, 0) : x + 2, max(y - 1, 0) : y + 2].sum()
-        mass.append(near)
+        mass.append(belief[max(x - 1, 0) : x + 2, max(y - 1, 0) : y + 2].sum())
+        in_view.append(bool(game.view.sensed[0, 0]))
+    assert sum(in_view) >= 5
     mode = np.unravel_index(np.argmax(belief), belief.shape)
     assert max(abs(mode[0] - x), abs(mode[1] - y)) <= 1
-    assert mass[-1] > 0.5 and mass[-1] > 2 * mass[0]
+    uniform_share = 9 / game.tracker.belief().shape[-1] ** 2
+    assert max(m for m, seen in zip(mass, in_view, strict=True) if seen) > 0.5  # half the mass by its cell
+    assert mass[-1] > 10 * uniform_share  # and still there a few steps out of view
 
 
 def test_the_kalman_error_and_spread_shrink_while_the_opponent_is_in_view():

@@ -1,8 +1,8 @@
 """A histogram (discrete Bayes) filter on the map's cells: where each robot believes each opponent is.
 
-Predict: the opponent moves at most its top speed in a step and never through a wall: it stays in
-its cell with probability :data:`STAY`, else it is in one of the other cells it can reach
-(:mod:`~pursuit_physics.sensors.cells`), each equally likely; with a small
+Predict: the opponent moves at most its top speed in a step and never through a wall: a step later
+it is in one of the cells it can reach, its own included (:mod:`~pursuit_physics.sensors.cells`),
+each equally likely (measured better than favouring its own cell); with a small
 probability (:data:`LEAK`) it went two steps' worth, so that the rare physics overshoot of a
 step's reach never rules its cell out. Update: the field of view's likelihood, 0 or 1 per cell.
 Seen, the opponent is in no cell wholly outside the field (nor, with a sensor that reads the
@@ -27,9 +27,6 @@ from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs
 
 __all__ = ["HistogramTracker"]
 
-STAY = 0.5
-"""Probability that the opponent is still in its cell a step later (a random policy stays 60% of
-its steps on the paper map; a policy on the move less); the rest is shared by the cells it reaches."""
 LEAK = 0.02
 """Probability that the opponent moved two steps' reach in one step (covers overshoot)."""
 MARGIN = 0.02
@@ -65,9 +62,9 @@ class HistogramTracker(Tracker):
             self._post = np.zeros(shape)
             self._mode = np.zeros((*shape[:2], 2))
             self._confident = np.zeros(shape[:2], dtype=bool)
-            others = self._moves.degree - 1
-            self._move = np.where(others > 0, (1.0 - STAY) / np.maximum(others, 1), 0.0)
-            self._stay = 1.0 - self._move * others
+            # each reachable cell equally likely: the share kept and the share given are the same
+            self._move = 1.0 / self._moves.degree.astype(np.float64)
+            self._stay = self._move.copy()
             games = np.arange(shape[0])
         self._prior[games] = 1.0 / self._prior.shape[2]
 

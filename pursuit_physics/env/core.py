@@ -434,6 +434,13 @@ class Game:
         """``(K,)`` steps taken in each game's current episode."""
         return self.world.steps
 
+    def park(self, games: np.ndarray) -> None:
+        """Take every robot of ``games`` out of the physics until their next :meth:`reset`: games
+        with no episode left cost no physics while the others finish (their poses stay as they were)."""
+        games = np.asarray(games, dtype=np.int64)
+        r = self.config.n_agents
+        self.world.remove(np.repeat(games, r), np.tile(np.arange(r), len(games)))
+
     def close(self) -> None:
         """Stop the physics worker processes the game started, if any."""
         self.world.close()
@@ -574,6 +581,9 @@ class Rollout:
             (~result.in_play[done] & self.game._evader_mask).sum(axis=1),
         )
         restart = self.slots.release(done)
+        idle = done[len(restart) :]
+        if len(idle):  # no episode left for them: their robots leave the physics until the next reset
+            self.game.park(idle)
         self.obs = restart_games(self.game, self.rng, restart, result.obs)
         return RolloutStep(obs, acting, result, finished)
 

@@ -90,9 +90,10 @@ def pymunk_body_by_body(map_name: str, seconds: float) -> float:
     return (time.perf_counter() - start) / actions * 1e6
 
 
-def pettingzoo_env(map_name: str, seconds: float) -> float:
-    """Microseconds per step of one env through the PettingZoo parallel API."""
-    env = PursuitEvasionEnv(map=map_name)
+def pettingzoo_env(map_name: str, seconds: float, **settings: object) -> float:
+    """Microseconds per step of one env through the PettingZoo parallel API (random actions; game
+    ``settings`` as the env takes them)."""
+    env = PursuitEvasionEnv(map=map_name, **settings)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     steps = 0
@@ -100,7 +101,7 @@ def pettingzoo_env(map_name: str, seconds: float) -> float:
     while time.perf_counter() - start < seconds:
         if not env.agents:
             env.reset()
-        env.step({"pursuer_0": int(rng.integers(6)), "evader_0": int(rng.integers(6))})
+        env.step({a: int(rng.integers(6)) for a in env.agents})
         steps += 1
     return (time.perf_counter() - start) / steps * 1e6
 

@@ -14,23 +14,13 @@ import time
 
 import numpy as np
 
-from pursuit_physics import PursuitEvasionEnv
+from benchmarks.bench import pettingzoo_env
 from pursuit_physics.env.vector import PursuitEvasionVectorEnv
 
 
 def pettingzoo_step_us(map_name: str, observation: str, rays: int, seconds: float) -> float:
     """Microseconds per PettingZoo step (random actions; resets included)."""
-    env = PursuitEvasionEnv(map=map_name, observation=observation, lidar_rays=rays)
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    steps = 0
-    start = time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        if not env.agents:
-            env.reset()
-        env.step({a: int(rng.integers(6)) for a in env.agents})
-        steps += 1
-    return (time.perf_counter() - start) / steps * 1e6
+    return pettingzoo_env(map_name, seconds, observation=observation, lidar_rays=rays)
 
 
 def vector_step_us(map_name: str, observation: str, rays: int, k: int, seconds: float) -> float:

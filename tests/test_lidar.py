@@ -11,13 +11,14 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import pursuit_physics as pp
 from pursuit_physics.config import ConfigError
-from pursuit_physics.constants import ACTION_COMPONENTS, WALL_RADIUS
+from pursuit_physics.constants import ACTION_COMPONENTS
 from pursuit_physics.env.core import Game
 from pursuit_physics.env.vector import PursuitEvasionVectorEnv
 from pursuit_physics.learning import TrainConfig
 from pursuit_physics.maps import bundled_maps
 from pursuit_physics.sensors.lidar import lidar_layout
 from pursuit_physics.world import World
+from tests.test_sensors import _march  # an independent ray march
 
 SLANTED = """\
 size: [12, 12]
@@ -27,21 +28,6 @@ walls:
   - [[6, 4.5], [6.5, 6.2]]
   - [[0.5, 6], [3, 10.5]]
 """
-
-
-def _march(walls, origin, angle, max_range, radius=WALL_RADIUS, step=2e-4):
-    """The first distance along the ray at which a point is within ``radius`` of a wall, found by
-    walking the ray in small steps: independent of the caster's algebra and grid."""
-    d = np.array([math.cos(angle), math.sin(angle)])
-    t = np.arange(0.0, max_range, step)
-    points = origin + t[:, None] * d
-    a, b = walls[:, 0], walls[:, 1]
-    ab = b - a
-    s = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / (ab * ab).sum(axis=1), 0, 1)
-    nearest = a + s[..., None] * ab
-    inside = (np.linalg.norm(points[:, None, :] - nearest, axis=2) <= radius).any(axis=1)
-    hit = np.flatnonzero(inside)
-    return t[hit[0]] if len(hit) else max_range
 
 
 def test_lidar_readings_match_an_independent_march_on_slanted_walls(tmp_path):

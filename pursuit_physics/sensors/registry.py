@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from ..plugins import PluginError, Registry
 from .base import Sensor
@@ -55,16 +56,7 @@ def unknown_sensor(name: object) -> str:
 def make_sensor(name: str) -> Sensor:
     """A new instance of the sensor registered as ``name``; :class:`PluginError` if its factory fails
     or returns something else than a :class:`Sensor` with a whole ``n_values`` of at least 1."""
-    factory = SENSORS.factory(name)
-    try:
-        sensor = factory()
-    except Exception as exc:  # noqa: BLE001 - third-party code, named
-        raise PluginError(f"sensor {name!r}: its factory raised {type(exc).__name__}: {exc}") from None
-    if not isinstance(sensor, Sensor):
-        raise PluginError(f"sensor {name!r}: the factory returned {type(sensor).__name__}, not a Sensor")
-    n = getattr(sensor, "n_values", None)
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1_000_000:
-        raise PluginError(f"sensor {name!r}: n_values must be a whole number in [1, 1000000], got {n!r}")
+    sensor = _built("sensor", name, SENSORS.factory(name), Sensor)
     f = getattr(sensor, "n_features", 0)
     if isinstance(f, bool) or not isinstance(f, int) or not 0 <= f <= 100_000:
         raise PluginError(f"sensor {name!r}: n_features must be a whole number in [0, 100000], got {f!r}")
@@ -104,14 +96,18 @@ def make_tracker(name: str) -> Tracker | None:
     if its factory fails or returns something else than a Tracker with a whole ``n_values``."""
     if name == NO_TRACKER:
         return None
-    factory = TRACKERS.factory(name)
+    return _built("tracker", name, TRACKERS.factory(name), Tracker)
+
+
+def _built(kind: str, name: str, factory: Callable[[], object], cls: type) -> Any:
+    """``factory()``, checked to be a ``cls`` with a whole ``n_values``: a one-line PluginError if not."""
     try:
-        tracker = factory()
+        made = factory()
     except Exception as exc:  # noqa: BLE001 - third-party code, named
-        raise PluginError(f"tracker {name!r}: its factory raised {type(exc).__name__}: {exc}") from None
-    if not isinstance(tracker, Tracker):
-        raise PluginError(f"tracker {name!r}: the factory returned {type(tracker).__name__}, not a Tracker")
-    n = getattr(tracker, "n_values", None)
+        raise PluginError(f"{kind} {name!r}: its factory raised {type(exc).__name__}: {exc}") from None
+    if not isinstance(made, cls):
+        raise PluginError(f"{kind} {name!r}: the factory returned {type(made).__name__}, not a {cls.__name__}")
+    n = getattr(made, "n_values", None)
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1_000_000:
-        raise PluginError(f"tracker {name!r}: n_values must be a whole number in [1, 1000000], got {n!r}")
-    return tracker
+        raise PluginError(f"{kind} {name!r}: n_values must be a whole number in [1, 1000000], got {n!r}")
+    return made

@@ -113,8 +113,13 @@ class Drive:
 
     def body_velocities(self) -> np.ndarray:
         """``(N_ACTIONS, 2)`` array of (linear, angular) body velocity per action, after wheel limits."""
-        lin = ACTION_COMPONENTS[:, 0] * self.cell_speed
-        ang = ACTION_COMPONENTS[:, 1] * self.turn_rate
+        return self.body_velocity(ACTION_COMPONENTS)
+
+    def body_velocity(self, components: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` (linear, angular) body velocities of ``(N, 2)`` commands in units of ``cell_speed``
+        and ``turn_rate``, scaled down to the wheels' limit keeping the ratio of the two wheels."""
+        lin = components[:, 0] * self.cell_speed
+        ang = components[:, 1] * self.turn_rate
         left = lin - ang * self.wheel_base / 2
         right = lin + ang * self.wheel_base / 2
         fastest = np.maximum(np.abs(left), np.abs(right))
@@ -145,19 +150,7 @@ def command_rows(drive: Drive, commands: np.ndarray) -> np.ndarray:
     """``(N, 6)`` control rows, as :func:`_action_table`'s, of continuous ``(N, 2)`` commands: the
     linear and angular speed as fractions of the drive's ``cell_speed`` and ``turn_rate``, clipped
     to [-1, 1] and scaled down to the wheels' limit as the discrete actions are."""
-    commands = np.clip(commands, -1.0, 1.0)
-    lin = commands[:, 0] * drive.cell_speed
-    ang = commands[:, 1] * drive.turn_rate
-    left = lin - ang * drive.wheel_base / 2
-    right = lin + ang * drive.wheel_base / 2
-    fastest = np.maximum(np.abs(left), np.abs(right))
-    scale = np.where(fastest > drive.max_wheel_speed, drive.max_wheel_speed / np.maximum(fastest, 1e-12), 1.0)
-    lin, ang = lin * scale, ang * scale
-    straight = np.abs(ang) < STRAIGHT_BELOW
-    with np.errstate(divide="ignore", invalid="ignore"):
-        radius = np.where(straight, 0.0, lin / np.where(straight, 1.0, ang))
-    speed = np.where(straight, lin, 0.0)
-    return np.stack([np.zeros_like(radius), radius, radius, speed, speed, np.where(straight, 0.0, ang)], axis=1)
+    return _control_rows(drive.body_velocity(np.clip(commands, -1.0, 1.0)), STRAIGHT_BELOW)
 
 
 def _action_table(drive: Drive) -> np.ndarray:
@@ -165,9 +158,14 @@ def _action_table(drive: Drive) -> np.ndarray:
     :meth:`_Space.step` scales it: 0, the signed turning radius twice (0 on the spot or
     straight), the control body's linear speed twice (straight moves only) and its angular speed
     (turns and arcs only)."""
-    velocity = drive.body_velocities()
+    return _control_rows(drive.body_velocities(), 1e-12)
+
+
+def _control_rows(velocity: np.ndarray, straight_below: float) -> np.ndarray:
+    """The control rows of ``(N, 2)`` body velocities; an angular speed at most ``straight_below``
+    drives straight."""
     lin, ang = velocity[:, 0], velocity[:, 1]
-    straight = np.abs(ang) <= 1e-12
+    straight = np.abs(ang) <= straight_below
     with np.errstate(divide="ignore", invalid="ignore"):
         radius = np.where(straight, 0.0, lin / ang)
     speed = np.where(straight, lin, 0.0)

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..config import ConfigError
 from ..constants import WALL_RADIUS
 from .base import SensorView
 from .cells import CellMoves, cell_moves
@@ -27,6 +28,8 @@ from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs
 
 __all__ = ["HistogramTracker"]
 
+MAX_BELIEF_BYTES = 4 * 2**30
+"""The most memory the beliefs of one batch may take."""
 LEAK = 0.02
 """Probability that the opponent moved two steps' reach in one step (covers overshoot)."""
 MARGIN = 0.02
@@ -58,6 +61,13 @@ class HistogramTracker(Tracker):
             self.pairs = opponent_pairs(view.teams)
             self._walls = np.ascontiguousarray(np.asarray(view.map.walls, dtype=np.float64).reshape(-1, 4))
             shape = (view.poses.shape[0], len(self.pairs), len(self._moves.cells))
+            need = 16 * shape[0] * shape[1] * shape[2]  # the prior and the posterior, float64
+            if need > MAX_BELIEF_BYTES:
+                raise ConfigError(
+                    "tracker",
+                    f"the histogram tracker's beliefs of {shape[0]} games x {shape[1]} robot pairs x {shape[2]} cells "
+                    f"need {need / 2**30:.1f} GiB (at most {MAX_BELIEF_BYTES / 2**30:.0f}): play fewer games at once",
+                )
             self._prior = np.zeros(shape)
             self._post = np.zeros(shape)
             self._mode = np.zeros((*shape[:2], 2))

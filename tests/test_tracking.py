@@ -137,6 +137,17 @@ def test_the_kalman_error_and_spread_shrink_while_the_opponent_is_in_view():
     assert game.observe()[0][0, 0, 3] % 8 // 2 == 0  # read ahead
 
 
+def test_the_kalman_filter_reads_the_lidar_observations_bearing():
+    game = Game("open", 1, tracker="kalman", observation="lidar")
+    _place(game, [(6.5, 10.5, EAST), (9.5, 12.5, EAST)])  # in view, off the heading
+    for _ in range(4):
+        game.step(np.array([[0, 0]]))
+    mean, cov = game.tracker.estimate()
+    assert np.linalg.norm(mean[0, 0] - game.poses[0, 1, :2]) < 0.1
+    assert np.linalg.eigvalsh(cov[0, 0])[-1] < 0.05
+    assert game.observe()[0][0, 0, 3] % 2 == 1  # confident
+
+
 @pytest.mark.parametrize("tracker", ("histogram", "kalman"))
 def test_a_batch_of_games_tracks_as_each_game_alone(tracker):
     batch = Game("rooms", 4, tracker=tracker, occlusion=True, sensor="range")
@@ -154,6 +165,7 @@ def test_a_batch_of_games_tracks_as_each_game_alone(tracker):
             v.line_of_sight,
             v.max_speed,
             v.range_resolution,
+            v.reads_bearing,
         )
 
     def check(g, readings):

@@ -248,6 +248,7 @@ class Game:
             self.world.line_of_sight,
             self._max_speed,
             self._range_resolution,
+            self.config.observation == "lidar",
         )
         z = self._measure(view)
         if self.tracker is not None:

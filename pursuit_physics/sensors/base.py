@@ -80,6 +80,8 @@ class SensorView:
     range_resolution: float = 0.0
     """the width of the distance bins in which the game's sensor reads an opponent in view, in cells
     (0: the sensor reads no distance). Trackers take from it what the sensor tells them."""
+    reads_bearing: bool = False
+    """the agents' observation reads an opponent in view's distance and bearing (the lidar observation)."""
 
     def nearest_seen(self) -> np.ndarray:
         """``(K, R)`` distance to the nearest opponent each robot sees (``inf`` where none)."""

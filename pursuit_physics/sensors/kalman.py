@@ -7,7 +7,9 @@ the measured range along the measured bearing. The range is what the sensor read
 its distance bin with the bin's spread (the ``range`` sensor), or, for a sensor that reads no
 distance (``binary``), the field's centroid with the spread of a uniform distance over the
 range. The bearing, which the front sensors do not give, is the heading, with the spread of a
-uniform bearing over the field of view. The measurement noise is that spread turned into the
+uniform bearing over the field of view. With the lidar observation, which reads an opponent in
+view's distance and bearing, the measurement is those, with :data:`READ_RANGE_SIGMA` and
+:data:`READ_BEARING_SIGMA`. The measurement noise is that spread turned into the
 map's frame, so the update is linear. Not seeing the opponent tells a Kalman filter nothing (no
 negative information: that is what the histogram filter adds).
 """
@@ -27,6 +29,10 @@ __all__ = ["KalmanTracker"]
 
 ACCEL_SIGMA = 0.3
 """Standard deviation of the opponent's acceleration per step, in cells per step squared."""
+READ_RANGE_SIGMA = 0.05
+"""Spread of a distance read by the lidar observation, in cells."""
+READ_BEARING_SIGMA = 0.05
+"""Spread of a bearing read by the lidar observation, in radians."""
 CONFIDENT_SIGMA = CONFIDENT_RADIUS / math.sqrt(2 * math.log(2))
 """A Gaussian of this standard deviation holds the opponent within ``CONFIDENT_RADIUS`` with
 probability a half: the confidence bit is set while the largest axis of the estimate is smaller."""
@@ -80,7 +86,16 @@ class KalmanTracker(Tracker):
         observers, targets = self.pairs[:, 0], self.pairs[:, 1]
         seen = view.seen[:, observers, targets]
         usable = view.in_play[:, observers] & view.in_play[:, targets]
-        if self._resolution > 0:  # the middle of the bin the sensor reads
+        bearings = np.zeros(seen.shape)
+        bearing_sigma = self._bearing_sigma
+        if view.reads_bearing:  # the lidar observation reads distance and bearing
+            ranges = np.ascontiguousarray(view.distance[:, observers, targets])
+            range_sigma = READ_RANGE_SIGMA
+            mine, theirs = view.poses[:, observers], view.poses[:, targets]
+            angle = np.arctan2(theirs[..., 1] - mine[..., 1], theirs[..., 0] - mine[..., 0]) - mine[..., 2]
+            bearings = np.mod(angle + math.pi, 2 * math.pi) - math.pi
+            bearing_sigma = READ_BEARING_SIGMA
+        elif self._resolution > 0:  # the middle of the bin the sensor reads
             bins = np.floor(view.distance[:, observers, targets] / self._resolution)
             ranges = np.ascontiguousarray((bins + 0.5) * self._resolution)
             range_sigma = self._resolution / math.sqrt(12)
@@ -93,8 +108,9 @@ class KalmanTracker(Tracker):
             np.ascontiguousarray(view.poses[:, observers]),
             seen & usable,
             ranges,
+            bearings,
             range_sigma,
-            self._bearing_sigma,
+            bearing_sigma,
             self._bounds,
             self._mean,
             self._cov,
@@ -180,6 +196,7 @@ def _update(
     observers: np.ndarray,
     seen: np.ndarray,
     ranges: np.ndarray,
+    bearings: np.ndarray,
     range_sigma: float,
     bearing_sigma: float,
     bounds: np.ndarray,
@@ -194,9 +211,9 @@ def _update(
             if seen[k, p]:
                 ox, oy, theta = observers[k, p, 0], observers[k, p, 1], observers[k, p, 2]
                 r = ranges[k, p]
-                ux, uy = math.cos(theta), math.sin(theta)
+                ux, uy = math.cos(theta + bearings[k, p]), math.sin(theta + bearings[k, p])
                 zx, zy = ox + r * ux, oy + r * uy
-                # noise: range along the heading, bearing across it (at least half a cell's arm)
+                # noise: range along the bearing, bearing across it (at least half a cell's arm)
                 along = range_sigma * range_sigma
                 arm = max(r, 0.5) * bearing_sigma
                 across = arm * arm

@@ -43,12 +43,16 @@ class PursuitEvasionVectorEnv(VectorEnv):
     ## Action Space
 
     ``MultiDiscrete([6] * K)``: one action per game (stop, forward, turn left,
-    turn right, move and turn left, move and turn right).
+    turn right, move and turn left, move and turn right). With ``continuous_actions=True``,
+    ``(K, 2)`` floats in [-1, 1], the linear and angular speed as fractions of the drive's maxima
+    (the opponents still play the paper's actions).
 
     ## Observation Space
 
     ``(K, 4)`` integers, each row the learner's ``(x cell, y cell, heading bin, sensor z)``;
-    ``single_observation_space`` is ``MultiDiscrete([W, H, 4, n_z])``.
+    ``single_observation_space`` is ``MultiDiscrete([W, H, 4, n_z])``. With
+    ``observation="lidar"``, ``(K, D)`` float32 rows in [-1, 1] (see
+    :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`).
 
     ## Rewards
 
@@ -82,7 +86,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
     see :meth:`__getstate__` for how close a copy's physics stays to the original's.
 
     ``infos`` hold ``pose`` ``(K, 3)`` (the learner's continuous pose), ``captured``
-    and ``step`` ``(K,)``.
+    and ``step`` ``(K,)``; with the lidar observation ``lidar`` ``(K, rays)`` in cells, with a
+    tracker ``belief`` ``(K, opponents, W, H)`` (and the Kalman ``belief_mean``, ``belief_cov``).
     """
 
     metadata = {

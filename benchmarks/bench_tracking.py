@@ -5,13 +5,14 @@ own work (its ``predict`` and ``measure`` on the step's view, as the game calls 
 batched trainer's env-steps/s at K = 64 with the tracker over the same trainer without one, all
 measured in this one command.
 
-    python -m benchmarks.bench_tracking [--map paper] [--seconds 3] [--json]
+    python -m benchmarks.bench_tracking [--map paper] [--seconds 3] [--rounds 3] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 
 import numpy as np
@@ -50,21 +51,28 @@ def trainer_with(map_name: str, tracker: str, k: int, seconds: float) -> float:
     return trainer(map_name, k, seconds, 1, tracker=tracker)
 
 
-def tracking_figures(map_name: str, seconds: float) -> dict:
-    plain = trainer_with(map_name, "none", 64, seconds)
+def tracking_figures(map_name: str, seconds: float, rounds: int = 1) -> dict:
+    """The figures, each the median of ``rounds`` rounds in which every setting is measured once in
+    turn (interleaved, so a machine whose speed swings weighs on all alike)."""
+    names = ("none", *TRACKERS)
+    speeds: dict[str, list[float]] = {n: [] for n in names}
+    for _ in range(rounds):
+        for name in names:
+            speeds[name].append(trainer_with(map_name, name, 64, seconds))
+    median = {n: statistics.median(v) for n, v in speeds.items()}
+    plain = median["none"]
     rows = []
     for name in TRACKERS:
-        speed = trainer_with(map_name, name, 64, seconds)
         rows.append(
             {
                 "tracker": name,
                 "us_per_game_step_k1": round(tracker_us_per_game_step(map_name, name, 1, seconds), 2),
                 "us_per_game_step_k64": round(tracker_us_per_game_step(map_name, name, 64, seconds), 2),
-                "trainer_k64_steps_per_s": round(speed),
-                "trainer_k64_over_no_tracker": round(speed / plain, 2),
+                "trainer_k64_steps_per_s": round(median[name]),
+                "trainer_k64_over_no_tracker": round(median[name] / plain, 2),
             }
         )
-    return {"map": map_name, "trainer_k64_no_tracker_steps_per_s": round(plain), "trackers": rows}
+    return {"map": map_name, "rounds": rounds, "trainer_k64_no_tracker_steps_per_s": round(plain), "trackers": rows}
 
 
 def print_rows(figures: dict) -> None:
@@ -85,9 +93,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="paper")
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the trainer figures (medians)")
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args()
-    figures = tracking_figures(args.map, args.seconds)
+    figures = tracking_figures(args.map, args.seconds, args.rounds)
     if args.json:
         print(json.dumps(figures, indent=2))
         return

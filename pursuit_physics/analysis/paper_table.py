@@ -3,7 +3,7 @@ a sweep of our paper-scale runs, each figure as the mean over seeds with a 95% S
 interval (a rate's interval clipped to [0, 100%], a median's to [0, 999 steps]).
 
     pursuit-physics sweep --out sweeps/paper --seeds 0-4 --map paper --episodes 100000 --envs 64
-    for s in 0 1 2 3 4; do python ../shared/bench/grid_paper_run.py $s > grid-$s.json; done
+    for s in 0 1 2 3 4; do python -m benchmarks.grid_paper_run $s > grid-$s.json; done
     python -m pursuit_physics.analysis.paper_table sweeps/paper grid-*.json
 
 The grid files are the one-line JSON outputs of ``benchmarks/grid_paper_run.py`` (the paper's

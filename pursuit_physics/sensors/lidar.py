@@ -30,9 +30,9 @@ from numba import njit
 from ..constants import WALL_RADIUS
 from ..maps import Map
 from .base import SensorView
-from .rays import cast_rays, ray_distance_grid, wall_grid
+from .rays import ray_distance_grid, wall_grid
 
-__all__ = ["lidar_layout", "lidar_observation", "lidar_readings", "lidar_size"]
+__all__ = ["lidar_layout", "lidar_observation", "lidar_size"]
 
 OWN = ("x", "y", "cos", "sin", "speed", "turn")
 OPPONENT = ("in_view", "distance", "bearing")
@@ -51,15 +51,6 @@ def lidar_layout(rays: int, opponents: int, tracked: bool) -> list[str]:
     if tracked:
         names += [f"tracked_{j}_{n}" for j in range(opponents) for n in TRACKED]
     return names
-
-
-def lidar_readings(view: SensorView, rays: int, lidar_range: float) -> np.ndarray:
-    """``(K, R, rays)`` the distance, in cells, from each robot's centre to the first wall surface
-    along each ray (``lidar_range`` where none is hit within it)."""
-    poses = view.poses
-    angles = poses[..., 2:3] + np.arange(rays) * (2 * math.pi / rays)
-    origins = np.broadcast_to(poses[..., None, :2], (*angles.shape, 2))
-    return cast_rays(view.map.walls, origins, angles, max_range=lidar_range)
 
 
 def lidar_observation(

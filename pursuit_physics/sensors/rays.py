@@ -1,7 +1,8 @@
 """Rays cast against the map's walls as the physics sees them: segments with a radius (capsules).
 
-One compiled loop over rays and segments, no physics query per ray: the building block of
-range-finding sensors (a bumper, a lidar).
+Compiled loops, no physics query per ray: :func:`cast_rays` tests every wall, the building block of
+range-finding sensors (a bumper); :func:`ray_distance_grid` walks the grid cells a ray crosses and
+tests only their walls (the lidar observation). Both use the one capsule test, ``_ray_capsule``.
 """
 
 from __future__ import annotations
@@ -39,51 +40,28 @@ def cast_rays(
     angles = np.asarray(angles, dtype=np.float64)
     if origins.shape[:-1] != angles.shape or origins.shape[-1:] != (2,):
         raise ValueError(f"origins (..., 2) and angles (...) must match, got {origins.shape} and {angles.shape}")
-    segments = np.ascontiguousarray(np.asarray(walls, dtype=np.float64).reshape(-1, 4))
-    out = _cast(segments, origins.reshape(-1, 2), angles.reshape(-1), float(max_range), float(wall_radius))
+    rows = _wall_rows(np.asarray(walls, dtype=np.float64).reshape(-1, 4), float(wall_radius))
+    out = _cast(rows, origins.reshape(-1, 2), angles.reshape(-1), float(max_range), float(wall_radius))
     return out.reshape(angles.shape)
 
 
 @njit(cache=True, nogil=True)
-def _cast(segments: np.ndarray, origins: np.ndarray, angles: np.ndarray, max_range: float, r: float) -> np.ndarray:
+def _cast(rows: np.ndarray, origins: np.ndarray, angles: np.ndarray, max_range: float, r: float) -> np.ndarray:
+    """Every ray against every wall (rows of :func:`_wall_rows`)."""
     n = origins.shape[0]
     out = np.empty(n)
     for i in range(n):
-        out[i] = ray_distance(segments, origins[i, 0], origins[i, 1], angles[i], max_range, r)
-    return out
-
-
-@njit(cache=True, nogil=True)
-def ray_distance(segments: np.ndarray, ox: float, oy: float, angle: float, max_range: float, r: float) -> float:
-    """One ray of :func:`cast_rays`, for compiled callers: ``segments`` ``(S, 4)`` rows ``(ax, ay, bx, by)``."""
-    dx, dy = math.cos(angle), math.sin(angle)
-    best = max_range
-    for k in range(segments.shape[0]):
-        ax, ay, bx, by = segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3]
-        ex, ey = bx - ax, by - ay
-        length = math.sqrt(ex * ex + ey * ey)
-        # inside the capsule already: the surface is here
-        if length > 0.0:
-            s = ((ox - ax) * ex + (oy - ay) * ey) / (length * length)
-            s = min(max(s, 0.0), 1.0)
-        else:
-            s = 0.0
-        px, py = ax + s * ex - ox, ay + s * ey - oy
-        if px * px + py * py <= r * r:
-            return 0.0
-        # the two flat sides, the segment moved by r along either normal
-        if length > 0.0:
-            nx, ny = -ey / length * r, ex / length * r
-            for side in (1.0, -1.0):
-                t = _ray_segment(ox, oy, dx, dy, ax + side * nx, ay + side * ny, ex, ey)
-                if 0.0 <= t < best:
-                    best = t
-        # the two round ends
-        for cx, cy in ((ax, ay), (bx, by)):
-            t = _ray_circle(ox, oy, dx, dy, cx, cy, r)
+        ox, oy = origins[i, 0], origins[i, 1]
+        dx, dy = math.cos(angles[i]), math.sin(angles[i])
+        best = max_range
+        for k in range(rows.shape[0]):
+            t = _ray_capsule(rows[k], ox, oy, dx, dy, r)
             if 0.0 <= t < best:
                 best = t
-    return best
+                if t == 0.0:  # inside a wall already
+                    break
+        out[i] = best
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -173,7 +151,7 @@ def ray_distance_grid(
     max_range: float,
     r: float,
 ) -> float:
-    """:func:`ray_distance`, testing only the walls of the grid cells the ray crosses (a DDA walk):
+    """One ray of :func:`cast_rays`, testing only the walls of the grid cells the ray crosses (a DDA walk):
     the same distance, for a cost that grows with the ray's length, not the map's walls."""
     dx, dy = math.cos(angle), math.sin(angle)
     cx = min(max(int(math.floor(ox)), 0), width - 1)

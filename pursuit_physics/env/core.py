@@ -139,7 +139,9 @@ class Game:
         self._range_resolution = config.field_of_view.sensor_range / bins if bins > 0 else 0.0
         self.field_of_view = config.field_of_view
         self.view: SensorView | None = None
-        self._lidar_of: SensorView | None = None
+        self._lidar_of: SensorView | None = None  # the view the lidar and beliefs below were computed for
+        self._beliefs_of: SensorView | None = None
+        self._beliefs: dict[str, np.ndarray] = {}
         self._lidar: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
         self.n_games = n_games
         self.max_steps = config.max_steps
@@ -292,15 +294,17 @@ class Game:
         return _checked_readings(z, tracker.n_values, view.sensed.shape, name)
 
     def beliefs(self) -> dict[str, np.ndarray] | None:
-        """The tracker's beliefs at the latest observation (None without a tracker): ``belief``
-        ``(K, P, W, H)`` per ``(observer, opponent)`` pair of ``pairs`` ``(P, 2)``, and for a Gaussian
-        tracker ``mean`` ``(K, P, 2)`` and ``cov`` ``(K, P, 2, 2)``. A tracker that returns another
-        shape is a one-line PluginError."""
+        """The tracker's beliefs at the latest observation (None without a tracker), computed once per
+        observation: ``belief`` ``(K, P, W, H)`` per ``(observer, opponent)`` pair of ``pairs``
+        ``(P, 2)``, and for a Gaussian tracker ``belief_mean`` ``(K, P, 2)`` and ``belief_cov``
+        ``(K, P, 2, 2)``. A tracker that returns another shape is a one-line PluginError."""
         tracker = self.tracker
         if tracker is None:
             return None
         if self.view is None or self._track_reset is not None:
             self.observe()
+        if self._beliefs_of is self.view:
+            return self._beliefs
         pairs = tracker.pairs
         shape = (self.n_games, len(pairs), self.map.width, self.map.height)
         belief = tracker.belief()
@@ -310,8 +314,19 @@ class Game:
         out = {"pairs": pairs, "belief": belief}
         estimate = tracker.estimate()
         if estimate is not None:
-            out["mean"], out["cov"] = estimate
+            out["belief_mean"], out["belief_cov"] = estimate
+        self._beliefs, self._beliefs_of = out, self.view
         return out
+
+    def beliefs_of(self, observer: int) -> dict[str, np.ndarray] | None:
+        """Robot ``observer``'s beliefs of its opponents in every game, as the envs' infos hold them:
+        ``belief`` ``(K, opponents, W, H)`` and, for a Gaussian tracker, ``belief_mean`` and
+        ``belief_cov``; None without a tracker."""
+        beliefs = self.beliefs()
+        if beliefs is None:
+            return None
+        rows = beliefs["pairs"][:, 0] == observer
+        return {key: value[:, rows] for key, value in beliefs.items() if key != "pairs"}
 
     def lidar(self) -> np.ndarray:
         """``(K, R, lidar_rays)`` the lidar's wall distances in cells at the latest observation."""
@@ -356,12 +371,11 @@ class Game:
         """What a video shows of robot ``observer``'s tracker in every game: its belief of its first
         opponent ``(K, W, H)`` and, for a Gaussian tracker, that estimate's ``(mean (K, 2), cov (K, 2, 2))``;
         ``(None, None)`` without a tracker."""
-        beliefs = self.beliefs()
-        if beliefs is None:
+        mine = self.beliefs_of(observer)
+        if mine is None:
             return None, None
-        row = int(np.flatnonzero(beliefs["pairs"][:, 0] == observer)[0])
-        estimate = (beliefs["mean"][:, row], beliefs["cov"][:, row]) if "mean" in beliefs else None
-        return beliefs["belief"][:, row], estimate
+        estimate = (mine["belief_mean"][:, 0], mine["belief_cov"][:, 0]) if "belief_mean" in mine else None
+        return mine["belief"][:, 0], estimate
 
     def _measure(self, view: SensorView) -> np.ndarray:
         """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""

@@ -335,14 +335,10 @@ class PursuitEvasionEnv(ParallelEnv):
             lidar = self.game.lidar()[0]
             for a in agents:
                 infos[a]["lidar"] = lidar[self._index[a]].copy()
-        beliefs = self.game.beliefs()
-        if beliefs is not None:  # a tracker: each agent's beliefs of its opponents
-            observers = beliefs["pairs"][:, 0]
+        if self.game.tracker is not None:  # each agent's beliefs of its opponents
             for a in agents:
-                rows = observers == self._index[a]
-                for key in ("belief", "mean", "cov"):
-                    if key in beliefs:
-                        infos[a][f"belief_{key}" if key != "belief" else key] = beliefs[key][0, rows].copy()
+                for key, value in self.game.beliefs_of(self._index[a]).items():
+                    infos[a][key] = value[0]  # a fresh array: indexed out of the game's
         return infos
 
     def state(self) -> np.ndarray:

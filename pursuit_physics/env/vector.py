@@ -231,12 +231,9 @@ class PursuitEvasionVectorEnv(VectorEnv):
             infos["features"] = features[:, self.me].copy()
         if self._lidar:  # the lidar's readings in cells
             infos["lidar"] = self.game.lidar()[:, self.me].copy()
-        beliefs = self.game.beliefs()
-        if beliefs is not None:  # a tracker: the learner's beliefs of its opponents, one row per game
-            rows = beliefs["pairs"][:, 0] == self.me
-            for key in ("belief", "mean", "cov"):
-                if key in beliefs:
-                    infos["belief" if key == "belief" else f"belief_{key}"] = beliefs[key][:, rows].copy()
+        mine = self.game.beliefs_of(self.me)
+        if mine is not None:  # a tracker: the learner's beliefs of its opponents, one row per game
+            infos.update(mine)  # fresh arrays: indexed out of the game's
         return infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:

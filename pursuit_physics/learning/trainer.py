@@ -10,6 +10,7 @@ uninterrupted run with the same seed (for a given number of games K).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..constants import N_ACTIONS, TEAMS, Action
-from ..env.config import GameConfig, resolve_map
+from ..env.config import GameConfig, GameSettings, resolve_map
 from ..env.core import Game, Rollout, RolloutStep
 from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
@@ -51,11 +52,9 @@ EXECUTION_SETTINGS = ("workers",)
 
 
 NEWER_SETTINGS = {
-    "tracker": "none",
-    "observation": "grid",
-    "lidar_rays": 16,
-    "lidar_range": 10.0,
-    "continuous_actions": False,
+    f.name: f.default
+    for f in dataclasses.fields(GameSettings)
+    if f.name in ("tracker", "observation", "lidar_rays", "lidar_range", "continuous_actions")
 }
 """Settings added after run folders existed, hashed only when not at their default: older runs keep
 their hash and resume."""

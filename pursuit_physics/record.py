@@ -124,9 +124,6 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     )
     pick = "capture" if config.until_capture else config.pick
     chosen_episodes = _choose(game_config, pursuer, evader, config, pick, progress)
-    if not config.belief:
-        for episode in chosen_episodes:
-            episode.beliefs, episode.estimates = [], []
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     bar = None
@@ -228,7 +225,7 @@ def _choose(
         bar = tqdm(total=budget, unit="ep", desc="play", dynamic_ncols=True, leave=False)
     try:
         while played < budget:
-            episodes = _play(game, pursuer, evader, rngs, min(batch, budget - played), played)
+            episodes = _play(game, pursuer, evader, rngs, min(batch, budget - played), played, config.belief)
             if bar is not None:
                 bar.update(len(episodes))
             if played == 0 and pick == "typical":
@@ -298,9 +295,11 @@ def _play(
     rngs: tuple[np.random.Generator, np.random.Generator, np.random.Generator],
     n_episodes: int,
     first: int,
+    beliefs: bool = True,
 ) -> list[_Episode]:
-    """Play ``n_episodes`` episodes over the game's K games and keep each one's frames' states, in
-    the order they finished (numbered from ``first``)."""
+    """Play ``n_episodes`` episodes over the game's K games and keep each one's frames' states (with
+    ``beliefs``, the tracker's too, if the game has one), in the order they finished (numbered from
+    ``first``)."""
     env_rng, p_rng, e_rng = rngs
     rollout = Rollout(game, env_rng, n_episodes)
     pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
@@ -308,7 +307,7 @@ def _play(
     sensed = game.view.sensed  # the start's, observed by the rollout's reset
     current = [_Episode([p], [s], [i], []) for p, s, i in zip(game.poses, sensed, game.in_play, strict=True)]
     done: list[_Episode] = []
-    tracked = game.tracker is not None
+    tracked = beliefs and game.tracker is not None
     while not rollout.all_finished:
         if tracked:  # the belief at each active game's latest frame
             belief, estimate = game.drawn_belief()

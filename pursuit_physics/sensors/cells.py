@@ -17,7 +17,7 @@ from numba import njit
 
 from ..maps import Map
 
-__all__ = ["CellMoves", "cell_moves"]
+__all__ = ["CellMoves", "cell_moves", "segment_distance"]
 
 CLEARANCE_MARGIN = 0.1
 """How much closer than its radius a robot's centre is taken to get to a wall's centre line (the
@@ -106,6 +106,17 @@ def _crosses(px: float, py: float, qx: float, qy: float, ax: float, ay: float, b
         or (abs(d3) < eps and _point_segment(ax, ay, px, py, qx, qy) < 1e-9)
         or (abs(d4) < eps and _point_segment(bx, by, px, py, qx, qy) < 1e-9)
     )
+
+
+@njit(cache=True)
+def segment_distance(px: float, py: float, qx: float, qy: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Shortest distance between the segments pq and ab (0 where they cross or touch)."""
+    if _crosses(px, py, qx, qy, ax, ay, bx, by):
+        return 0.0
+    best = _point_segment(px, py, ax, ay, bx, by)
+    best = min(best, _point_segment(qx, qy, ax, ay, bx, by))
+    best = min(best, _point_segment(ax, ay, px, py, qx, qy))
+    return min(best, _point_segment(bx, by, px, py, qx, qy))
 
 
 @njit(cache=True)

@@ -23,7 +23,7 @@ from numba import njit
 from ..config import ConfigError
 from ..constants import WALL_RADIUS
 from .base import SensorView
-from .cells import CellMoves, cell_moves
+from .cells import CellMoves, cell_moves, segment_distance
 from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs
 
 __all__ = ["HistogramTracker"]
@@ -156,31 +156,6 @@ def _predict(
             out[g, n] = (1.0 - leak) * once[n] + leak * s
 
 
-@njit(cache=True)
-def _segment_distance(px, py, qx, qy, ax, ay, bx, by) -> float:  # noqa: ANN001 - numba scalars
-    """Shortest distance between segments pq and ab."""
-    # intersecting: 0
-    d1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
-    d2 = (bx - ax) * (qy - ay) - (by - ay) * (qx - ax)
-    d3 = (qx - px) * (ay - py) - (qy - py) * (ax - px)
-    d4 = (qx - px) * (by - py) - (qy - py) * (bx - px)
-    if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)):
-        return 0.0
-    best = _point_segment(px, py, ax, ay, bx, by)
-    best = min(best, _point_segment(qx, qy, ax, ay, bx, by))
-    best = min(best, _point_segment(ax, ay, px, py, qx, qy))
-    return min(best, _point_segment(bx, by, px, py, qx, qy))
-
-
-@njit(cache=True)
-def _point_segment(px, py, ax, ay, bx, by) -> float:  # noqa: ANN001 - numba scalars
-    ex, ey = bx - ax, by - ay
-    length2 = ex * ex + ey * ey
-    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
-    dx, dy = px - (ax + t * ex), py - (ay + t * ey)
-    return math.sqrt(dx * dx + dy * dy)
-
-
 @njit(cache=True, nogil=True)
 def _update(
     prior: np.ndarray,
@@ -292,7 +267,7 @@ def _update(
                                 sy = y0 + 0.5 * (s // 3)
                                 for m in range(n_near):
                                     w = near[m]
-                                    d = _segment_distance(
+                                    d = segment_distance(
                                         ox, oy, sx, sy, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3]
                                     )
                                     if d < sight_clearance:

@@ -175,7 +175,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     except KeyboardInterrupt:
         return 130
-    print(f"{result.run_dir}: {result.episodes} episodes in {result.seconds:.1f} s")
+    print(f"{result.run_dir}: {result.episodes} episodes ({result.env_steps} env-steps) in {result.seconds:.1f} s")
     _report_hint(result.run_dir)
     return 0
 

@@ -17,7 +17,7 @@ from .env.config import GameConfig
 from .env.core import Game, Rollout
 from .env.parallel import RENDER_FPS
 from .learning import runs
-from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy
+from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy, action_buffer, team_actions
 from .learning.config import MAX_SEED, TeamOverrides, check_teams, teams_of
 from .learning.evaluate import make_policies, run_learners
 from .render import FORMATS, MAX_IMAGE_SIDE, Renderer, VideoWriter, contact_sheet, write_png
@@ -303,7 +303,8 @@ def _play(
     env_rng, p_rng, e_rng = rngs
     rollout = Rollout(game, env_rng, n_episodes)
     pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
-    actions = np.zeros((game.n_games, game.config.n_agents), dtype=np.int64)
+    actions = action_buffer(game.config, game.n_games)
+    teams = ((pursuers, pursuer, p_rng), (evaders, evader, e_rng))
     sensed = game.view.sensed  # the start's, observed by the rollout's reset
     current = [_Episode([p], [s], [i], []) for p, s, i in zip(game.poses, sensed, game.in_play, strict=True)]
     done: list[_Episode] = []
@@ -317,9 +318,7 @@ def _play(
                 current[g].beliefs.append(shares[g])
                 if estimate is not None:
                     current[g].estimates.append((estimate[0][g].copy(), estimate[1][g].copy()))
-        obs, poses, in_play = rollout.obs, game.poses, game.in_play
-        actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, p_rng)
-        actions[:, evaders] = evader(obs[:, evaders], poses, in_play, e_rng)
+        team_actions(game, rollout.obs, teams, actions)
         active = rollout.slots.active.copy()
         step = rollout.step(actions)
         result = step.result

@@ -263,6 +263,14 @@ class GameConfig(GameSettings):
         return (self.map.width, self.map.height, N_HEADINGS, self.sensor_model.n_values * self.tracker_values)
 
     @property
+    def vector_size(self) -> int:
+        """Length of each robot's lidar observation vector (see :mod:`~pursuit_physics.sensors.lidar`)."""
+        from ..sensors.lidar import lidar_size
+
+        opponents = max(int((self.teams != t).sum()) for t in self.teams)
+        return lidar_size(self.lidar_rays, opponents, self.tracker != "none")
+
+    @property
     def tracker_values(self) -> int:
         """How many readings the tracker adds per sensor reading (1 without a tracker)."""
         n = self.__dict__.get("_tracker_values")

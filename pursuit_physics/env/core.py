@@ -8,6 +8,7 @@ step a :class:`Game`, and all but the envs play their episodes through a :class:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ from ..discrete import in_view, observe
 from ..maps import Map
 from ..plugins import PluginError
 from ..sensors import SensorView, make_tracker
-from ..sensors.lidar import lidar_observation, lidar_size
+from ..sensors.lidar import lidar_observation
 from ..world import PhysicsWorkers, World
 from .config import GameConfig, Rewards
 
@@ -363,9 +364,7 @@ class Game:
     @property
     def vector_size(self) -> int:
         """Length of each robot's lidar observation vector."""
-        teams = self.teams
-        opponents = max(int((teams != t).sum()) for t in teams)
-        return lidar_size(self.config.lidar_rays, opponents, self.tracker is not None)
+        return self.config.vector_size
 
     def drawn_belief(self, observer: int = 0) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
         """What a video shows of robot ``observer``'s tracker in every game: its belief of its first
@@ -566,6 +565,9 @@ class Rollout:
         """What a step that ends no episode reports (read-only arrays)."""
         for array in (none, self._none_finished.returns, self._none_finished.captured):
             array.flags.writeable = False
+        self.before_restart: Callable[[np.ndarray], None] | None = None
+        """called with the games whose episodes just ended, before they restart (the game still holds
+        their final observations: what a learner that bootstraps from them reads)"""
 
     @property
     def all_finished(self) -> bool:
@@ -595,6 +597,8 @@ class Rollout:
             result.captured[done],
             (~result.in_play[done] & self.game._evader_mask).sum(axis=1),
         )
+        if self.before_restart is not None:
+            self.before_restart(done)
         restart = self.slots.release(done)
         idle = done[len(restart) :]
         if len(idle):  # no episode left for them: their robots leave the physics until the next reset

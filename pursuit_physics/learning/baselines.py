@@ -13,8 +13,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..constants import EVADER, N_ACTIONS, PURSUER, Action
+from ..constants import ACTION_COMPONENTS, EVADER, N_ACTIONS, PURSUER, Action
 from ..discrete import cells, heading_bins
+from ..env.config import GameConfig
+from ..env.core import Game
 from ..maps import Map
 from .learner import Learner
 from .qlearning import QLearner
@@ -24,11 +26,15 @@ __all__ = [
     "PURSUER_POLICIES",
     "GridPaths",
     "Policy",
+    "action_buffer",
+    "as_actions",
     "chase_policy",
     "flee_policy",
     "greedy_policy",
     "learned_policy",
     "random_policy",
+    "team_actions",
+    "team_observations",
 ]
 
 Policy = Callable[[np.ndarray, np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
@@ -104,19 +110,74 @@ def random_policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: 
 def learned_policy(learners: Sequence[Learner], epsilon: float = 0.0) -> Policy:
     """The learned policy of a team: member ``j`` plays by ``learners[j]`` (the same learner for
     every member with shared tables), greedy or, with ``epsilon`` > 0, epsilon-greedy; ties and
-    exploration drawn from the caller's generator."""
+    exploration drawn from the caller's generator. Learners that read the lidar (``observes =
+    "lidar"``) make a policy that does too (see :func:`team_observations`), and continuous ones
+    (``continuous``) one that returns ``(K, n, 2)`` commands (exploring: uniform commands)."""
+    lidar = {getattr(learner, "observes", "grid") == "lidar" for learner in learners}
+    if len(lidar) > 1:
+        raise ValueError("a team's learners must all read the grid or all the lidar")
+    reads_lidar = lidar == {True}
+    continuous = any(bool(getattr(learner, "continuous", False)) for learner in learners)
+    tail = (2,) if continuous else ()
 
     def policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.int64)
-        out = np.empty(obs.shape[:2], dtype=np.int64)
+        obs = np.asarray(obs) if reads_lidar else np.asarray(obs, dtype=np.int64)
+        out = np.empty(obs.shape[:2] + tail, dtype=np.float64 if continuous else np.int64)
         for j in range(obs.shape[1]):
             out[:, j] = learners[j].greedy(obs[:, j], rng)
             if epsilon > 0:
                 explore = rng.random(len(out)) < epsilon
-                out[explore, j] = rng.integers(N_ACTIONS, size=int(explore.sum()))
+                n = int(explore.sum())
+                out[explore, j] = rng.uniform(-1.0, 1.0, (n, 2)) if continuous else rng.integers(N_ACTIONS, size=n)
         return out
 
+    policy.observes = "lidar" if reads_lidar else "grid"  # type: ignore[attr-defined]
     return policy
+
+
+def team_observations(policy: Policy, game: Game, obs: np.ndarray) -> np.ndarray:
+    """What a team policy reads, for every robot: the grid observations ``obs`` ``(K, R, 4)``, or the
+    game's lidar vectors ``(K, R, D)`` for a policy that reads the lidar (``policy.observes``)."""
+    return game.vector_observation() if getattr(policy, "observes", "grid") == "lidar" else obs
+
+
+def action_buffer(config: GameConfig, n_games: int) -> np.ndarray:
+    """An array for one step's actions: ``(K, R)`` action indices, or ``(K, R, 2)`` commands in a game
+    with ``continuous_actions`` (where the paper's actions are played as their commands)."""
+    if config.continuous_actions:
+        return np.zeros((n_games, config.n_agents, 2))
+    return np.zeros((n_games, config.n_agents), dtype=np.int64)
+
+
+def as_actions(picked: np.ndarray, buffer: np.ndarray) -> np.ndarray:
+    """A policy's choices in the form of ``buffer`` (see :func:`action_buffer`): action indices become
+    their commands in a continuous game; commands in a discrete game are a ValueError."""
+    picked = np.asarray(picked)
+    if buffer.ndim == 3:
+        return ACTION_COMPONENTS[picked] if picked.dtype.kind in "iu" else picked
+    if picked.dtype.kind not in "iu":
+        raise ValueError("a policy of continuous commands plays only in a game with continuous_actions")
+    return picked
+
+
+def team_actions(
+    game: Game,
+    obs: np.ndarray,
+    policies: Sequence[tuple[np.ndarray, Policy, np.random.Generator]],
+    buffer: np.ndarray,
+    games: np.ndarray | None = None,
+) -> np.ndarray:
+    """Fill ``buffer`` (see :func:`action_buffer`) with the choices of each ``(members, policy, rng)``
+    for its robots in every game, or in ``games`` only; return it."""
+    poses, in_play = game.poses, game.in_play
+    for members, policy, rng in policies:
+        seen = team_observations(policy, game, obs)
+        if games is None:
+            buffer[:, members] = as_actions(policy(seen[:, members], poses, in_play, rng), buffer)
+        else:
+            picked = policy(seen[games][:, members], poses[games], in_play[games], rng)
+            buffer[games[:, None], members] = as_actions(picked, buffer)
+    return buffer
 
 
 def greedy_policy(tables: np.ndarray | Sequence[np.ndarray], epsilon: float = 0.0) -> Policy:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -14,15 +15,88 @@ from ..constants import (
 )
 from ..env.config import GameConfig, GameSettings, check_game_settings
 from ..maps import Map
-from .registry import is_learner, unknown_learner
+from .registry import is_deep, is_learner, unknown_learner
 
-__all__ = ["check_teams", "teams_of", "MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "EvalConfig", "TrainConfig"]
+__all__ = [
+    "check_teams",
+    "teams_of",
+    "LATER_SETTINGS",
+    "MAX_EPISODES",
+    "MAX_EPISODE_STEPS",
+    "MAX_SEED",
+    "DeepSettings",
+    "EvalConfig",
+    "TrainConfig",
+]
 
 MAX_EPISODES = 1_000_000_000
 """Most episodes a run trains (the paper: 100,000)."""
 MAX_EPISODE_STEPS = 1_000_000
 """Longest episode (the paper: 999 steps)."""
 MAX_SEED = 2**63 - 1
+
+
+MAX_STEPS_BUDGET = 10_000_000_000
+
+
+@dataclass
+class DeepSettings:
+    """The settings of a deep learner's training (``--learner ppo``), flat among the job's on the command
+    line and in ``config.json`` (``--steps``, ``--ppo-lr``); the tabular learners ignore them."""
+
+    steps: int = 200_000
+    """env-steps a deep learner trains for (the tabular learners train --episodes instead)"""
+    ppo_lr: float = 3e-4
+    """PPO's Adam learning rate"""
+    ppo_gamma: float = 0.99
+    """PPO's discount factor"""
+    ppo_rollout: int = 2048
+    """env-steps per PPO update, over all games played at once (--envs)"""
+    ppo_batch: int = 256
+    """PPO's minibatch size"""
+    ppo_epochs: int = 10
+    """passes over each rollout"""
+    ppo_ent: float = 0.0
+    """PPO's entropy bonus"""
+    ppo_hidden: str = "64,64"
+    """widths of the hidden layers of the policy and value networks (tanh)"""
+    phases: int = 10
+    """when both sides learn with a deep learner: alternating phases, each side training against the other's
+    latest policy, frozen"""
+
+    def validate(self) -> None:
+        check_int(self, "steps", 1, MAX_STEPS_BUDGET)
+        check_float(self, "ppo_lr", 0.0, 1.0, low_open=True)
+        check_float(self, "ppo_gamma", 0.0, 1.0)
+        check_int(self, "ppo_rollout", 2, 10_000_000)
+        check_int(self, "ppo_batch", 2, 10_000_000)
+        check_int(self, "ppo_epochs", 1, 1000)
+        check_float(self, "ppo_ent", 0.0, 1.0)
+        check_int(self, "phases", 1, 100_000)
+        self.hidden_sizes()
+
+    def hidden_sizes(self) -> list[int]:
+        """:attr:`ppo_hidden` as layer widths; a ConfigError if it is not comma-separated widths."""
+        text = self.ppo_hidden
+        try:
+            sizes = [int(part) for part in str(text).split(",")] if str(text).strip() else []
+        except ValueError:
+            sizes = [0]
+        if not isinstance(text, str) or not sizes or not all(1 <= n <= 4096 for n in sizes) or len(sizes) > 8:
+            raise ConfigError("ppo_hidden", f"expected 1 to 8 comma-separated widths in [1, 4096], got {text!r}")
+        return sizes
+
+
+LATER_SETTINGS: dict[str, Any] = {
+    **{
+        f.name: f.default
+        for f in dataclasses.fields(GameSettings)
+        if f.name in ("tracker", "observation", "lidar_rays", "lidar_range", "continuous_actions")
+    },
+    **{f.name: f.default for f in dataclasses.fields(DeepSettings)},
+}
+"""Settings added after run folders existed: a run's hash leaves them out at their default (older runs
+keep their hash and resume), and a ``config.json`` without them reads them as their default."""
 
 
 @dataclass
@@ -38,7 +112,8 @@ class TrainConfig:
     share_tables: bool = False
     """one Q-table per team, learning from all its members, instead of one per agent"""
     learner: str = "q"
-    """the learning rule: q (Q-learning, the paper's), sarsa, or a registered plugin's (see --plugin)"""
+    """the learning rule: q (Q-learning, the paper's), sarsa, ppo (Stable-Baselines3 PPO on the lidar observation,
+    trained for --steps; needs pursuit_physics[deep]) or a registered plugin's (see --plugin)"""
     pursuer_policy: str = "learn"
     """how the pursuers play: learn, or frozen as random, chase or learned:RUN (the final pursuers of run RUN)"""
     evader_policy: str = "learn"
@@ -65,7 +140,10 @@ class TrainConfig:
     epsilon_decay: float = 0.5
     """fraction of the episodes over which epsilon falls linearly from start to end"""
     checkpoint_every: int = 1000
-    """episodes between checkpoints; a killed run resumes from the last one"""
+    """episodes between checkpoints; a killed run resumes from the last one (a deep learner checkpoints after
+    every update)"""
+    deep: DeepSettings = field(default_factory=DeepSettings)
+    """a deep learner's budget and hyperparameters (flags --steps, --ppo-lr, ...)"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field (the map itself is checked when loaded)."""
@@ -76,13 +154,6 @@ class TrainConfig:
         check_int(self, "checkpoint_every", 1, MAX_EPISODES)
         if not isinstance(self.game, GameSettings):
             raise ConfigError("game", f"expected GameSettings, got {type(self.game).__name__}")
-        if self.game.observation != "grid" or self.game.continuous_actions:
-            name = "observation" if self.game.observation != "grid" else "continuous_actions"
-            raise ConfigError(
-                name,
-                "the tabular learners learn on the grid observation with the paper's 6 actions; "
-                "lidar observations and continuous actions are for the envs (deep learners)",
-            )
         check_float(self, "lr", 0.0, 1.0, low_open=True)
         check_float(self, "gamma", 0.0, 1.0)
         check_float(self, "epsilon_start", 0.0, 1.0)
@@ -100,6 +171,38 @@ class TrainConfig:
         if self.pursuer_policy != "learn" and self.evader_policy != "learn":
             raise ConfigError("evader_policy", "one side must learn (--pursuer-policy and --evader-policy are frozen)")
         check_float(self, "frozen_epsilon", 0.0, 1.0)
+        if not isinstance(self.deep, DeepSettings):
+            raise ConfigError("deep", f"expected DeepSettings, got {type(self.deep).__name__}")
+        self.deep.validate()
+        if is_deep(self.learner):
+            if self.game.observation != "lidar":
+                raise ConfigError(
+                    "observation", f"the {self.learner} learner reads the lidar observation: add --observation lidar"
+                )
+            if self.share_tables:
+                raise ConfigError("share_tables", f"the {self.learner} learner plays one robot per side")
+            for team in ("pursuer", "evader"):
+                if self.policy_of(team) == "learn" and getattr(self.game, f"{team}s") != 1:
+                    raise ConfigError(
+                        f"{team}s", f"the {self.learner} learner plays one robot per side: a learning team of 1"
+                    )
+            both = self.pursuer_policy == self.evader_policy == "learn"
+            if both and self.deep.steps < self.deep.phases * self.deep.ppo_rollout:
+                raise ConfigError(
+                    "phases",
+                    f"{self.deep.phases} phases of {self.deep.steps} env-steps are shorter than one PPO update "
+                    f"of {self.deep.ppo_rollout} (--ppo-rollout): give more --steps or fewer --phases",
+                )
+        elif (self.game.observation != "grid" or self.game.continuous_actions) and not any(
+            self.policy_of(team).startswith("learned:") for team in ("pursuer", "evader")
+        ):
+            # a frozen learned:RUN side of a deep run needs them (its game's), the tabular side reads the grid
+            name = "observation" if self.game.observation != "grid" else "continuous_actions"
+            raise ConfigError(
+                name,
+                "the tabular learners learn on the grid observation with the paper's 6 actions; "
+                "lidar observations and continuous actions are for the envs and deep learners (--learner ppo)",
+            )
         if not isinstance(self.share_tables, bool):
             raise ConfigError("share_tables", f"must be true or false, got {self.share_tables!r}")
         # the game checked its own settings when it was built (the map is checked when loaded)

@@ -23,10 +23,12 @@ from .baselines import (
     EVADER_POLICIES,
     PURSUER_POLICIES,
     Policy,
+    action_buffer,
     chase_policy,
     flee_policy,
     learned_policy,
     random_policy,
+    team_actions,
 )
 from .config import EvalConfig, TrainConfig, teams_of
 from .learner import Learner, seat_layout
@@ -78,10 +80,23 @@ def make_policies(
     evader: dict[str, Policy] = {"random": random_policy, "flee": flee_policy(game.map, evaders, pursuers)}
     if learners is not None:
         learners = as_learners(learners)
+        check_inputs(game, learners)
         for team, policies in ((PURSUER, pursuer), (EVADER, evader)):
             if any(_is_team(name, team) for name in learners):  # a side frozen as a baseline has none
                 policies["learned"] = learned_policy(team_learners(game, learners, team), epsilon)
     return {"pursuer": pursuer, "evader": evader}
+
+
+def check_inputs(game: GameConfig, learners: Mapping[str, Learner]) -> None:
+    """A learner that reads the lidar must read as many numbers as this game's observation holds (the
+    lidar rays, the opponents and a tracker set its length): else a one-line RunError."""
+    for name, learner in learners.items():
+        wanted = getattr(learner, "n_inputs", None)
+        if getattr(learner, "observes", "grid") == "lidar" and wanted is not None and wanted != game.vector_size:
+            raise runs.RunError(
+                f"{name} reads lidar observations of {wanted} numbers, this game's have {game.vector_size}: "
+                "play it with the lidar rays, opponents and tracker it was trained with"
+            )
 
 
 def play_episodes(
@@ -98,11 +113,10 @@ def play_episodes(
     rollout = Rollout(game, env_rng, episodes)
     pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
     finished = []
-    actions = np.zeros((game.n_games, game.config.n_agents), dtype=np.int64)
+    actions = action_buffer(game.config, game.n_games)
+    teams = ((pursuers, pursuer, pursuer_rng), (evaders, evader, evader_rng))
     while not rollout.all_finished:
-        obs, poses, in_play = rollout.obs, game.poses, game.in_play
-        actions[:, pursuers] = pursuer(obs[:, pursuers], poses, in_play, pursuer_rng)
-        actions[:, evaders] = evader(obs[:, evaders], poses, in_play, evader_rng)
+        team_actions(game, rollout.obs, teams, actions)
         actions[~rollout.slots.active] = 0
         step = rollout.step(actions)
         if on_step is not None:
@@ -207,6 +221,7 @@ def frozen_team(
                 f"{source}: its {TEAMS[team]}s were trained on map {source_game.map.name} with state shape "
                 f"{source_game.shape}, this game is {game.map.name} with {game.shape}"
             )
+        check_inputs(game, learners)
         states = {k: loaded["states"][k] for k in learners}
         kinds = {k: loaded["kinds"].get(k, saved["config"].learner) for k in learners}
         return learned_policy(team_learners(game, learners, team), epsilon), states, kinds

@@ -15,12 +15,13 @@ import numpy as np
 
 from ..plugins import PluginError, Registry
 from .learner import Learner
+from .ppo import PPOPolicy
 from .qlearning import QLearner, SarsaLearner
 
-__all__ = ["is_learner", "learner_names", "make_learner", "register_learner", "unknown_learner"]
+__all__ = ["is_deep", "is_learner", "learner_names", "make_learner", "register_learner", "unknown_learner"]
 
 LearnerFactory = Callable[..., Learner]
-LEARNERS = Registry("learner", {"q": QLearner, "sarsa": SarsaLearner})
+LEARNERS = Registry("learner", {"q": QLearner, "sarsa": SarsaLearner, "ppo": PPOPolicy})
 _METHODS = ("act", "greedy", "update", "state", "load_state")
 
 
@@ -38,6 +39,12 @@ def learner_names() -> tuple[str, ...]:
 def is_learner(name: object) -> bool:
     """``name`` is a registered learner (plugins are imported first, once)."""
     return name in LEARNERS
+
+
+def is_deep(name: str) -> bool:
+    """``name`` is a learner trained by :mod:`~pursuit_physics.learning.deep` (Stable-Baselines3) on the
+    lidar observation, rather than transition by transition by the tabular trainer."""
+    return is_learner(name) and bool(getattr(LEARNERS.factory(name), "deep", False))
 
 
 def unknown_learner(name: object) -> str:

@@ -32,10 +32,11 @@ import numpy as np
 from ..config import ConfigError, flat_fields
 from ..constants import Action, agent_names
 from ..env.config import GameConfig
+from ..env.core import Finished
 from ..files import atomic_write, storage_error
 from ..maps import MAX_CELLS, Map
 from ..sensors.registry import is_sensor, unknown_sensor
-from .config import TrainConfig
+from .config import LATER_SETTINGS, TrainConfig
 from .registry import is_learner, unknown_learner
 
 __all__ = [
@@ -90,6 +91,15 @@ def package_versions() -> dict[str, str]:
 # --------------------------------------------------------------------------- config
 
 
+TRAINING = "training.json"
+
+
+def write_training_record(folder: Path, seconds: float, env_steps: int, episodes: int, resumed: bool) -> None:
+    """What the last ``train`` of a run did: its wall time, env-steps and episodes (of that invocation)."""
+    record = {"seconds": round(seconds, 3), "env_steps": int(env_steps), "episodes": int(episodes), "resumed": resumed}
+    atomic_write(folder / TRAINING, (json.dumps(record, indent=2) + "\n").encode())
+
+
 def is_run(folder: Path) -> bool:
     return (folder / CONFIG).is_file()
 
@@ -138,7 +148,9 @@ def read_config(folder: Path) -> dict[str, Any]:
         raise RunError(f"{path}: format {data.get('format')!r}: this version reads run folders of format 2 and 3")
     for key in names:
         if key not in settings:
-            raise RunError(f"{path}: config.{key}: missing setting")
+            if key not in LATER_SETTINGS:
+                raise RunError(f"{path}: config.{key}: missing setting")
+            settings[key] = LATER_SETTINGS[key]  # a run folder from before the setting existed
     try:
         data["config"] = TrainConfig.make(**settings)
         data["config"].validate()
@@ -185,6 +197,20 @@ def run_game(folder: Path, saved: dict[str, Any]) -> GameConfig:
 def metrics_fields(agents: tuple[str, ...] | list[str]) -> tuple[str, ...]:
     """The columns of ``metrics.csv`` for a game's agents."""
     return ("episode", *(f"{a}_return" for a in agents), "steps", "captured", "evaders_captured", "epsilon")
+
+
+def episode_rows(first: int, finished: Finished, epsilon: np.ndarray | float) -> np.ndarray:
+    """The metrics rows (as :func:`metrics_fields` orders them) of episodes that ended in one step,
+    numbered from ``first`` in the order they are reported."""
+    n = len(finished.games)
+    rows = np.empty((n, finished.returns.shape[1] + 5))
+    rows[:, 0] = first + np.arange(n)
+    rows[:, 1:-4] = finished.returns
+    rows[:, -4] = finished.steps
+    rows[:, -3] = finished.captured
+    rows[:, -2] = finished.evaders_captured
+    rows[:, -1] = epsilon
+    return rows
 
 
 def write_metrics_header(folder: Path, fields: tuple[str, ...]) -> None:
@@ -318,6 +344,8 @@ class Checkpoint:
     rng_states: dict[str, dict[str, Any]]
     """``env`` and every learner's generator state"""
     config_hash: str
+    steps_done: int = 0
+    """env-steps trained (what a deep learner's budget counts)"""
 
 
 def _read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
@@ -364,6 +392,7 @@ def write_checkpoint(folder: Path, checkpoint: Checkpoint) -> None:
     arrays["episodes_done"] = np.array(checkpoint.episodes_done, dtype=np.int64)
     arrays["rng_states"] = np.array(json.dumps(checkpoint.rng_states))
     arrays["config_hash"] = np.array(checkpoint.config_hash)
+    arrays["steps_done"] = np.array(checkpoint.steps_done, dtype=np.int64)
     arrays["kind"] = np.array(f"{_MARKER} checkpoint")
     arrays["format"] = np.array(FORMAT, dtype=np.int64)
     atomic_write(folder / CHECKPOINT, _npz_bytes(arrays))
@@ -417,7 +446,10 @@ def read_checkpoint(
             np.random.PCG64().state = rng_states[name]  # the check: PCG64 validates every field
         except (TypeError, ValueError, KeyError, OverflowError):
             raise RunError(f"{path}: rng_states.{name}: not a PCG64 generator state") from None
-    return Checkpoint(episodes_done, states, rng_states, config_hash)
+    steps_done = int(_scalar(path, data, "steps_done", "iu", "a whole number")) if "steps_done" in data else 0
+    if steps_done < 0:
+        raise RunError(f"{path}: steps_done: must be >= 0, got {steps_done}")
+    return Checkpoint(episodes_done, states, rng_states, config_hash, steps_done)
 
 
 def write_qtables(

@@ -10,7 +10,6 @@ uninterrupted run with the same seed (for a given number of games K).
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import logging
@@ -28,19 +27,20 @@ from typing import Any
 
 import numpy as np
 
+from ..config import ConfigError
 from ..constants import N_ACTIONS, TEAMS, Action
-from ..env.config import GameConfig, GameSettings, resolve_map
+from ..env.config import GameConfig, resolve_map
 from ..env.core import Game, Rollout, RolloutStep
 from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
 from ..world import PhysicsWorkers, resolve_workers
 from . import runs
-from .baselines import Policy
-from .config import TrainConfig
+from .baselines import Policy, action_buffer, as_actions, team_actions
+from .config import LATER_SETTINGS, TrainConfig
 from .evaluate import frozen_team
 from .learner import Learner, Seat, seat_layout
 from .qlearning import EpsilonSchedule
-from .registry import checked_state, make_learner
+from .registry import checked_state, is_deep, make_learner
 
 __all__ = ["TrainResult", "Trainer", "config_hash", "train"]
 
@@ -51,19 +51,10 @@ EXECUTION_SETTINGS = ("workers",)
 """Settings that change how fast a run goes, never its results: a run may resume with other values."""
 
 
-NEWER_SETTINGS = {
-    f.name: f.default
-    for f in dataclasses.fields(GameSettings)
-    if f.name in ("tracker", "observation", "lidar_rays", "lidar_range", "continuous_actions")
-}
-"""Settings added after run folders existed, hashed only when not at their default: older runs keep
-their hash and resume."""
-
-
 def config_hash(config: TrainConfig) -> str:
     """A short hash of every setting that shapes the results; a checkpoint only resumes the run it came from."""
     settings = {k: v for k, v in config.flat().items() if k not in EXECUTION_SETTINGS}
-    for name, default in NEWER_SETTINGS.items():
+    for name, default in LATER_SETTINGS.items():
         if settings.get(name) == default:
             del settings[name]
     blob = json.dumps(settings, sort_keys=True).encode()
@@ -89,6 +80,8 @@ class Trainer:
 
     def __init__(self, config: TrainConfig, game_map: Map | None = None) -> None:
         config.validate()
+        if is_deep(config.learner):
+            raise ConfigError("learner", f"{config.learner} is trained by train() (Stable-Baselines3), not the Trainer")
         self.config = config
         game_map = game_map if game_map is not None else resolve_map(config.game.map, config.game.robot_radius)
         # every rule checked here, before a run folder is touched (the games are built per round)
@@ -209,18 +202,15 @@ class Trainer:
         game = Game(self.game_config, k, workers=self._workers or 1)
         rollout = Rollout(game, self.env_rng, n_episodes, first=self.episodes_done)
         rows = np.zeros((n_episodes, len(self.metrics_fields)))
-        actions = np.zeros((k, self.game_config.n_agents), dtype=np.int64)
+        actions = action_buffer(self.game_config, k)
+        frozen = [(members, policy, rng) for _, members, policy, rng in self.frozen]
         chosen = {seat.name: self._choose(seat, rollout) for seat in self.seats}
         while not rollout.all_finished:
             actions[:] = Action.STOP
             for games, agents, acts in chosen.values():
-                actions[games, agents] = acts
-            if self.frozen:
-                playing = np.flatnonzero(rollout.slots.active)
-                for _, members, policy, rng in self.frozen:
-                    obs = rollout.obs[playing][:, members]
-                    picked = policy(obs, game.poses[playing], game.in_play[playing], rng)
-                    actions[playing[:, None], members] = picked
+                actions[games, agents] = as_actions(acts, actions)
+            if frozen:
+                team_actions(game, rollout.obs, frozen, actions, np.flatnonzero(rollout.slots.active))
             step = rollout.step(actions)
             result = step.result
             for seat in self.seats:
@@ -244,12 +234,7 @@ class Trainer:
             if len(ended.games):
                 first_row = rollout.slots.finished - len(ended.games)
                 block = rows[first_row : first_row + len(ended.games)]
-                block[:, 0] = self.episodes_done + first_row + np.arange(len(ended.games))
-                block[:, 1:-4] = ended.returns
-                block[:, -4] = ended.steps
-                block[:, -3] = ended.captured
-                block[:, -2] = ended.evaders_captured
-                block[:, -1] = self.schedule(ended.episodes)
+                block[:] = runs.episode_rows(self.episodes_done + first_row, ended, self.schedule(ended.episodes))
                 if on_episodes is not None:
                     on_episodes(block)
         self.episodes_done += n_episodes
@@ -320,6 +305,10 @@ def train(
         ConfigError: a bad setting.
     """
     config.validate()
+    if is_deep(config.learner):  # trained by Stable-Baselines3, in the same run folders
+        from .deep import train_deep
+
+        return train_deep(config, run_dir, resume, force, progress)
     saved = runs.read_config(run_dir) if resume else None
     trainer = Trainer(config, runs.run_map(run_dir, saved) if saved else None)
     with trainer:  # stops the physics workers however training ends
@@ -407,6 +396,9 @@ def train(
             states = {**trainer.frozen_states, **trainer.states()}
             kinds = {**trainer.frozen_kinds, **dict.fromkeys(trainer.learners, config.learner)}
             runs.write_qtables(run_dir, states, kinds, trainer.map, config.game.sensor, trainer.hash)
+            runs.write_training_record(
+                run_dir, time.perf_counter() - start, trainer.env_steps - start_steps, trainer.episodes_done, resume
+            )
         except OSError as exc:
             raise StorageError(
                 f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "
@@ -448,9 +440,9 @@ class _GracefulStop:
             signal.signal(signal.SIGINT, self._previous)
 
 
-def _progress(total: int, done: int, enabled: bool):  # noqa: ANN202
+def _progress(total: int, done: int, enabled: bool, unit: str = "ep", desc: str = "train"):  # noqa: ANN202
     if not enabled:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=done, unit="ep", dynamic_ncols=True, desc="train")
+    return tqdm(total=total, initial=done, unit=unit, dynamic_ncols=True, desc=desc)

@@ -1,5 +1,5 @@
 site_name: pursuit_physics
-site_description: 2D robot pursuit-evasion with rigid-body physics and tabular learning
+site_description: 2D robot pursuit-evasion with rigid-body physics, tabular learning and PPO
 repo_url: ""
 docs_dir: docs
 strict: true
@@ -19,6 +19,7 @@ nav:
   - The physics: physics.md
   - The paper reproduction: paper.md
   - Tracking the unseen opponent: tracking.md
+  - Deep learners (PPO): deep.md
   - Benchmarks: benchmarks.md
   - Limits: limits.md
   - Extending: extending.md

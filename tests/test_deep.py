@@ -186,6 +186,9 @@ def test_train_through_the_cli_with_discrete_actions_then_eval(tmp_path, capsys)
     learners = run_learners(run, run_game(run, read_config(run)), read_config(run)["config"])
     assert not learners["pursuer_0"].continuous
     assert main(["eval", str(run), "--episodes", "8", "--envs", "4"]) == 0
+    videos = tmp_path / "videos"
+    assert main(["render", str(run), "--episodes", "1", "--evader", "random", "--out", str(videos), "--quiet"]) == 0
+    assert len(list(videos.glob("*.mp4"))) == 1
     assert main(["train", "--resume", str(run), "--quiet"]) == 0  # complete: nothing to do
     assert "0 env-steps" in capsys.readouterr().out
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +36,7 @@ from ..config import ConfigError
 from ..constants import TEAMS
 from ..env.config import resolve_map
 from ..env.core import Finished
-from ..files import StorageError, atomic_write, storage_error
+from ..files import StorageError, storage_error
 from ..maps import Map
 from ..sensors.lidar import lidar_layout
 from ..world import resolve_workers
@@ -46,7 +45,7 @@ from .baselines import Policy
 from .config import TrainConfig
 from .evaluate import frozen_team
 from .ppo import PPOPolicy
-from .trainer import TrainResult, _GracefulStop, _progress, _start_run, config_hash
+from .trainer import RecentEpisodes, TrainResult, _GracefulStop, _progress, _start_run, config_hash, write_final
 
 __all__ = ["POLICY_FILE", "DeepTrainer", "actor_state", "require_deep", "sampling_policy", "train_deep"]
 
@@ -366,20 +365,7 @@ def train_deep(
             )
         done = min(trainer.steps_done, config.deep.steps)
         bar = _progress(config.deep.steps, done, progress, "step", f"train {config.learner}")
-        recent_steps: deque[float] = deque(maxlen=200)
-        recent_capture: deque[float] = deque(maxlen=200)
-
-        def show(rows: np.ndarray) -> None:
-            recent_steps.extend(rows[:, -4].tolist())
-            recent_capture.extend(rows[:, -3].tolist())
-            if bar is not None:
-                bar.set_postfix(
-                    capture=f"{np.mean(recent_capture):.0%}",
-                    median_steps=f"{np.median(recent_steps):.0f}",
-                    refresh=False,
-                )
-
-        trainer.on_rows = show
+        trainer.on_rows = RecentEpisodes(bar, count=False, window=200).add
 
         def save() -> None:
             try:
@@ -420,21 +406,13 @@ def train_deep(
             raise
         if bar is not None:
             bar.close()
-        try:
-            states = {**trainer.frozen_states, **trainer.final_states()}
-            kinds = {**trainer.frozen_kinds, **{s.seat: config.learner for s in trainer.sides}}
-            atomic_write(run_dir / POLICY_FILE, (json.dumps(trainer.describe(), indent=2) + "\n").encode())
-            runs.write_qtables(run_dir, states, kinds, trainer.map, config.game.sensor, trainer.hash)
-            runs.write_training_record(
-                run_dir, time.perf_counter() - start, trainer.steps_done - start_steps, trainer.episodes_done, resume
-            )
-        except OSError as exc:
-            raise StorageError(
-                f"{storage_error(run_dir, exc)}; the training is checkpointed: make room, then write "
-                f"the policy with: pursuit-physics train --resume {run_dir}"
-            ) from None
         seconds = time.perf_counter() - start
         steps = trainer.steps_done - start_steps
+        states = {**trainer.frozen_states, **trainer.final_states()}
+        kinds = {**trainer.frozen_kinds, **{s.seat: config.learner for s in trainer.sides}}
+        described = {POLICY_FILE: (json.dumps(trainer.describe(), indent=2) + "\n").encode()}
+        done = (seconds, steps, trainer.episodes_done, resume)
+        write_final(run_dir, config, trainer.map, states, kinds, trainer.hash, done, described)
         log.info(
             "done: %d env-steps (%d episodes) in %.1f s (%.0f env-steps/s); policy in %s",
             trainer.steps_done,

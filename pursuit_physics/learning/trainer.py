@@ -335,21 +335,10 @@ def train(
                 config.envs,
             )
         bar = _progress(config.episodes, trainer.episodes_done, progress)
-        recent_steps: deque[float] = deque(maxlen=500)
-        recent_capture: deque[float] = deque(maxlen=500)
+        recent = RecentEpisodes(bar, count=True)
         start = time.perf_counter()
         start_steps = trainer.env_steps
-
-        def show(rows: np.ndarray) -> None:
-            recent_steps.extend(rows[:, -4].tolist())
-            recent_capture.extend(rows[:, -3].tolist())
-            if bar is not None:
-                bar.update(len(rows))
-                bar.set_postfix(
-                    capture=f"{np.mean(recent_capture):.0%}",
-                    median_steps=f"{np.median(recent_steps):.0f}",
-                    refresh=False,
-                )
+        show = recent.add
 
         stop = _GracefulStop()
         try:
@@ -368,12 +357,7 @@ def train(
                             f"{storage_error(run_dir, exc)}; the checkpoint at episode {saved} is kept: "
                             f"make room, then continue with: pursuit-physics train --resume {run_dir}"
                         ) from None
-                    log.debug(
-                        "checkpoint at episode %d: capture %.0f%%, median steps %.0f",
-                        trainer.episodes_done,
-                        100 * np.mean(recent_capture),
-                        np.median(recent_steps),
-                    )
+                    log.debug("checkpoint at episode %d: %s", trainer.episodes_done, recent.summary())
                     if stop.requested:
                         raise KeyboardInterrupt
         except StorageError:
@@ -391,21 +375,13 @@ def train(
             raise
         if bar is not None:
             bar.close()
-        try:
-            # a side frozen as learned:RUN keeps RUN's states, untouched, beside the learners'
-            states = {**trainer.frozen_states, **trainer.states()}
-            kinds = {**trainer.frozen_kinds, **dict.fromkeys(trainer.learners, config.learner)}
-            runs.write_qtables(run_dir, states, kinds, trainer.map, config.game.sensor, trainer.hash)
-            runs.write_training_record(
-                run_dir, time.perf_counter() - start, trainer.env_steps - start_steps, trainer.episodes_done, resume
-            )
-        except OSError as exc:
-            raise StorageError(
-                f"{storage_error(run_dir, exc)}; every episode is checkpointed: make room, then write "
-                f"the tables with: pursuit-physics train --resume {run_dir}"
-            ) from None
+        # a side frozen as learned:RUN keeps RUN's states, untouched, beside the learners'
+        states = {**trainer.frozen_states, **trainer.states()}
+        kinds = {**trainer.frozen_kinds, **dict.fromkeys(trainer.learners, config.learner)}
         seconds = time.perf_counter() - start
         steps = trainer.env_steps - start_steps
+        done = (seconds, steps, trainer.episodes_done, resume)
+        write_final(run_dir, config, trainer.map, states, kinds, trainer.hash, done)
         log.info(
             "done: %d episodes in %.1f s (%.0f env-steps/s); tables in %s",
             trainer.episodes_done,
@@ -414,6 +390,56 @@ def train(
             run_dir / runs.QTABLES,
         )
         return TrainResult(run_dir, trainer.episodes_done, seconds, steps)
+
+
+class RecentEpisodes:
+    """The capture rate and median steps of the latest episodes, shown on a progress bar."""
+
+    def __init__(self, bar: Any, count: bool, window: int = 500) -> None:
+        self.bar, self.count = bar, count
+        self.steps: deque[float] = deque(maxlen=window)
+        self.captured: deque[float] = deque(maxlen=window)
+
+    def add(self, rows: np.ndarray) -> None:
+        """Take metrics rows (and, with ``count``, advance the bar by one per episode)."""
+        self.steps.extend(rows[:, -4].tolist())
+        self.captured.extend(rows[:, -3].tolist())
+        if self.bar is not None:
+            if self.count:
+                self.bar.update(len(rows))
+            self.bar.set_postfix(
+                capture=f"{np.mean(self.captured):.0%}", median_steps=f"{np.median(self.steps):.0f}", refresh=False
+            )
+
+    def summary(self) -> str:
+        if not self.steps:
+            return "no episode yet"
+        return f"capture {np.mean(self.captured):.0%}, median steps {np.median(self.steps):.0f}"
+
+
+def write_final(
+    run_dir: Path,
+    config: TrainConfig,
+    game_map: Map,
+    states: dict[str, dict[str, np.ndarray]],
+    kinds: dict[str, str],
+    hash_: str,
+    done: tuple[float, int, int, bool],
+    files: dict[str, bytes] | None = None,
+) -> None:
+    """Write a finished run's learners (``qtables.npz``), any other ``files`` and ``training.json`` (``done``:
+    this invocation's seconds and env-steps, the run's episodes, and whether it resumed); a failed
+    write is a StorageError that says how to finish the run."""
+    try:
+        for name, data in (files or {}).items():
+            runs.atomic_write(run_dir / name, data)
+        runs.write_qtables(run_dir, states, kinds, game_map, config.game.sensor, hash_)
+        runs.write_training_record(run_dir, *done)
+    except OSError as exc:
+        raise StorageError(
+            f"{storage_error(run_dir, exc)}; the training is checkpointed: make room, then write "
+            f"the learners with: pursuit-physics train --resume {run_dir}"
+        ) from None
 
 
 class _GracefulStop:

@@ -155,6 +155,13 @@ def _observe(
     diagonal = math.sqrt(width * width + height * height)
     others = np.empty(robots, dtype=np.int64)
     keys = np.empty(robots)
+    marks = np.full(segments.shape[0], -1, dtype=np.int64)
+    stamp = 0
+    # each ray's direction relative to the heading, rotated by the heading below (no trig per ray)
+    ray_cos = np.empty(rays)
+    ray_sin = np.empty(rays)
+    for ray in range(rays):
+        ray_cos[ray], ray_sin[ray] = math.cos(ray * step), math.sin(ray * step)
     for k in range(games):
         for i in range(robots):
             x, y, theta = poses[k, i, 0], poses[k, i, 1], poses[k, i, 2]
@@ -169,8 +176,21 @@ def _observe(
             row[5] = min(max(velocities[k, i, 2] / turn_rate, -1.0), 1.0)
             for ray in range(rays):
                 d = ray_distance_grid(
-                    segments, starts, walls, grid_w, grid_h, x, y, theta + ray * step, lidar_range, wall_radius
+                    segments,
+                    starts,
+                    walls,
+                    grid_w,
+                    grid_h,
+                    x,
+                    y,
+                    c * ray_cos[ray] - s * ray_sin[ray],
+                    s * ray_cos[ray] + c * ray_sin[ray],
+                    lidar_range,
+                    wall_radius,
+                    marks,
+                    stamp,
                 )
+                stamp += 1
                 readings[k, i, ray] = d
                 row[6 + ray] = min(d / lidar_range, 1.0)
             # the opponents: in view first, nearest first, then the others in agent order

@@ -147,13 +147,19 @@ def ray_distance_grid(
     height: int,
     ox: float,
     oy: float,
-    angle: float,
+    dx: float,
+    dy: float,
     max_range: float,
     r: float,
+    marks: np.ndarray,
+    stamp: int,
 ) -> float:
     """One ray of :func:`cast_rays`, testing only the walls of the grid cells the ray crosses (a DDA walk):
-    the same distance, for a cost that grows with the ray's length, not the map's walls."""
-    dx, dy = math.cos(angle), math.sin(angle)
+    the same distance, for a cost that grows with the ray's length, not the map's walls.
+
+    A wall spans many cells; each is tested once per ray: ``marks`` (one int per wall row, kept by
+    the caller) holds the ``stamp`` of the last ray that tested it, and ``stamp`` must differ from
+    every earlier ray's (a counter). ``(dx, dy)`` is the ray's unit direction."""
     cx = min(max(int(math.floor(ox)), 0), width - 1)
     cy = min(max(int(math.floor(oy)), 0), height - 1)
     step_x = 1 if dx > 0 else -1
@@ -168,6 +174,9 @@ def ray_distance_grid(
         cell = cx * height + cy
         for m in range(starts[cell], starts[cell + 1]):
             k = walls[m]
+            if marks[k] == stamp:  # its first hit along the whole ray is known already
+                continue
+            marks[k] = stamp
             t = _ray_capsule(rows[k], ox, oy, dx, dy, r)
             if 0.0 <= t < best:
                 best = t

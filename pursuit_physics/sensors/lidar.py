@@ -74,14 +74,12 @@ def lidar_observation(
         estimates: a tracker's ``(pairs (P, 2), positions (K, P, 2), confident (K, P))``, or None.
     """
     teams = np.asarray(view.teams, dtype=np.int64)
-    slots = max((int((teams != t).sum()) for t in teams), default=0)
     if estimates is None:
         k = view.poses.shape[0]
         pairs, positions, confident = np.zeros((0, 2), np.int64), np.zeros((k, 0, 2)), np.zeros((k, 0), np.bool_)
     else:
         pairs, positions, confident = estimates
     segments, starts, walls = _walls_of(view.map)
-    size = lidar_size(rays, slots, estimates is not None)
     return _observe(
         np.ascontiguousarray(view.poses, dtype=np.float64),
         np.ascontiguousarray(view.seen),
@@ -99,8 +97,6 @@ def lidar_observation(
         float(cell_speed),
         float(turn_rate),
         float(view.field_of_view.sensor_range),
-        slots,
-        size,
         np.ascontiguousarray(pairs, dtype=np.int64),
         np.ascontiguousarray(positions, dtype=np.float64),
         np.ascontiguousarray(confident, dtype=np.bool_),
@@ -140,14 +136,20 @@ def _observe(
     cell_speed: float,
     turn_rate: float,
     sensor_range: float,
-    slots: int,
-    size: int,
     pairs: np.ndarray,
     positions: np.ndarray,
     confident: np.ndarray,
     tracked: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     games, robots = poses.shape[0], poses.shape[1]
+    slots = 0  # opponent slots: the most opponents any robot has (as lidar_size counts them)
+    for i in range(robots):
+        n = 0
+        for j in range(robots):
+            if teams[j] != teams[i]:
+                n += 1
+        slots = max(slots, n)
+    size = 6 + rays + slots * (3 + (3 if tracked else 0))
     grid_w, grid_h = int(width), int(height)
     out = np.zeros((games, robots, size), dtype=np.float32)
     readings = np.empty((games, robots, rays))

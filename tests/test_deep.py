@@ -302,3 +302,15 @@ def test_a_ppo_sweep_and_the_side_by_side_table(tmp_path, capsys):
     assert rows[-1]["ratio"] == "1.00" and rows[0]["steps"] == "1,024"
     assert deep_table.main([str(out)]) == 0
     assert "| small | random | PPO (lidar, continuous actions) | 2 | 1,024 |" in capsys.readouterr().out
+
+
+def test_a_tabular_learner_trains_against_a_frozen_ppo_side(ppo_run, tmp_path, capsys):
+    run = tmp_path / "q"
+    flags = ["--map", "small", "--pursuer-policy", f"learned:{ppo_run}", "--episodes", "20", "--envs", "4"]
+    assert main(["train", *flags, "--out", str(run), "--quiet"]) == 2  # its pursuer plays commands
+    _one_line_error(capsys, "continuous")
+    flags += ["--observation", "lidar", "--continuous-actions"]
+    assert main(["train", *flags, "--out", str(run), "--quiet"]) == 0
+    assert load_qtables(run)["kinds"] == {"pursuer_0": "ppo", "evader_0": "q"}
+    assert main(["eval", str(run), "--episodes", "8", "--envs", "4"]) == 0
+    assert "| learned | learned |" in capsys.readouterr().out

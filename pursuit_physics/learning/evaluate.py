@@ -91,6 +91,10 @@ def check_inputs(game: GameConfig, learners: Mapping[str, Learner]) -> None:
     """A learner that reads the lidar must read as many numbers as this game's observation holds (the
     lidar rays, the opponents and a tracker set its length): else a one-line RunError."""
     for name, learner in learners.items():
+        if getattr(learner, "continuous", False) and not game.continuous_actions:
+            raise runs.RunError(
+                f"{name} plays continuous commands: play it in a game with continuous actions (--continuous-actions)"
+            )
         wanted = getattr(learner, "n_inputs", None)
         if getattr(learner, "observes", "grid") == "lidar" and wanted is not None and wanted != game.vector_size:
             raise runs.RunError(

@@ -314,3 +314,17 @@ def test_a_tabular_learner_trains_against_a_frozen_ppo_side(ppo_run, tmp_path, c
     assert load_qtables(run)["kinds"] == {"pursuer_0": "ppo", "evader_0": "q"}
     assert main(["eval", str(run), "--episodes", "8", "--envs", "4"]) == 0
     assert "| learned | learned |" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_the_stable_baselines3_example_trains_and_evaluates(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "sb3_pursuer.py"
+    spec = importlib.util.spec_from_file_location("sb3_pursuer", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    result = module.main(["--steps", "2048"])
+    assert np.isfinite(result["mean_return"]) and 1 <= result["median_steps"] <= 999
+    assert "after 2048 env-steps" in capsys.readouterr().out

@@ -161,3 +161,27 @@ def test_lidar_reads_walls_on_every_bundled_map(map_name):
     game.reset(np.random.default_rng(0))
     readings = game.lidar()
     assert readings.shape == (4, 2, 16) and (readings > 0).all() and (readings <= 10.0).all()
+
+
+def test_rays_cast_only_for_the_robots_that_read_them_are_the_same():
+    everyone = Game(pp.GameConfig.make("paper", observation="lidar"), 8)
+    learner_only = Game(pp.GameConfig.make("paper", observation="lidar"), 8)
+    learner_only.cast_lidar_for([0])
+    rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
+    everyone.reset(rng_a)
+    learner_only.reset(rng_b)
+    for _ in range(20):
+        actions = rng_a.integers(6, size=(8, 2))
+        rng_b.integers(6, size=(8, 2))
+        everyone.step(actions)
+        learner_only.step(actions)
+        full, part = everyone.vector_observation(), learner_only.vector_observation()
+        assert np.array_equal(full[:, 0], part[:, 0]) and np.array_equal(
+            everyone.lidar()[:, 0], learner_only.lidar()[:, 0]
+        )
+        assert np.isnan(learner_only.lidar()[:, 1]).all()  # not cast: reading them shows
+        assert np.array_equal(full[:, 1, :6], part[:, 1, :6])  # the rest of the other's row is computed
+    vec = PursuitEvasionVectorEnv(num_envs=4, map="paper", observation="lidar")
+    obs, infos = vec.reset(seed=0)
+    assert np.isfinite(obs).all() and np.isfinite(infos["lidar"]).all()
+    vec.close()

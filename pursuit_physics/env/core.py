@@ -144,6 +144,7 @@ class Game:
         self._beliefs_of: SensorView | None = None
         self._beliefs: dict[str, np.ndarray] = {}
         self._lidar: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
+        self._lidar_robots: np.ndarray | None = None
         self.n_games = n_games
         self.max_steps = config.max_steps
         self.capture_distance = config.capture_distance
@@ -333,6 +334,17 @@ class Game:
         """``(K, R, lidar_rays)`` the lidar's wall distances in cells at the latest observation."""
         return self._vector()[1]
 
+    def cast_lidar_for(self, robots: np.ndarray | None) -> None:
+        """Cast the lidar's rays for these robots only (None: all), as an env whose other robots do not
+        read them saves: the others' rays read NaN in :meth:`lidar` and :meth:`vector_observation`."""
+        if robots is None:
+            self._lidar_robots = None
+        else:
+            mask = np.zeros(self.config.n_agents, dtype=bool)
+            mask[np.asarray(robots, dtype=np.int64)] = True
+            self._lidar_robots = mask
+        self._lidar_of = None
+
     def vector_observation(self) -> np.ndarray:
         """``(K, R, D)`` float32 lidar observations at the latest observation (see
         :mod:`~pursuit_physics.sensors.lidar` for the layout)."""
@@ -357,6 +369,7 @@ class Game:
                 config.drive.turn_rate,
                 config.lidar_range,
                 estimates,
+                self._lidar_robots,
             )
             self._lidar_of = self.view
         return self._lidar

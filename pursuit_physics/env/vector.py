@@ -144,6 +144,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self._others = np.array([i for i in range(config.n_agents) if i != self.me])
         self.opponent = opponent or _random_opponent
         self.game = Game(config, self.num_envs, workers=workers)
+        self.game.cast_lidar_for([self.me])  # the opponents' policies read the grid and poses
         self._lidar = config.observation == "lidar"
         self._continuous = config.continuous_actions
         if self._lidar:

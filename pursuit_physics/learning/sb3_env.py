@@ -50,6 +50,10 @@ class GameVecEnv(VecEnv):
         self.game = Game(config, n_games, workers=workers)
         self.me = me
         self.others = list(others)
+        readers = [me] + [
+            int(m) for members, policy, _ in self.others if getattr(policy, "observes", "") == "lidar" for m in members
+        ]
+        self.game.cast_lidar_for(readers)  # the rays of robots whose policies do not read them are not cast
         self.rng = rng
         self.on_episodes = on_episodes
         observation = spaces.Box(-1.0, 1.0, (self.game.vector_size,), np.float32)

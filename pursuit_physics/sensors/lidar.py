@@ -61,6 +61,7 @@ def lidar_observation(
     turn_rate: float,
     lidar_range: float,
     estimates: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    casting: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(K, R, D)`` float32 observation vectors (see the module's layout) and the ``(K, R, rays)``
     lidar distances in cells they were made from, in one compiled pass.
@@ -72,6 +73,8 @@ def lidar_observation(
         cell_speed, turn_rate: the drive's top speeds, which the speeds are scaled by.
         lidar_range: the rays' reach, which the readings are scaled by.
         estimates: a tracker's ``(pairs (P, 2), positions (K, P, 2), confident (K, P))``, or None.
+        casting: ``(R,)`` the robots whose rays are cast (default all); the others' rays are NaN,
+            so that reading them by mistake shows.
     """
     teams = np.asarray(view.teams, dtype=np.int64)
     if estimates is None:
@@ -80,6 +83,8 @@ def lidar_observation(
     else:
         pairs, positions, confident = estimates
     segments, starts, walls = _walls_of(view.map)
+    robots = view.poses.shape[1]
+    casting = np.ones(robots, dtype=np.bool_) if casting is None else np.ascontiguousarray(casting, dtype=np.bool_)
     return _observe(
         np.ascontiguousarray(view.poses, dtype=np.float64),
         np.ascontiguousarray(view.seen),
@@ -101,6 +106,7 @@ def lidar_observation(
         np.ascontiguousarray(positions, dtype=np.float64),
         np.ascontiguousarray(confident, dtype=np.bool_),
         estimates is not None,
+        casting,
     )
 
 
@@ -140,6 +146,7 @@ def _observe(
     positions: np.ndarray,
     confident: np.ndarray,
     tracked: bool,
+    casting: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     games, robots = poses.shape[0], poses.shape[1]
     slots = 0  # opponent slots: the most opponents any robot has (as lidar_size counts them)
@@ -177,6 +184,10 @@ def _observe(
             row[4] = min(max(speed / cell_speed, -1.0), 1.0)
             row[5] = min(max(velocities[k, i, 2] / turn_rate, -1.0), 1.0)
             for ray in range(rays):
+                if not casting[i]:
+                    readings[k, i, ray] = np.nan
+                    row[6 + ray] = np.nan
+                    continue
                 d = ray_distance_grid(
                     segments,
                     starts,

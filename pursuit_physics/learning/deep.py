@@ -353,6 +353,11 @@ def train_deep(
                 return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
             log.info("resuming %s at env-step %d of %d", run_dir, trainer.steps_done, config.deep.steps)
         else:
+            if config.envs == 1:
+                log.warning(
+                    "%s with --envs 1 collects every rollout from one game: --envs 8 trains about 4 times faster",
+                    config.learner,
+                )
             _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force)
             log.info(
                 "training %s on %s with %s (%s): %d env-steps, %d game(s) at once",

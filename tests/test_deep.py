@@ -328,3 +328,31 @@ def test_the_stable_baselines3_example_trains_and_evaluates(capsys):
     result = module.main(["--steps", "2048"])
     assert np.isfinite(result["mean_return"]) and 1 <= result["median_steps"] <= 999
     assert "after 2048 env-steps" in capsys.readouterr().out
+
+
+def test_a_full_disk_mid_training_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from pursuit_physics.learning import runs
+
+    run = tmp_path / "run"
+    real_replace = runs.atomic_write.__globals__["os"].replace
+    calls = {"checkpoints": 0}
+
+    def full_disk(src, dst):
+        if str(dst).endswith("checkpoint.npz"):
+            calls["checkpoints"] += 1
+            if calls["checkpoints"] == 2:
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(runs.atomic_write.__globals__["os"], "replace", full_disk)
+    flags = ["--map", "small", "--learner", "ppo", "--observation", "lidar", "--steps", "2048", "--envs", "4"]
+    flags += ["--ppo-rollout", "512", "--ppo-epochs", "1", "--evader-policy", "random", "--quiet"]
+    assert main(["train", *flags, "--out", str(run)]) == 1
+    _one_line_error(capsys, "No space left on device", "--resume", str(run))
+    assert read_checkpoint(run, None, ["pursuer_0"], ["pursuers"]).steps_done == 512
+    assert not [p for p in run.iterdir() if p.name.endswith(".tmp")]
+    monkeypatch.undo()
+    assert main(["train", "--resume", str(run), "--quiet"]) == 0
+    assert read_checkpoint(run, None, ["pursuer_0"], ["pursuers"]).steps_done == 2048

@@ -317,7 +317,8 @@ def test_a_tabular_learner_trains_against_a_frozen_ppo_side(ppo_run, tmp_path, c
 
 
 @pytest.mark.slow
-def test_the_stable_baselines3_example_trains_and_evaluates(capsys):
+def test_the_stable_baselines3_example_trains_and_evaluates(capsys, monkeypatch, tmp_path):
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # its default logger's folder, else one in the temp dir
     import importlib.util
     from pathlib import Path
 
@@ -356,3 +357,23 @@ def test_a_full_disk_mid_training_keeps_the_last_checkpoint(tmp_path, capsys, mo
     monkeypatch.undo()
     assert main(["train", "--resume", str(run), "--quiet"]) == 0
     assert read_checkpoint(run, None, ["pursuer_0"], ["pursuers"]).steps_done == 2048
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_ppo_run_at_its_next_checkpoint(tmp_path):
+    import time
+
+    run = tmp_path / "run"
+    flags = ["--map", "small", "--learner", "ppo", "--observation", "lidar", "--steps", "60000", "--envs", "4"]
+    flags += ["--ppo-rollout", "512", "--ppo-epochs", "1", "--evader-policy", "random", "--quiet", "--out", str(run)]
+    command = [sys.executable, "-m", "pursuit_physics.cli", "train", *flags]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (run / "checkpoint.npz").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "stopping after this update" in err and "--resume" in err
+    saved = read_checkpoint(run, None, ["pursuer_0"], ["pursuers"]).steps_done
+    assert saved % 512 == 0 and 512 <= saved < 60000 and f"env-step {saved} is saved" in err

@@ -121,6 +121,7 @@ class DeepTrainer:
         require_deep(config.learner)
         import torch
         from stable_baselines3 import PPO
+        from stable_baselines3.common.logger import Logger
 
         from .sb3_env import GameVecEnv
 
@@ -180,6 +181,8 @@ class DeepTrainer:
                 device="cpu",
                 verbose=0,
             )
+            # no logger output: Stable-Baselines3's default makes a folder in the system's temp dir per learn()
+            model.set_logger(Logger(folder=None, output_formats=[]))
             actors[team].load_state(actor_state(model.policy))
             self.sides.append(_Side(seat, team, env, model, actors[team]))
         self.rollout_steps = rollout * n_games
@@ -372,10 +375,14 @@ def train_deep(
         bar = _progress(config.deep.steps, done, progress, "step", f"train {config.learner}")
         trainer.on_rows = RecentEpisodes(bar, count=False, window=200).add
 
+        last_saved = {"steps": trainer.steps_done}
+
         def save() -> None:
             try:
                 runs.append_metrics(run_dir, trainer.take_rows())
-                runs.write_checkpoint(run_dir, trainer.checkpoint())
+                checkpoint = trainer.checkpoint()
+                runs.write_checkpoint(run_dir, checkpoint)
+                last_saved["steps"] = checkpoint.steps_done
             except OSError as exc:
                 raise StorageError(
                     f"{storage_error(run_dir, exc)}; the last checkpoint is kept: make room, then continue with: "
@@ -383,7 +390,7 @@ def train_deep(
                 ) from None
 
         start, start_steps = time.perf_counter(), trainer.steps_done
-        stop = _GracefulStop()
+        stop = _GracefulStop("update")
         try:
             with stop:
                 for side, end in trainer.phases():
@@ -405,7 +412,7 @@ def train_deep(
             if isinstance(exc, KeyboardInterrupt):
                 log.warning(
                     "interrupted: checkpoint at env-step %d is saved; continue with: pursuit-physics train --resume %s",
-                    trainer.steps_done,
+                    last_saved["steps"],
                     run_dir,
                 )
             raise

@@ -446,15 +446,16 @@ class _GracefulStop:
     """The first Ctrl-C asks training to stop after the current round, once its checkpoint is saved
     (a checkpoint inside a round could not resume exactly); a second Ctrl-C stops at once."""
 
-    def __init__(self) -> None:
+    def __init__(self, unit: str = "round") -> None:
         self.requested = False
+        self.unit = unit
         self._previous: Any = None
 
     def _handle(self, signum: int, frame: Any) -> None:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
-        log.warning("stopping after this round, once its checkpoint is saved (Ctrl-C again to stop now)")
+        log.warning("stopping after this %s, once its checkpoint is saved (Ctrl-C again to stop now)", self.unit)
 
     def __enter__(self) -> _GracefulStop:
         if threading.current_thread() is threading.main_thread():

@@ -1,17 +1,20 @@
-"""Learning: the Learner protocol and Q-learners, the trainer, run folders, evaluation, exploitability and sweeps."""
+"""Learning: the Learner protocol, Q-learners and PPO, the trainers, run folders, evaluation, exploits, sweeps."""
 
-from .config import EvalConfig, TrainConfig
+from .config import DeepSettings, EvalConfig, TrainConfig
 from .evaluate import evaluate, evaluate_run, results_table
 from .learner import Learner, Seat, seat_layout
+from .ppo import PPOPolicy
 from .qlearning import EpsilonSchedule, QLearner, SarsaLearner, greedy_actions, state_strides
 from .registry import learner_names, register_learner
 from .runs import RunError, load_qtables
 from .trainer import Trainer, train
 
 __all__ = [
+    "DeepSettings",
     "EpsilonSchedule",
     "EvalConfig",
     "Learner",
+    "PPOPolicy",
     "QLearner",
     "RunError",
     "SarsaLearner",

@@ -11,6 +11,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from .constants import (
     N_HEADINGS,
@@ -49,11 +50,6 @@ def heading_bins(theta: np.ndarray, out: np.ndarray | None = None) -> np.ndarray
     return np.remainder(out, N_HEADINGS, out=out)
 
 
-@lru_cache(maxsize=64)
-def _off_diagonal(n: int) -> np.ndarray:
-    return ~np.eye(n, dtype=bool)
-
-
 def in_view(
     poses: np.ndarray, sensor_range: float = SENSOR_RANGE, fov: float = SENSOR_FOV
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -67,27 +63,55 @@ def in_view(
         (never itself), ``distance[..., i, j]`` between their centres.
     """
     poses = np.asarray(poses, dtype=np.float64)
-    x, y, theta = poses[..., 0], poses[..., 1], poses[..., 2]
-    dx = x[..., None, :] - x[..., :, None]  # [..., i, j]: from robot i to robot j
-    dy = y[..., None, :] - y[..., :, None]
-    distance = np.hypot(dx, dy)
-    # Inside the field of view: the angle to the other robot is within fov/2 of the heading.
-    along = dx * np.cos(theta)[..., None]
-    along += dy * np.sin(theta)[..., None]
+    lead, r = poses.shape[:-2], poses.shape[-2]
+    flat = np.ascontiguousarray(poses.reshape(-1, r, 3))
     half = fov / 2
-    if math.isclose(half, math.pi / 2):
-        seen = along >= 0.0
-    else:
-        seen = along >= np.cos(half) * distance
-    seen &= distance <= sensor_range
-    seen &= _off_diagonal(poses.shape[-2])
+    right_angle = math.isclose(half, math.pi / 2)
+    seen, distance = _in_view(flat, float(sensor_range), float(np.cos(half)), right_angle)
+    return seen.reshape(*lead, r, r), distance.reshape(*lead, r, r)
+
+
+@njit(cache=True, nogil=True)
+def _in_view(
+    poses: np.ndarray, sensor_range: float, cos_half: float, right_angle: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`in_view` of ``(n, R, 3)`` poses: the rule, one game and robot pair at a time."""
+    n, r = poses.shape[0], poses.shape[1]
+    seen = np.zeros((n, r, r), dtype=np.bool_)
+    distance = np.empty((n, r, r))
+    for k in range(n):
+        for i in range(r):
+            x, y, theta = poses[k, i, 0], poses[k, i, 1], poses[k, i, 2]
+            c, s = math.cos(theta), math.sin(theta)
+            for j in range(r):
+                dx = poses[k, j, 0] - x  # from robot i to robot j
+                dy = poses[k, j, 1] - y
+                d = math.hypot(dx, dy)
+                distance[k, i, j] = d
+                # inside the field of view: the angle to the other robot is within fov/2 of the heading
+                along = dx * c
+                along += dy * s
+                ahead = along >= 0.0 if right_angle else along >= cos_half * d
+                seen[k, i, j] = ahead and d <= sensor_range and i != j
     return seen, distance
 
 
 def observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:
     """Discrete observations ``(..., R, 4)`` of ``(x, y, heading, z)`` from poses and sensor values."""
-    out = np.empty(np.shape(z) + (4,), dtype=np.int64)
-    cells(poses[..., :2], width, height, out=out[..., :2])
-    heading_bins(poses[..., 2], out=out[..., 2])
-    out[..., 3] = z
+    z = np.asarray(z)
+    flat = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
+    out = _observe(flat, np.ascontiguousarray(z.reshape(-1), dtype=np.int64), int(width), int(height))
+    return out.reshape(*z.shape, 4)
+
+
+@njit(cache=True, nogil=True)
+def _observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:
+    """:func:`observe` of ``(n, 3)`` poses: the cell (the floor, clipped into the grid), the nearest
+    heading bin and the reading, robot by robot (as :func:`cells` and :func:`heading_bins`)."""
+    out = np.empty((poses.shape[0], 4), dtype=np.int64)
+    for i in range(poses.shape[0]):
+        out[i, 0] = min(max(int(math.floor(poses[i, 0])), 0), width - 1)
+        out[i, 1] = min(max(int(math.floor(poses[i, 1])), 0), height - 1)
+        out[i, 2] = int(np.rint(poses[i, 2] / QUARTER_TURN)) % N_HEADINGS
+        out[i, 3] = z[i]
     return out

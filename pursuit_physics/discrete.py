@@ -20,7 +20,7 @@ from .constants import (
     SENSOR_RANGE,
 )
 
-__all__ = ["cells", "heading_bins", "in_view", "observe"]
+__all__ = ["cells", "heading_bins", "in_view", "observe", "sight"]
 
 
 def cells(xy: np.ndarray, width: int, height: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -65,20 +65,42 @@ def in_view(
     poses = np.asarray(poses, dtype=np.float64)
     lead, r = poses.shape[:-2], poses.shape[-2]
     flat = np.ascontiguousarray(poses.reshape(-1, r, 3))
-    half = fov / 2
-    right_angle = math.isclose(half, math.pi / 2)
-    seen, distance = _in_view(flat, float(sensor_range), float(np.cos(half)), right_angle)
+    seen, distance, _, _ = sight(flat, None, sensor_range, fov, 0)
     return seen.reshape(*lead, r, r), distance.reshape(*lead, r, r)
 
 
+_NO_MASK = np.ones((1, 1, 1), dtype=np.bool_)
+
+
+def sight(
+    poses: np.ndarray, facing: np.ndarray | None, sensor_range: float, fov: float, pursuers: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The field of view of ``(K, R, 3)`` poses in one pass: ``seen`` ``(K, R, R)`` (within range and
+    angle, not itself, and where ``facing`` ``(K, R, R)`` allows: the pairs that may sense each
+    other; None: all), the centres' ``distance`` ``(K, R, R)``, each robot's ``nearest`` ``(K, R)``
+    facing robot (inf if none), and each robot's distance to the nearest of the first
+    ``pursuers`` robots, ``to_pursuer`` ``(K, R)`` (inf with none)."""
+    half = fov / 2
+    right_angle = math.isclose(half, math.pi / 2)
+    mask = _NO_MASK if facing is None else facing
+    return _sight(poses, mask, facing is not None, float(sensor_range), float(np.cos(half)), right_angle, pursuers)
+
+
 @njit(cache=True, nogil=True)
-def _in_view(
-    poses: np.ndarray, sensor_range: float, cos_half: float, right_angle: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`in_view` of ``(n, R, 3)`` poses: the rule, one game and robot pair at a time."""
+def _sight(
+    poses: np.ndarray,
+    facing: np.ndarray,
+    masked: bool,
+    sensor_range: float,
+    cos_half: float,
+    right_angle: bool,
+    pursuers: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     n, r = poses.shape[0], poses.shape[1]
     seen = np.zeros((n, r, r), dtype=np.bool_)
     distance = np.empty((n, r, r))
+    nearest = np.full((n, r), np.inf)
+    to_pursuer = np.full((n, r), np.inf)
     for k in range(n):
         for i in range(r):
             x, y, theta = poses[k, i, 0], poses[k, i, 1], poses[k, i, 2]
@@ -92,8 +114,13 @@ def _in_view(
                 along = dx * c
                 along += dy * s
                 ahead = along >= 0.0 if right_angle else along >= cos_half * d
-                seen[k, i, j] = ahead and d <= sensor_range and i != j
-    return seen, distance
+                allowed = facing[k, i, j] if masked else True
+                seen[k, i, j] = ahead and d <= sensor_range and i != j and allowed
+                if masked and allowed and d < nearest[k, i]:
+                    nearest[k, i] = d
+                if i < pursuers and d < to_pursuer[k, j]:
+                    to_pursuer[k, j] = d
+    return seen, distance, nearest, to_pursuer
 
 
 def observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:

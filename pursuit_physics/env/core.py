@@ -14,9 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
-from ..discrete import in_view, observe
+from ..discrete import observe, sight
 from ..maps import Map
 from ..plugins import PluginError
 from ..sensors import SensorView, make_tracker
@@ -32,22 +33,51 @@ SPAWN_TRIES = 10_000
 
 def _reward_vectors(rewards: Rewards, teams: np.ndarray) -> tuple[np.ndarray, ...]:
     """Per robot: step reward, sensor bonus, capture reward, and whether it is an evader."""
-    step, bonus, capture = (np.array(getattr(rewards, name))[teams] for name in ("step", "sensed", "capture"))
+    step, bonus, capture = (
+        np.array(getattr(rewards, name), dtype=np.float64)[teams] for name in ("step", "sensed", "capture")
+    )
     return step, bonus, capture, teams == EVADER
+
+
+_ALL_IN_PLAY = np.ones((1, 1), dtype=np.bool_)
 
 
 def _score(
     vectors: tuple[np.ndarray, ...], sensed: np.ndarray, captured: np.ndarray, in_play: np.ndarray | None
 ) -> np.ndarray:
     step, bonus, capture, evader = vectors
-    out = step + np.where(sensed, bonus, 0.0)
-    caught = captured & evader
-    if _any(caught, axis=None):
-        out = np.where(caught, capture, out)
-        n_caught = caught.sum(axis=1, keepdims=True)
-        out = np.where((n_caught > 0) & ~evader, capture * n_caught, out)
-    if in_play is not None:
-        out = np.where(in_play, out, 0.0)
+    mask = _ALL_IN_PLAY if in_play is None else in_play
+    return _score_games(step, bonus, capture, evader, sensed, captured, mask, in_play is not None)
+
+
+@njit(cache=True, nogil=True)
+def _score_games(
+    step: np.ndarray,
+    bonus: np.ndarray,
+    capture: np.ndarray,
+    evader: np.ndarray,
+    sensed: np.ndarray,
+    captured: np.ndarray,
+    in_play: np.ndarray,
+    masked: bool,
+) -> np.ndarray:
+    """The rules of :meth:`Game.score`, game by game."""
+    games, robots = sensed.shape
+    out = np.empty((games, robots))
+    for g in range(games):
+        caught = 0
+        for i in range(robots):
+            if captured[g, i] and evader[i]:
+                caught += 1
+        for i in range(robots):
+            value = step[i] + (bonus[i] if sensed[g, i] else 0.0)
+            if captured[g, i] and evader[i]:
+                value = capture[i]
+            elif caught > 0 and not evader[i]:
+                value = capture[i] * caught  # every pursuer: the capture reward per evader caught
+            if masked and not in_play[g, i]:
+                value = 0.0
+            out[g, i] = value
     return out
 
 
@@ -131,6 +161,7 @@ class Game:
             workers=workers,
         )
         self.sensor = config.sensor_model
+        self._bundled_sensor = type(self.sensor).__module__.startswith("pursuit_physics.")
         self.tracker = make_tracker(config.tracker)
         """this game's own tracker (None without one): its beliefs are of these K games"""
         self._track_reset: np.ndarray | None = np.arange(n_games) if self.tracker is not None else None
@@ -231,9 +262,9 @@ class Game:
     def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         poses = self.world.poses
         field = self.field_of_view
-        seen, pair_distance = in_view(poses, field.sensor_range, field.fov)
-        facing = self._facing()
-        seen &= facing
+        seen, pair_distance, distance, to_pursuer = sight(
+            poses, self._facing(), field.sensor_range, field.fov, self.config.pursuers
+        )
         if field.occlusion:
             games, observers, targets = np.nonzero(seen)
             if len(games):
@@ -258,8 +289,7 @@ class Game:
         if self.tracker is not None:
             z = z * self.tracker.n_values + self._track(view)
         self.view = view  # the latest observation's, what features() reads
-        distance = _min(np.where(facing, pair_distance, np.inf), axis=2)
-        return observe(poses, z, self.map.width, self.map.height), sensed, distance, pair_distance
+        return observe(poses, z, self.map.width, self.map.height), sensed, distance, to_pursuer
 
     def features(self) -> np.ndarray | None:
         """``(K, R, n_features)`` float32 features of the sensor at the latest observation, or None for a
@@ -390,10 +420,12 @@ class Game:
         return mine["belief"][:, 0], estimate
 
     def _measure(self, view: SensorView) -> np.ndarray:
-        """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""
-        return _checked_readings(
-            self.sensor.measure(view), self.sensor.n_values, view.sensed.shape, f"sensor {self.config.sensor!r}"
-        )
+        """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError
+        (the bundled sensors' readings are tested instead, and not checked at every step)."""
+        z = self.sensor.measure(view)
+        if self._bundled_sensor:
+            return z
+        return _checked_readings(z, self.sensor.n_values, view.sensed.shape, f"sensor {self.config.sensor!r}")
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
         """Apply ``(K, R)`` actions (or ``(K, R, 2)`` continuous commands, see :meth:`World.step`) for
@@ -406,12 +438,12 @@ class Game:
         self.world.step(actions, active)
         if self.tracker is not None and self._track_reset is None:
             self.tracker.predict()
-        obs, sensed, distance, pair_distance = self._observe()
-        # Pursuers are robots [0, P), evaders [P, R): slices, not index arrays. An evader is caught
-        # when its nearest pursuer is within the capture distance (the pursuers' own entries of
-        # `near` are their distances to the nearest pursuer, and are masked out).
+        obs, sensed, distance, to_pursuer = self._observe()
+        # Pursuers are robots [0, P), evaders [P, R). An evader is caught when its nearest pursuer
+        # is within the capture distance (the pursuers' own entries of `near` are their distances
+        # to the nearest pursuer, themselves included, and are masked out).
         p = self.config.pursuers
-        near = _min(pair_distance[:, :p], axis=1) <= self.capture_distance
+        near = to_pursuer <= self.capture_distance
         caught = near & before
         caught &= self._evader_mask
         if active is not None:

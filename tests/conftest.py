@@ -28,3 +28,23 @@ def twin_games(game_map, start: np.ndarray):
 def step_twins(batched, singles, actions: np.ndarray):
     """Step the batch and each lone twin with the same actions; return the batch's result and theirs."""
     return batched.step(actions), [s.step(actions[g : g + 1]) for g, s in enumerate(singles)]
+
+
+def fill_disk_at_checkpoint(monkeypatch, n: int) -> None:
+    """From now on the ``n``-th checkpoint written fails as on a full disk (ENOSPC); the others succeed."""
+    import errno
+
+    from pursuit_physics.learning import runs
+
+    module_os = runs.atomic_write.__globals__["os"]
+    real_replace = module_os.replace
+    calls = {"checkpoints": 0}
+
+    def full_disk(src, dst):
+        if str(dst).endswith("checkpoint.npz"):
+            calls["checkpoints"] += 1
+            if calls["checkpoints"] == n:
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(module_os, "replace", full_disk)

@@ -18,8 +18,16 @@ from pursuit_physics.learning.deep import DeepTrainer, actor_state, require_deep
 from pursuit_physics.learning.evaluate import run_learners
 from pursuit_physics.learning.ppo import PPOPolicy
 from pursuit_physics.learning.runs import read_checkpoint, read_config, read_metrics, run_game
+from tests.conftest import fill_disk_at_checkpoint
 
 QUICK = {"map": "small", "learner": "ppo", "observation": "lidar", "envs": 4, "ppo_rollout": 512, "ppo_batch": 128}
+
+
+def quick_flags(steps: int, run) -> list[str]:
+    """``train`` flags of a quick PPO pursuer against a random evader, updated every 512 env-steps."""
+    flags = ["--map", "small", "--learner", "ppo", "--observation", "lidar", "--steps", str(steps), "--envs", "4"]
+    flags += ["--ppo-rollout", "512", "--ppo-epochs", "1", "--evader-policy", "random"]
+    return [*flags, "--quiet", "--out", str(run)]
 
 
 def ppo_config(**changes) -> TrainConfig:
@@ -221,9 +229,7 @@ def test_both_sides_learn_in_alternating_phases(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_killed_ppo_run_resumes_from_its_last_checkpoint(tmp_path):
     run = tmp_path / "run"
-    flags = ["--map", "small", "--learner", "ppo", "--observation", "lidar", "--steps", "30000", "--envs", "4"]
-    flags += ["--ppo-rollout", "512", "--ppo-epochs", "1", "--evader-policy", "random", "--quiet", "--out", str(run)]
-    command = [sys.executable, "-m", "pursuit_physics.cli", "train", *flags]
+    command = [sys.executable, "-m", "pursuit_physics.cli", "train", *quick_flags(30000, run)]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         import time
@@ -332,25 +338,9 @@ def test_the_stable_baselines3_example_trains_and_evaluates(capsys, monkeypatch,
 
 
 def test_a_full_disk_mid_training_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):
-    import errno
-
-    from pursuit_physics.learning import runs
-
     run = tmp_path / "run"
-    real_replace = runs.atomic_write.__globals__["os"].replace
-    calls = {"checkpoints": 0}
-
-    def full_disk(src, dst):
-        if str(dst).endswith("checkpoint.npz"):
-            calls["checkpoints"] += 1
-            if calls["checkpoints"] == 2:
-                raise OSError(errno.ENOSPC, "No space left on device")
-        return real_replace(src, dst)
-
-    monkeypatch.setattr(runs.atomic_write.__globals__["os"], "replace", full_disk)
-    flags = ["--map", "small", "--learner", "ppo", "--observation", "lidar", "--steps", "2048", "--envs", "4"]
-    flags += ["--ppo-rollout", "512", "--ppo-epochs", "1", "--evader-policy", "random", "--quiet"]
-    assert main(["train", *flags, "--out", str(run)]) == 1
+    fill_disk_at_checkpoint(monkeypatch, 2)
+    assert main(["train", *quick_flags(2048, run)]) == 1
     _one_line_error(capsys, "No space left on device", "--resume", str(run))
     assert read_checkpoint(run, None, ["pursuer_0"], ["pursuers"]).steps_done == 512
     assert not [p for p in run.iterdir() if p.name.endswith(".tmp")]
@@ -364,9 +354,7 @@ def test_ctrl_c_stops_a_ppo_run_at_its_next_checkpoint(tmp_path):
     import time
 
     run = tmp_path / "run"
-    flags = ["--map", "small", "--learner", "ppo", "--observation", "lidar", "--steps", "60000", "--envs", "4"]
-    flags += ["--ppo-rollout", "512", "--ppo-epochs", "1", "--evader-policy", "random", "--quiet", "--out", str(run)]
-    command = [sys.executable, "-m", "pursuit_physics.cli", "train", *flags]
+    command = [sys.executable, "-m", "pursuit_physics.cli", "train", *quick_flags(60000, run)]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (run / "checkpoint.npz").exists() and proc.poll() is None and time.monotonic() < deadline:

@@ -15,6 +15,7 @@ import pytest
 from pursuit_physics.cli import build_parser, main
 from pursuit_physics.learning import runs
 from pursuit_physics.learning.qlearning import EpsilonSchedule
+from tests.conftest import fill_disk_at_checkpoint
 
 TINY = ["--map", "small", "--episodes", "6", "--envs", "2", "--max-steps", "30", "--checkpoint-every", "3", "--quiet"]
 
@@ -126,17 +127,7 @@ def test_read_only_folder(tmp_path, capsys, monkeypatch):
 
 def test_full_disk_mid_training_keeps_the_checkpoint_and_resumes_identically(good_run, tmp_path, capsys, monkeypatch):
     run = tmp_path / "run"
-    real_replace = runs.atomic_write.__globals__["os"].replace
-    calls = {"checkpoints": 0}
-
-    def full_disk(src, dst):
-        if str(dst).endswith("checkpoint.npz"):
-            calls["checkpoints"] += 1
-            if calls["checkpoints"] == 2:  # the second round's checkpoint: the disk is full
-                raise OSError(errno.ENOSPC, "No space left on device")
-        return real_replace(src, dst)
-
-    monkeypatch.setattr(runs.atomic_write.__globals__["os"], "replace", full_disk)
+    fill_disk_at_checkpoint(monkeypatch, 2)  # the second round's checkpoint: the disk is full
     assert main(["train", *TINY, "--out", str(run)]) == 1
     line = _one_line_error(capsys, "No space left on device", "checkpoint at episode 3 is kept", "--resume")
     assert str(run) in line

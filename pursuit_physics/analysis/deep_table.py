@@ -17,12 +17,12 @@ pursuer's, and each learner's env-steps and wall time of training (``RUN/trainin
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
+from pursuit_physics.analysis import finished_sweeps
 from pursuit_physics.stats import t_interval
 
 
@@ -126,14 +126,10 @@ def table(sweeps: list[Path]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweeps", type=Path, nargs="+", help="sweep folders (with summary.json)")
-    args = parser.parse_args(argv)
-    for sweep in args.sweeps:
-        if not (sweep / "summary.json").is_file() or not (sweep / "sweep.json").is_file():
-            print(f"{sweep}: no summary.json (run or finish the sweep first)", file=sys.stderr)
-            return 1
-    print(table(args.sweeps))
+    sweeps = finished_sweeps(__doc__.splitlines()[0], argv)
+    if sweeps is None:
+        return 1
+    print(table(sweeps))
     return 0
 
 

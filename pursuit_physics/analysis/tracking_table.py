@@ -14,13 +14,13 @@ capture rate of the frozen learned pursuer against its best-response evader.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
+from pursuit_physics.analysis import finished_sweeps
 from pursuit_physics.stats import t_interval
 
 
@@ -91,14 +91,10 @@ def table(sweep: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweeps", type=Path, nargs="+", help="sweep folders (with summary.json)")
-    args = parser.parse_args(argv)
-    for sweep in args.sweeps:
-        if not (sweep / "summary.json").is_file():
-            print(f"{sweep}: no summary.json (run or finish the sweep first)", file=sys.stderr)
-            return 1
-    for sweep in args.sweeps:
+    sweeps = finished_sweeps(__doc__.splitlines()[0], argv)
+    if sweeps is None:
+        return 1
+    for sweep in sweeps:
         print(f"**{sweep.name}**\n")
         print(table(sweep))
         print()

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["td_update"]
+__all__ = ["greedy_rows", "td_update"]
 
 
 @njit(cache=True, nogil=True)
@@ -54,3 +54,25 @@ def td_update(
     for i in range(n):
         entry = states[i] * n_actions + actions[i]
         values[entry] += lr * (targets[i] - values[entry])
+
+
+@njit(cache=True, nogil=True)
+def greedy_rows(values: np.ndarray, n_actions: int, states: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The best action of each table row ``states[i]`` of a flat table ``values``, ties broken by the
+    largest of ``keys[i]`` (uniform draws, one per action) among the tied actions, the first one
+    where the keys tie too: the draws come from the caller's generator."""
+    n = len(states)
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        row = states[i] * n_actions
+        best = values[row]
+        for a in range(1, n_actions):
+            if values[row + a] > best:
+                best = values[row + a]
+        pick, top = 0, -1.0
+        for a in range(n_actions):
+            key = keys[i, a] if values[row + a] == best else 0.0
+            if key > top:
+                pick, top = a, key
+        out[i] = pick
+    return out

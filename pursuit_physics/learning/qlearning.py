@@ -8,13 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
-from .kernels import td_update
+from .kernels import greedy_rows, td_update
 
 __all__ = ["EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
-
-# The ufuncs' own reductions: the ndarray methods and np.clip go through Python wrappers first,
-# which cost more than the work at the trainer's batch sizes.
-_max = np.maximum.reduce
 
 
 def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
@@ -24,11 +20,10 @@ def state_strides(state_shape: tuple[int, ...]) -> np.ndarray:
 
 def greedy_actions(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """The best action of each row of ``q`` ``(K, A)``, ties broken uniformly at random by ``rng``."""
-    best = q == _max(q, axis=1, keepdims=True)
-    # A random key per tied action; the largest key wins: uniform among the ties.
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    # A random key per action; the largest key among the tied actions wins: uniform among the ties.
     keys = rng.random(q.shape)
-    keys *= best
-    return keys.argmax(axis=1)
+    return greedy_rows(q.reshape(-1), q.shape[1], np.arange(len(q), dtype=np.int64), keys)
 
 
 @dataclass(frozen=True)
@@ -105,7 +100,9 @@ class QLearner:
     def greedy(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Greedy actions ``(K,)``; ties are broken uniformly at random by ``rng`` (default: this
         learner's generator)."""
-        return greedy_actions(self._flat[self.state_index(obs)], self.rng if rng is None else rng)
+        states = self.state_index(obs)
+        keys = (self.rng if rng is None else rng).random((len(states), self.n_actions))  # as greedy_actions draws
+        return greedy_rows(self._values, self.n_actions, states, keys)
 
     @classmethod
     def from_table(cls, table: np.ndarray, rng: np.random.Generator | None = None) -> QLearner:

@@ -8,7 +8,6 @@ All functions are vectorized over any leading axes (K games, R robots).
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -26,28 +25,52 @@ __all__ = ["cells", "heading_bins", "in_view", "observe", "sight"]
 def cells(xy: np.ndarray, width: int, height: int, out: np.ndarray | None = None) -> np.ndarray:
     """Grid cell ``(i, j)`` of each position: the floor, clipped into the grid (written into
     ``out``, an int64 array of the same shape, when given)."""
+    xy = np.asarray(xy, dtype=np.float64)
+    result = _cells(np.ascontiguousarray(xy.reshape(-1, 2)), int(width), int(height)).reshape(xy.shape)
     if out is None:
-        out = np.floor(np.asarray(xy, dtype=np.float64)).astype(np.int64)
-    else:
-        out[...] = np.floor(xy)
-    np.maximum(out, 0, out=out)
-    np.minimum(out, _last_cell(width, height), out=out)
+        return result
+    out[...] = result
     return out
-
-
-@lru_cache(maxsize=64)
-def _last_cell(width: int, height: int) -> np.ndarray:
-    return np.array([width - 1, height - 1])
 
 
 def heading_bins(theta: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Heading bin (0 = +x, 1 = +y, 2 = -x, 3 = -y) nearest to each angle in radians (written into
     ``out``, an int64 array of the same shape, when given)."""
-    nearest = np.rint(np.asarray(theta, dtype=np.float64) / QUARTER_TURN)
+    theta = np.asarray(theta, dtype=np.float64)
+    result = _headings(np.ascontiguousarray(theta.reshape(-1))).reshape(theta.shape)
     if out is None:
-        return nearest.astype(np.int64) % N_HEADINGS  # also for a scalar angle
-    out[...] = nearest
-    return np.remainder(out, N_HEADINGS, out=out)
+        return result[()]  # a number for a scalar angle
+    out[...] = result
+    return out
+
+
+@njit(cache=True, inline="always")
+def _cell(v: float, n: int) -> int:
+    """The rule of :func:`cells` for one coordinate: the floor, clipped into ``[0, n)``."""
+    return min(max(int(math.floor(v)), 0), n - 1)
+
+
+@njit(cache=True, inline="always")
+def _heading(theta: float) -> int:
+    """The rule of :func:`heading_bins` for one angle: the nearest quarter turn (half to even), mod 4."""
+    return int(np.rint(theta / QUARTER_TURN)) % N_HEADINGS
+
+
+@njit(cache=True, nogil=True)
+def _cells(xy: np.ndarray, width: int, height: int) -> np.ndarray:
+    out = np.empty(xy.shape, dtype=np.int64)
+    for i in range(xy.shape[0]):
+        out[i, 0] = _cell(xy[i, 0], width)
+        out[i, 1] = _cell(xy[i, 1], height)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _headings(theta: np.ndarray) -> np.ndarray:
+    out = np.empty(theta.shape, dtype=np.int64)
+    for i in range(theta.shape[0]):
+        out[i] = _heading(theta[i])
+    return out
 
 
 def in_view(
@@ -65,32 +88,28 @@ def in_view(
     poses = np.asarray(poses, dtype=np.float64)
     lead, r = poses.shape[:-2], poses.shape[-2]
     flat = np.ascontiguousarray(poses.reshape(-1, r, 3))
-    seen, distance, _, _ = sight(flat, None, sensor_range, fov, 0)
+    everyone = np.ones((len(flat), r, r), dtype=np.bool_)
+    seen, distance, _, _ = sight(flat, everyone, sensor_range, fov, 0)
     return seen.reshape(*lead, r, r), distance.reshape(*lead, r, r)
 
 
-_NO_MASK = np.ones((1, 1, 1), dtype=np.bool_)
-
-
 def sight(
-    poses: np.ndarray, facing: np.ndarray | None, sensor_range: float, fov: float, pursuers: int
+    poses: np.ndarray, facing: np.ndarray, sensor_range: float, fov: float, pursuers: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The field of view of ``(K, R, 3)`` poses in one pass: ``seen`` ``(K, R, R)`` (within range and
     angle, not itself, and where ``facing`` ``(K, R, R)`` allows: the pairs that may sense each
-    other; None: all), the centres' ``distance`` ``(K, R, R)``, each robot's ``nearest`` ``(K, R)``
-    facing robot (inf if none), and each robot's distance to the nearest of the first
-    ``pursuers`` robots, ``to_pursuer`` ``(K, R)`` (inf with none)."""
+    other), the centres' ``distance`` ``(K, R, R)``, each robot's ``nearest`` ``(K, R)`` facing
+    robot (inf if none), and each robot's distance to the nearest of the first ``pursuers`` robots,
+    ``to_pursuer`` ``(K, R)`` (inf with none)."""
     half = fov / 2
     right_angle = math.isclose(half, math.pi / 2)
-    mask = _NO_MASK if facing is None else facing
-    return _sight(poses, mask, facing is not None, float(sensor_range), float(np.cos(half)), right_angle, pursuers)
+    return _sight(poses, facing, float(sensor_range), float(np.cos(half)), right_angle, pursuers)
 
 
 @njit(cache=True, nogil=True)
 def _sight(
     poses: np.ndarray,
     facing: np.ndarray,
-    masked: bool,
     sensor_range: float,
     cos_half: float,
     right_angle: bool,
@@ -114,9 +133,9 @@ def _sight(
                 along = dx * c
                 along += dy * s
                 ahead = along >= 0.0 if right_angle else along >= cos_half * d
-                allowed = facing[k, i, j] if masked else True
+                allowed = facing[k, i, j]
                 seen[k, i, j] = ahead and d <= sensor_range and i != j and allowed
-                if masked and allowed and d < nearest[k, i]:
+                if allowed and d < nearest[k, i]:
                     nearest[k, i] = d
                 if i < pursuers and d < to_pursuer[k, j]:
                     to_pursuer[k, j] = d
@@ -133,12 +152,12 @@ def observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.nda
 
 @njit(cache=True, nogil=True)
 def _observe(poses: np.ndarray, z: np.ndarray, width: int, height: int) -> np.ndarray:
-    """:func:`observe` of ``(n, 3)`` poses: the cell (the floor, clipped into the grid), the nearest
-    heading bin and the reading, robot by robot (as :func:`cells` and :func:`heading_bins`)."""
+    """:func:`observe` of ``(n, 3)`` poses: the cell, the heading bin (the rules of :func:`cells` and
+    :func:`heading_bins`) and the reading, robot by robot."""
     out = np.empty((poses.shape[0], 4), dtype=np.int64)
     for i in range(poses.shape[0]):
-        out[i, 0] = min(max(int(math.floor(poses[i, 0])), 0), width - 1)
-        out[i, 1] = min(max(int(math.floor(poses[i, 1])), 0), height - 1)
-        out[i, 2] = int(np.rint(poses[i, 2] / QUARTER_TURN)) % N_HEADINGS
+        out[i, 0] = _cell(poses[i, 0], width)
+        out[i, 1] = _cell(poses[i, 1], height)
+        out[i, 2] = _heading(poses[i, 2])
         out[i, 3] = z[i]
     return out

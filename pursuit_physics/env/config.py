@@ -263,12 +263,16 @@ class GameConfig(GameSettings):
         return (self.map.width, self.map.height, N_HEADINGS, self.sensor_model.n_values * self.tracker_values)
 
     @property
+    def opponent_slots(self) -> int:
+        """The most opponents any robot has: the opponent slots of each lidar observation vector."""
+        return max(self.pursuers, self.evaders)
+
+    @property
     def vector_size(self) -> int:
         """Length of each robot's lidar observation vector (see :mod:`~pursuit_physics.sensors.lidar`)."""
         from ..sensors.lidar import lidar_size
 
-        opponents = max(int((self.teams != t).sum()) for t in self.teams)
-        return lidar_size(self.lidar_rays, opponents, self.tracker != "none")
+        return lidar_size(self.lidar_rays, self.opponent_slots, self.tracker != "none")
 
     @property
     def tracker_values(self) -> int:

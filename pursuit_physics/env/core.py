@@ -39,15 +39,12 @@ def _reward_vectors(rewards: Rewards, teams: np.ndarray) -> tuple[np.ndarray, ..
     return step, bonus, capture, teams == EVADER
 
 
-_ALL_IN_PLAY = np.ones((1, 1), dtype=np.bool_)
-
-
 def _score(
     vectors: tuple[np.ndarray, ...], sensed: np.ndarray, captured: np.ndarray, in_play: np.ndarray | None
 ) -> np.ndarray:
     step, bonus, capture, evader = vectors
-    mask = _ALL_IN_PLAY if in_play is None else in_play
-    return _score_games(step, bonus, capture, evader, sensed, captured, mask, in_play is not None)
+    everyone = np.ones(sensed.shape, dtype=np.bool_) if in_play is None else np.asarray(in_play, dtype=np.bool_)
+    return _score_games(step, bonus, capture, evader, sensed, captured, everyone)
 
 
 @njit(cache=True, nogil=True)
@@ -59,7 +56,6 @@ def _score_games(
     sensed: np.ndarray,
     captured: np.ndarray,
     in_play: np.ndarray,
-    masked: bool,
 ) -> np.ndarray:
     """The rules of :meth:`Game.score`, game by game."""
     games, robots = sensed.shape
@@ -75,7 +71,7 @@ def _score_games(
                 value = capture[i]
             elif caught > 0 and not evader[i]:
                 value = capture[i] * caught  # every pursuer: the capture reward per evader caught
-            if masked and not in_play[g, i]:
+            if not in_play[g, i]:
                 value = 0.0
             out[g, i] = value
     return out
@@ -394,6 +390,7 @@ class Game:
             self._lidar = lidar_observation(
                 self.view,
                 self.world.velocities,
+                config.opponent_slots,
                 config.lidar_rays,
                 config.drive.cell_speed,
                 config.drive.turn_rate,

@@ -88,7 +88,6 @@ class QLearner:
         self.gamma = float(gamma)
         self.rng = rng if rng is not None else np.random.default_rng()
         self.table = np.zeros(self.state_shape + (n_actions,), dtype=np.float64)
-        self._flat = self.table.reshape(-1, n_actions)
         self._values = self.table.reshape(-1)  # a view: the compiled update writes through it
         self._strides = state_strides(self.state_shape)
         self._minus_ones = np.zeros(0, dtype=np.int64)

@@ -56,6 +56,7 @@ def lidar_layout(rays: int, opponents: int, tracked: bool) -> list[str]:
 def lidar_observation(
     view: SensorView,
     velocities: np.ndarray,
+    slots: int,
     rays: int,
     cell_speed: float,
     turn_rate: float,
@@ -69,6 +70,7 @@ def lidar_observation(
     Args:
         view: the step's sensor view.
         velocities: ``(K, R, 3)`` robot velocities ``(vx, vy, omega)``.
+        slots: opponent slots per vector, the most opponents any robot has (``GameConfig.opponent_slots``).
         rays: lidar rays per robot.
         cell_speed, turn_rate: the drive's top speeds, which the speeds are scaled by.
         lidar_range: the rays' reach, which the readings are scaled by.
@@ -102,6 +104,8 @@ def lidar_observation(
         float(cell_speed),
         float(turn_rate),
         float(view.field_of_view.sensor_range),
+        slots,
+        lidar_size(rays, slots, estimates is not None),
         np.ascontiguousarray(pairs, dtype=np.int64),
         np.ascontiguousarray(positions, dtype=np.float64),
         np.ascontiguousarray(confident, dtype=np.bool_),
@@ -142,6 +146,8 @@ def _observe(
     cell_speed: float,
     turn_rate: float,
     sensor_range: float,
+    slots: int,
+    size: int,
     pairs: np.ndarray,
     positions: np.ndarray,
     confident: np.ndarray,
@@ -149,14 +155,6 @@ def _observe(
     casting: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     games, robots = poses.shape[0], poses.shape[1]
-    slots = 0  # opponent slots: the most opponents any robot has (as lidar_size counts them)
-    for i in range(robots):
-        n = 0
-        for j in range(robots):
-            if teams[j] != teams[i]:
-                n += 1
-        slots = max(slots, n)
-    size = 6 + rays + slots * (3 + (3 if tracked else 0))
     grid_w, grid_h = int(width), int(height)
     out = np.zeros((games, robots, size), dtype=np.float32)
     readings = np.empty((games, robots, rays))

@@ -14,9 +14,21 @@ from ..maps import Map
 from .config import GameConfig
 from .core import Game
 
-__all__ = ["PursuitEvasionEnv", "RENDER_FPS"]
+__all__ = ["PursuitEvasionEnv", "RENDER_FPS", "agent_spaces"]
 
 RENDER_FPS = 10
+
+
+def agent_spaces(config: GameConfig) -> tuple[spaces.Space, spaces.Space]:
+    """One agent's ``(observation, action)`` spaces in a game: ``MultiDiscrete([W, H, 4, n_z])`` or, with
+    ``observation="lidar"``, ``Box(-1, 1, (D,))``; ``Discrete(6)`` or, with ``continuous_actions``,
+    ``Box(-1, 1, (2,))``. Every env and the deep learners' env take theirs from here."""
+    if config.observation == "lidar":
+        observation: spaces.Space = spaces.Box(-1.0, 1.0, (config.vector_size,), np.float32)
+    else:
+        observation = spaces.MultiDiscrete(list(config.shape))
+    action = spaces.Box(-1.0, 1.0, (2,), np.float32) if config.continuous_actions else spaces.Discrete(N_ACTIONS)
+    return observation, action
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -190,11 +202,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._pursuer_rows = self.config.team_agents("pursuer")
         self._lidar = self.config.observation == "lidar"
         self._continuous = self.config.continuous_actions
-        if self._lidar:
-            self._obs_space = spaces.Box(-1.0, 1.0, (self.game.vector_size,), np.float32)
-        else:
-            self._obs_space = spaces.MultiDiscrete(list(self.game.shape))
-        self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32) if self._continuous else spaces.Discrete(N_ACTIONS)
+        self._obs_space, self._act_space = agent_spaces(self.config)
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
         w, h, r = self.map.width, self.map.height, self.config.n_agents

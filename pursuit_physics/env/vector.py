@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -15,7 +14,7 @@ from ..constants import ACTION_COMPONENTS, DEFAULT_MAP, N_ACTIONS, TEAMS
 from ..maps import Map
 from .config import GameConfig
 from .core import Game, restart_games
-from .parallel import RENDER_FPS
+from .parallel import RENDER_FPS, agent_spaces
 
 __all__ = ["BatchedOpponent", "PursuitEvasionVectorEnv"]
 
@@ -147,13 +146,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self.game.cast_lidar_for([self.me])  # the opponents' policies read the grid and poses
         self._lidar = config.observation == "lidar"
         self._continuous = config.continuous_actions
-        if self._lidar:
-            self.single_observation_space = spaces.Box(-1.0, 1.0, (self.game.vector_size,), np.float32)
-        else:
-            self.single_observation_space = spaces.MultiDiscrete(list(self.game.shape))
-        self.single_action_space = (
-            spaces.Box(-1.0, 1.0, (2,), np.float32) if self._continuous else spaces.Discrete(N_ACTIONS)
-        )
+        self.single_observation_space, self.single_action_space = agent_spaces(config)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.np_random = np.random.default_rng()

@@ -33,6 +33,7 @@ __all__ = [
     "greedy_policy",
     "learned_policy",
     "random_policy",
+    "reads_lidar",
     "team_actions",
     "team_observations",
 ]
@@ -135,10 +136,15 @@ def learned_policy(learners: Sequence[Learner], epsilon: float = 0.0) -> Policy:
     return policy
 
 
+def reads_lidar(policy: Policy) -> bool:
+    """The policy reads the lidar vectors (``policy.observes == "lidar"``), not the grid."""
+    return getattr(policy, "observes", "grid") == "lidar"
+
+
 def team_observations(policy: Policy, game: Game, obs: np.ndarray) -> np.ndarray:
     """What a team policy reads, for every robot: the grid observations ``obs`` ``(K, R, 4)``, or the
-    game's lidar vectors ``(K, R, D)`` for a policy that reads the lidar (``policy.observes``)."""
-    return game.vector_observation() if getattr(policy, "observes", "grid") == "lidar" else obs
+    game's lidar vectors ``(K, R, D)`` for a policy that reads the lidar (:func:`reads_lidar`)."""
+    return game.vector_observation() if reads_lidar(policy) else obs
 
 
 def action_buffer(config: GameConfig, n_games: int) -> np.ndarray:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,7 +102,6 @@ class _Side:
     """One learning robot: its seat, its games and its PPO."""
 
     seat: str
-    team: int
     env: Any
     model: Any
     actor: PPOPolicy
@@ -160,6 +160,8 @@ class DeepTrainer:
         self.sides: list[_Side] = []
         self._pending: list[np.ndarray] = []
         self.episodes_done = 0
+        self.on_rows: Callable[[np.ndarray], None] | None = None
+        """called with the metrics rows of the episodes that end, as they end"""
         for team in learning:
             seat = f"{TEAMS[team]}_0"
             env_rng = np.random.default_rng(seeds[4 + team])
@@ -184,8 +186,7 @@ class DeepTrainer:
             # no logger output: Stable-Baselines3's default makes a folder in the system's temp dir per learn()
             model.set_logger(Logger(folder=None, output_formats=[]))
             actors[team].load_state(actor_state(model.policy))
-            self.sides.append(_Side(seat, team, env, model, actors[team]))
-        self.rollout_steps = rollout * n_games
+            self.sides.append(_Side(seat, env, model, actors[team]))
 
     @property
     def steps_done(self) -> int:
@@ -207,8 +208,6 @@ class DeepTrainer:
         self._pending.append(rows)
         if self.on_rows is not None:
             self.on_rows(rows)
-
-    on_rows: Any = None
 
     def take_rows(self) -> np.ndarray:
         """The metrics rows of the episodes ended since the last call."""
@@ -268,10 +267,16 @@ class DeepTrainer:
                     np.random.set_state(("MT19937", keys, int(pos), int(has_gauss), float(cached)))
             except (RuntimeError, KeyError, ValueError, TypeError) as exc:
                 raise runs.RunError(f"{where}: {side.seat}: {str(exc).splitlines()[0][:200]}") from None
-            side.actor.load_state(actor_state(policy))
+        self.refresh_actors()
         for name, rng in self.generators.items():
             rng.bit_generator.state = checkpoint.rng_states[name]
         self.episodes_done = checkpoint.episodes_done
+
+    def refresh_actors(self) -> None:
+        """Copy each learner's current actor into its plain-array :class:`PPOPolicy` (what the other side
+        plays against, and what ``policy.json`` describes)."""
+        for side in self.sides:
+            side.actor.load_state(actor_state(side.model.policy))
 
     def final_states(self) -> dict[str, dict[str, np.ndarray]]:
         """Each learner's actor as plain arrays, by seat."""
@@ -280,18 +285,16 @@ class DeepTrainer:
     def describe(self) -> dict[str, Any]:
         """What ``policy.json`` holds: each learner's architecture and spaces, and the observation layout."""
         game = self.game_config
-        opponents = max(int((game.teams != t).sum()) for t in game.teams)
         out: dict[str, Any] = {
-            "observation_layout": lidar_layout(game.lidar_rays, opponents, game.tracker != "none"),
+            "observation_layout": lidar_layout(game.lidar_rays, game.opponent_slots, game.tracker != "none"),
             "lidar_rays": game.lidar_rays,
             "lidar_range": game.lidar_range,
             "continuous_actions": game.continuous_actions,
             "learners": {},
         }
+        self.refresh_actors()
         for side in self.sides:
-            actor = PPOPolicy()
-            actor.load_state(actor_state(side.model.policy))
-            out["learners"][side.seat] = actor.describe()
+            out["learners"][side.seat] = side.actor.describe()
         return out
 
     # ------------------------------------------------------------------ training
@@ -397,8 +400,7 @@ def train_deep(
                     todo = end - trainer.steps_done
                     if todo <= 0:
                         continue
-                    for other in trainer.sides:  # the other side plays its latest policy
-                        other.actor.load_state(actor_state(other.model.policy))
+                    trainer.refresh_actors()  # the other side plays its latest policy
                     callback = _callback(trainer, save, stop, bar)
                     side.model.learn(todo, callback=callback, reset_num_timesteps=False)
                     if callback.abort:

@@ -14,14 +14,13 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ..constants import N_ACTIONS
 from ..env.config import GameConfig
 from ..env.core import Finished, Game, Rollout
+from ..env.parallel import agent_spaces
 from ..world import PhysicsWorkers
-from .baselines import Policy, action_buffer, as_actions, team_actions
+from .baselines import Policy, action_buffer, as_actions, reads_lidar, team_actions
 
 __all__ = ["GameVecEnv"]
 
@@ -50,14 +49,11 @@ class GameVecEnv(VecEnv):
         self.game = Game(config, n_games, workers=workers)
         self.me = me
         self.others = list(others)
-        readers = [me] + [
-            int(m) for members, policy, _ in self.others if getattr(policy, "observes", "") == "lidar" for m in members
-        ]
+        readers = [me] + [int(m) for members, policy, _ in self.others if reads_lidar(policy) for m in members]
         self.game.cast_lidar_for(readers)  # the rays of robots whose policies do not read them are not cast
         self.rng = rng
         self.on_episodes = on_episodes
-        observation = spaces.Box(-1.0, 1.0, (self.game.vector_size,), np.float32)
-        action = spaces.Box(-1.0, 1.0, (2,), np.float32) if config.continuous_actions else spaces.Discrete(N_ACTIONS)
+        observation, action = agent_spaces(config)
         self.render_mode = None  # videos come from `pursuit-physics render`
         super().__init__(n_games, observation, action)
         self._buffer = action_buffer(config, n_games)

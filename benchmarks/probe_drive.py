@@ -1,34 +1,35 @@
-"""Probe: what a cheaper drive construction, thicker walls or more collision slop would save, and keep.
+"""Probe: what other drive constructions, thicker walls or more collision slop would cost, and keep.
 
-The package does not use these variants; each is patched into the world's robot construction
-in this process only, for the time of its measurement:
+The package does not use these variants (but ``gearless``, its own); each is patched into the
+world's robot construction in this process only, for the time of its measurement:
 
-* ``tank``: the package's drive (pymunk's ``examples/tank.py``: a pivot and a gear joint to a
-  kinematic control body), 5 solver iterations, 10 substeps, walls 0.2 cells thick;
-* ``gearless``: no gear joint; the robot's moment is infinite (contacts cannot spin it) and its
-  angular velocity is commanded directly, the pivot joint still drags it after its control body;
-* ``gearless-8``: the same with 8 substeps and walls 0.3 cells thick (``WALL_RADIUS`` 0.15),
-  which take the deeper overlap of longer substeps;
+* ``gearless``: the package's drive: a pivot joint to a kinematic control body, the robot's
+  moment infinite (contacts cannot spin it) and its angular velocity commanded directly;
+  5 solver iterations, 10 substeps, walls 0.2 cells thick;
+* ``tank``: the drive of pymunk's ``examples/tank.py`` (the package's before it): a finite
+  moment and a GearJoint to the control body, with a torque limit, besides the pivot;
+* ``gearless-8``: the package's drive with 8 substeps and walls 0.3 cells thick (``WALL_RADIUS``
+  0.15), which take the deeper overlap of longer substeps;
 * ``slop-0.02``, ``slop-0.05``: the package's drive with a larger collision slop (ours is 0.005).
 
 For each: the native steps' time per game-action at K = 256 on the paper map (random
 actions; rounds interleave the variants, medians), then the motion errors and soak margins of
 ``benchmarks/bench_physics.py`` (the limits are the suite's).
 
-    python -m benchmarks.probe_drive [--rounds 5] [--soak-steps 300] [--variants tank,gearless,gearless-8,slop-0.02]
+    python -m benchmarks.probe_drive [--rounds 5] [--soak-steps 300] [--variants gearless,tank,gearless-8,slop-0.02]
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import statistics
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import pymunk
 
 from benchmarks import bench_physics
 from pursuit_physics.constants import SOLVER_ITERATIONS, SUBSTEPS, WALL_RADIUS
@@ -40,21 +41,25 @@ from pursuit_physics.world import World, testing
 @dataclass(frozen=True)
 class Variant:
     name: str
-    gearless: bool
+    gear: bool
+    """a GearJoint and a finite moment, as tank.py"""
     substeps: int = SUBSTEPS
     wall_radius: float = WALL_RADIUS
     collision_slop: float | None = None
     """None: the package's"""
 
 
+TANK_MAX_TORQUE = 5.0
+"""The gear joint's torque limit of the package's earlier drive."""
+
 VARIANTS = {
     v.name: v
     for v in (
-        Variant("tank", gearless=False),
-        Variant("gearless", gearless=True),
-        Variant("gearless-8", gearless=True, substeps=8, wall_radius=0.15),
-        Variant("slop-0.02", gearless=False, collision_slop=0.02),
-        Variant("slop-0.05", gearless=False, collision_slop=0.05),
+        Variant("gearless", gear=False),
+        Variant("tank", gear=True),
+        Variant("gearless-8", gear=False, substeps=8, wall_radius=0.15),
+        Variant("slop-0.02", gear=False, collision_slop=0.02),
+        Variant("slop-0.05", gear=False, collision_slop=0.05),
     )
 }
 
@@ -65,28 +70,27 @@ def patched(variant: Variant) -> Iterator[None]:
     the replacements are written against the space's internals)."""
     methods = {}
     with testing.patch_spaces() as space_class:  # the originals, to call from the replacements
-        init, build, step = space_class.__init__, space_class._build_robots, space_class.step
+        init, build = space_class.__init__, space_class._build_robots
 
     def init_with_slop(self, spec) -> None:
         init(self, spec)
         self.space.collision_slop = variant.collision_slop
 
-    def build_gearless(self, g: int, poses: np.ndarray) -> None:
+    def build_with_gear(self, g: int, poses: np.ndarray) -> None:
         build(self, g, poses)
+        moment = pymunk.moment_for_circle(self.drive.mass, 0, self.robot_radius)
         for i in range(g * self.n_robots, (g + 1) * self.n_robots):
-            control, body, shape, pivot, gear = self._parts[i]
-            self.space.remove(gear)
-            body.moment = math.inf
-            self._parts[i] = [control, body, shape, pivot]
+            control, body = self._parts[i][:2]
+            body.moment = moment
+            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+            gear.error_bias = 0.0
+            gear.max_bias = 4 * self.drive.turn_rate
+            gear.max_force = TANK_MAX_TORQUE
+            self.space.add(gear)
+            self._parts[i].append(gear)
 
-    def step_gearless(self, actions: np.ndarray) -> None:
-        flat = actions.reshape(-1)
-        row = self._action_table[flat if self._all_live else flat[self._live]]
-        self._state[self._robot_rows, 5] = row[:, 5]  # the commanded angular speed
-        step(self, actions)
-
-    if variant.gearless:
-        methods.update(_build_robots=build_gearless, step=step_gearless)
+    if variant.gear:
+        methods["_build_robots"] = build_with_gear
     if variant.collision_slop is not None:
         methods["__init__"] = init_with_slop
     with testing.patch_spaces(wall_radius=variant.wall_radius, **methods):
@@ -114,7 +118,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--soak-steps", type=int, default=300, help="steps per map and policy, K = 64")
     parser.add_argument(
-        "--variants", default="tank,gearless,gearless-8", help=f"comma-separated, of {', '.join(VARIANTS)}"
+        "--variants", default="gearless,tank,gearless-8", help=f"comma-separated, of {', '.join(VARIANTS)}"
     )
     args = parser.parse_args()
     names = args.variants.split(",")

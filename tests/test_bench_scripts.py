@@ -53,17 +53,20 @@ def test_drive_probe_builds_its_variant_only_inside_the_block():
     from pursuit_physics.maps import load_map
     from pursuit_physics.world import World, space
 
-    build, step = space._Space._build_robots, space._Space.step
-    with probe_drive.patched(probe_drive.VARIANTS["gearless-8"]):
-        world = World(load_map("open"), 1, substeps=8)
+    build = space._Space._build_robots
+    with probe_drive.patched(probe_drive.VARIANTS["tank"]):
+        world = World(load_map("open"), 1)
         parts = testing.local_spaces(world)[0]._parts[0]
-        assert len(parts) == 4 and parts[1].moment == float("inf")  # no gear joint; contacts cannot spin it
+        assert len(parts) == 5 and parts[1].moment < float("inf")  # tank.py's gear joint, a finite moment
+        errors = probe_drive.bench_physics.motion_errors(5, 10)
+        assert errors["turn_deg"] <= 1.0 and errors["forward"] <= 0.02
+    with probe_drive.patched(probe_drive.VARIANTS["gearless-8"]):
+        World(load_map("open"), 1, substeps=8)
         assert space.WALL_RADIUS == 0.15
-        errors = probe_drive.bench_physics.motion_errors(5, 8)
-        assert errors["turn_deg"] <= 1.0 and errors["forward"] <= 0.02  # the heading is still commanded
-    assert (space._Space._build_robots, space._Space.step, space.WALL_RADIUS) == (build, step, WALL_RADIUS)
+    assert (space._Space._build_robots, space.WALL_RADIUS) == (build, WALL_RADIUS)
     world = World(load_map("open"), 1)
-    assert len(testing.local_spaces(world)[0]._parts[0]) == 5
+    parts = testing.local_spaces(world)[0]._parts[0]
+    assert len(parts) == 4 and parts[1].moment == float("inf")  # no gear joint; contacts cannot spin it
 
 
 @pytest.mark.slow

@@ -4,14 +4,17 @@ Each game is a copy of the map's wall segments and R differential-drive
 robots, tiled far enough apart that games never touch. State is kept as numpy
 arrays with a leading K axis and a robot axis; a single game is K = 1.
 
-The drive follows pymunk's ``examples/tank.py``: each robot is a dynamic
-circle, joined to a kinematic *control body* by a PivotJoint and a GearJoint
-whose finite ``max_force`` emulates wheel friction. The control body is moved
-exactly along the commanded motion; the joints drag the robot after it, and
-the contact solver pushes back where walls (or the other robot) are in the
-way, so robots slide along walls and never pass through them.
+The drive follows pymunk's ``examples/tank.py``, without its gear joint: each robot
+is a dynamic circle, joined to a kinematic *control body* by a PivotJoint whose
+finite ``max_force`` emulates wheel friction. The control body is moved exactly
+along the commanded motion; the joint drags the robot after it, and the contact
+solver pushes back where walls (or the other robot) are in the way, so robots
+slide along walls and never pass through them. The robot's moment of inertia is
+infinite and its angular velocity is the commanded one: contacts cannot spin it,
+so its heading is exactly what its actions made it (tank.py's GearJoint to the
+control body did the same with a torque limit, for 15% more native cost).
 
-Why the joints correct position errors fully (``error_bias = 0``): pymunk
+Why the joint corrects position errors fully (``error_bias = 0``): pymunk
 integrates positions *before* it solves constraints, so with a pure velocity
 joint a robot started from rest lags its control body by one substep (0.90
 cells instead of 1.00 for a forward). With full error correction the robot
@@ -96,7 +99,6 @@ class Drive:
         mass: robot mass.
         max_force: the drive's force limit (wheel friction); walls and the other
             robot push back against it.
-        max_torque: the drive's torque limit.
         max_bias: fastest correction of a position error, in cells per time unit.
         friction: robot surface friction (walls have 0.2; pymunk multiplies them).
     """
@@ -107,7 +109,6 @@ class Drive:
     max_wheel_speed: float = 1.5
     mass: float = 1.0
     max_force: float = 10.0
-    max_torque: float = 5.0
     max_bias: float = 0.5
     friction: float = 0.5
 
@@ -223,7 +224,6 @@ class _Space:
                 self.space.add(seg)
 
         r = spec.robots
-        self._moment = pymunk.moment_for_circle(spec.drive.mass, 0, spec.robot_radius)
         self.robots: list[pymunk.Body | None] = [None] * (n * r)
         self.controls: list[pymunk.Body | None] = [None] * (n * r)
         self.pivots: list[pymunk.PivotJoint | None] = [None] * (n * r)
@@ -257,7 +257,8 @@ class _Space:
             x, y, theta = poses[agent]
             position = (x + self.offsets[g, 0], y + self.offsets[g, 1])
             control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-            body = pymunk.Body(self.drive.mass, self._moment)
+            # An infinite moment: contacts cannot spin the robot; step() commands its angular velocity.
+            body = pymunk.Body(self.drive.mass, math.inf)
             body.position = control.position = position
             body.angle = control.angle = theta
             shape = pymunk.Circle(body, self.robot_radius)
@@ -268,12 +269,8 @@ class _Space:
             pivot.error_bias = 0.0  # correct position errors fully each substep (see module doc)
             pivot.max_bias = self.drive.max_bias
             pivot.max_force = self.drive.max_force
-            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
-            gear.error_bias = 0.0
-            gear.max_bias = 4 * self.drive.turn_rate
-            gear.max_force = self.drive.max_torque
             i = first + agent
-            self._parts[i] = [control, body, shape, pivot, gear]
+            self._parts[i] = [control, body, shape, pivot]
             parts += self._parts[i]
             self.robots[i], self.controls[i], self.pivots[i] = body, control, pivot
             self._pivot_pointers[i] = _pymunk.constraint_pointer(pivot)
@@ -399,6 +396,7 @@ class _Space:
         control = robot * _KEEP_POSE
         control += row * trig
         self._state[self._control_rows] = control
+        self._state[self._robot_rows, 5] = row[:, 5]  # the robot turns at the commanded rate, as its control body
         self._batch.write(self._state)
         self._set_anchor(row[:, 1])
         native, space, dt = _pymunk.native_step, self._pointer, self.dt

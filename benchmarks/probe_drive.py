@@ -7,7 +7,9 @@ world's robot construction in this process only, for the time of its measurement
   moment infinite (contacts cannot spin it) and its angular velocity commanded directly;
   5 solver iterations, 10 substeps, walls 0.2 cells thick;
 * ``tank``: the drive of pymunk's ``examples/tank.py`` (the package's before it): a finite
-  moment and a GearJoint to the control body, with a torque limit, besides the pivot;
+  moment and a GearJoint to the control body, with a torque limit, besides the pivot (the
+  package's step still sets the robot's angular velocity to the commanded one, which the gear
+  joint then holds against contacts: a warm start the earlier drive did not have);
 * ``gearless-8``: the package's drive with 8 substeps and walls 0.3 cells thick (``WALL_RADIUS``
   0.15), which take the deeper overlap of longer substeps;
 * ``slop-0.02``, ``slop-0.05``: the package's drive with a larger collision slop (ours is 0.005).

@@ -12,7 +12,7 @@ solver pushes back where walls (or the other robot) are in the way, so robots
 slide along walls and never pass through them. The robot's moment of inertia is
 infinite and its angular velocity is the commanded one: contacts cannot spin it,
 so its heading is exactly what its actions made it (tank.py's GearJoint to the
-control body did the same with a torque limit, for 15% more native cost).
+control body did the same with a torque limit, for 11-15% more native cost).
 
 Why the joint corrects position errors fully (``error_bias = 0``): pymunk
 integrates positions *before* it solves constraints, so with a pure velocity

@@ -120,6 +120,7 @@ def test_the_run_folder_holds_plain_arrays_and_a_readable_description(ppo_run):
     assert read_checkpoint(ppo_run, None, ["pursuer_0"], ["pursuers", "evaders", "pursuer_0.env"]).steps_done >= 2048
 
 
+@pytest.mark.slow
 def test_playing_a_run_needs_neither_torch_nor_stable_baselines3(ppo_run, tmp_path):
     code = (
         "import sys; sys.modules['torch'] = None; sys.modules['stable_baselines3'] = None\n"
@@ -310,6 +311,7 @@ def test_a_ppo_sweep_and_the_side_by_side_table(tmp_path, capsys):
     assert "| small | random | PPO (lidar, continuous actions) | 2 | 1,024 |" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_tabular_learner_trains_against_a_frozen_ppo_side(ppo_run, tmp_path, capsys):
     run = tmp_path / "q"
     flags = ["--map", "small", "--pursuer-policy", f"learned:{ppo_run}", "--episodes", "20", "--envs", "4"]

@@ -46,7 +46,7 @@ def test_lidar_readings_match_an_independent_march_on_slanted_walls(tmp_path):
             x, y, theta = infos[agent]["pose"]
             readings = infos[agent]["lidar"]
             angles = theta + np.arange(24) * 2 * math.pi / 24  # from the heading, counter-clockwise
-            expected = np.array([_march(walls, np.array([x, y]), a, 9.0) for a in angles])
+            expected = _march(walls, np.array([x, y]), angles, 9.0)
             assert np.abs(readings - expected).max() <= 5e-4
             rays = obs[agent][6 : 6 + 24]
             np.testing.assert_allclose(rays, np.minimum(expected / 9.0, 1.0), atol=1e-4)

@@ -22,19 +22,30 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "custom_sensor.py"
 
 
-def _march(walls, origin, angle, max_range, radius=WALL_RADIUS, step=2e-4):
-    """The first distance along the ray at which a point is within ``radius`` of a wall, found by walking
-    it in small steps (independent of the caster's algebra)."""
-    d = np.array([math.cos(angle), math.sin(angle)])
-    t = np.arange(0.0, max_range, step)
-    points = origin + t[:, None] * d
+def _march(walls, origins, angles, max_range, radius=WALL_RADIUS, min_step=1e-4):
+    """The first distance along each ray at which a point is within ``radius`` of a wall, found by
+    sphere tracing the walls' distance field (independent of the caster's algebra).
+
+    The distance to the nearest wall bounds how far a ray can go without touching one, so each step
+    is that distance less ``radius``, never less than ``min_step``: the answer overshoots the true
+    hit by less than ``min_step``. ``angles`` (N,) are marched together, from ``origins`` (N, 2) or (2,)."""
+    angles = np.atleast_1d(angles).astype(float)
+    origins = np.broadcast_to(np.asarray(origins, dtype=float), (len(angles), 2))
+    d = np.stack([np.cos(angles), np.sin(angles)], axis=1)
     a, b = walls[:, 0], walls[:, 1]
     ab = b - a
-    s = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / (ab * ab).sum(axis=1), 0, 1)
-    nearest = a + s[..., None] * ab
-    inside = (np.linalg.norm(points[:, None, :] - nearest, axis=2) <= radius).any(axis=1)
-    hit = np.flatnonzero(inside)
-    return t[hit[0]] if len(hit) else max_range
+    t = np.zeros(len(angles))
+    done = np.zeros(len(angles), dtype=bool)
+    while not done.all():
+        live = ~done
+        points = origins[live] + t[live, None] * d[live]
+        s = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / (ab * ab).sum(axis=1), 0, 1)
+        gap = np.linalg.norm(points[:, None, :] - (a + s[..., None] * ab), axis=2).min(axis=1) - radius
+        hit = gap <= 0
+        t[live] = np.where(hit, t[live], t[live] + np.maximum(gap, min_step))
+        done[live] = hit
+        done |= t >= max_range
+    return np.minimum(t, max_range)
 
 
 def test_rays_hit_slanted_walls_where_an_independent_march_does():
@@ -45,7 +56,7 @@ def test_rays_hit_slanted_walls_where_an_independent_march_does():
     origins = rng.uniform(0.5, 9.5, (40, 2))
     angles = rng.uniform(-math.pi, math.pi, 40)
     got = pp.cast_rays(walls, origins, angles, max_range=12.0)
-    expected = np.array([_march(walls, o, a, 12.0) for o, a in zip(origins, angles, strict=True)])
+    expected = _march(walls, origins, angles, 12.0)
     assert got.shape == (40,)
     assert np.abs(got - expected).max() <= 3e-4
     assert (got < 12.0).sum() >= 20  # most rays hit something: the comparison is not vacuous

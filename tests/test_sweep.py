@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -96,6 +97,25 @@ def test_a_sigkilled_sweep_leaves_no_trial_running_and_resumes_to_the_same_files
     assert _trial_processes(out) == []
     assert main(["sweep", "--out", str(out), *GRID, "--parallel", "1", "--quiet"]) == 0
     assert _files(out) == _files(reference)
+
+
+@pytest.mark.slow
+def test_an_eval_with_other_settings_does_not_leak_into_the_summary(reference, tmp_path, capfd):
+    out = tmp_path / "copy"
+    shutil.copytree(reference, out)
+    trial = out / TRIALS[0]
+    sweep_eval = json.loads((trial / "eval.json").read_text())
+    assert main(["eval", str(trial), "--epsilon", "0.5", "--episodes", "6", "--envs", "2"]) == 0
+    assert json.loads((trial / "eval.json").read_text())["results"] != sweep_eval["results"]
+    capfd.readouterr()
+    assert main(["sweep", "--out", str(out), *GRID, "--parallel", "1", "--quiet"]) == 0
+    err = capfd.readouterr().err  # the trial's own process says it
+    assert f"{trial}: eval.json was written with other settings" in err
+    assert json.loads((trial / "eval.json").read_text())["results"] == sweep_eval["results"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary == json.loads((reference / "summary.json").read_text())
+    assert main(["sweep", "--out", str(out), *GRID, "--parallel", "1", "--quiet"]) == 0
+    assert "other settings" not in capfd.readouterr().err  # evaluated with the sweep's settings: nothing to redo
 
 
 @pytest.mark.slow

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import logging
@@ -284,10 +285,43 @@ def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]
     learners = run_learners(run_dir, game, config)
     game = teams_of(eval_config, game)
     results = evaluate(game, learners, eval_config)
-    payload = {"run": str(run_dir), "seed": eval_config.seed, "epsilon": eval_config.epsilon, "results": results}
+    payload = {
+        "run": str(run_dir),
+        "seed": eval_config.seed,
+        "epsilon": eval_config.epsilon,
+        "settings": eval_settings(eval_config),
+        "results": results,
+    }
     runs.atomic_write(run_dir / "eval.json", (json.dumps(payload, indent=2) + "\n").encode())
     runs.atomic_write(run_dir / "eval.csv", results_csv(results).encode())
     return results
+
+
+def eval_settings(eval_config: EvalConfig) -> dict[str, Any]:
+    """The settings an evaluation's results depend on (all but the worker count)."""
+    return {k: v for k, v in dataclasses.asdict(eval_config).items() if k != "workers"}
+
+
+def made_with(run_dir: Path, eval_config: EvalConfig) -> bool:
+    """Whether ``run_dir``'s ``eval.json`` exists and holds an evaluation with ``eval_config``'s settings.
+
+    A later ``eval`` with other settings (an epsilon, more episodes) overwrites the file, so a sweep
+    checks this before it reads a trial's evaluation. Files from before the settings were recorded
+    are judged by their seed, epsilon and episodes."""
+    try:
+        data = json.loads((run_dir / "eval.json").read_text())
+    except (OSError, ValueError):
+        return False
+    if not isinstance(data, dict):
+        return False
+    if "settings" in data:
+        return data["settings"] == eval_settings(eval_config)
+    rows = data.get("results") or [{}]
+    return (
+        data.get("seed") == eval_config.seed
+        and data.get("epsilon", 0.0) == eval_config.epsilon
+        and all(isinstance(r, dict) and r.get("episodes") == eval_config.episodes for r in rows)
+    )
 
 
 def results_csv(results: list[dict[str, Any]]) -> str:

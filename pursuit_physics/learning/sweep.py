@@ -111,12 +111,15 @@ class Trial:
     def train_config(self, base: dict[str, Any]) -> TrainConfig:
         return TrainConfig.make(**{**base, **self.setting, "seed": self.seed, "workers": 1})
 
+    def eval_config(self, eval_episodes: int) -> EvalConfig:
+        return EvalConfig(episodes=eval_episodes, seed=self.seed, workers=1)
+
     def spec(self, base: dict[str, Any], eval_episodes: int) -> dict[str, Any]:
         """What a trial process needs, as JSON."""
         return {
             "folder": str(self.folder),
             "train": self.train_config(base).flat(),
-            "eval": dataclasses.asdict(EvalConfig(episodes=eval_episodes, seed=self.seed, workers=1)),
+            "eval": dataclasses.asdict(self.eval_config(eval_episodes)),
         }
 
 
@@ -168,8 +171,11 @@ def _claim(out: Path, description: dict[str, Any]) -> None:
     atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
 
 
-def _finished(trial: Trial) -> bool:
-    return (trial.folder / runs.QTABLES).is_file() and (trial.folder / "eval.json").is_file()
+def _finished(trial: Trial, eval_episodes: int) -> bool:
+    """Trained, and evaluated with the sweep's own settings (a later ``eval`` may have overwritten them)."""
+    from .evaluate import made_with
+
+    return (trial.folder / runs.QTABLES).is_file() and made_with(trial.folder, trial.eval_config(eval_episodes))
 
 
 # --------------------------------------------------------------------------- running trials
@@ -210,7 +216,7 @@ def run_trial_process(spec: dict[str, Any]) -> int:
 
 def run_trial(spec: dict[str, Any]) -> None:
     """Train (or resume, or skip) and evaluate one trial, in this process."""
-    from .evaluate import evaluate_run
+    from .evaluate import evaluate_run, made_with
     from .trainer import train
 
     folder = Path(spec["folder"])
@@ -218,8 +224,11 @@ def run_trial(spec: dict[str, Any]) -> None:
     if not (folder / runs.QTABLES).is_file():
         resume = (folder / runs.CONFIG).is_file()
         train(config, folder, resume=resume, force=not resume and folder.exists(), progress=False)
-    if not (folder / "eval.json").is_file():
-        evaluate_run(folder, EvalConfig(**spec["eval"]))
+    eval_config = EvalConfig(**spec["eval"])
+    if not made_with(folder, eval_config):
+        if (folder / "eval.json").is_file():
+            log.warning("%s: eval.json was written with other settings; evaluating with the sweep's", folder)
+        evaluate_run(folder, eval_config)
 
 
 def _run_local(todo: list[dict[str, Any]], parallel: int, progress: Any) -> list[str]:
@@ -300,7 +309,7 @@ def run_sweep(
     config.validate()
     trials = plan(out, grid, base, config)
     _claim(out, _describe(grid, base, config))
-    todo = [t.spec(base, config.eval_episodes) for t in trials if not _finished(t)]
+    todo = [t.spec(base, config.eval_episodes) for t in trials if not _finished(t, config.eval_episodes)]
     log.info(
         "sweep %s: %d settings x %d seeds, %d trials to run (%d done), %d at once on %s",
         out,

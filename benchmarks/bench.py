@@ -184,20 +184,36 @@ def grid_reference(seconds: float) -> float:
 
 
 def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1) -> float:
-    """Peak resident memory of a separate process that trains ``episodes`` episodes at K games,
-    plus ``workers - 1`` times the largest peak of its physics workers (an upper bound of their sum)."""
+    """Peak resident memory of a separate process that trains ``episodes`` episodes at K games, plus the
+    sum of its physics workers' peaks (each worker's VmHWM, read from /proc while it runs: the
+    children's ru_maxrss would count the trainer's own size, which Linux carries over a fork's exec)."""
     code = (
-        "import resource, tempfile, pathlib\n"
+        "import glob, os, resource, tempfile, pathlib, threading, time\n"
         "from pursuit_physics.learning import TrainConfig, train\n"
+        "peaks = {}\n"
+        "def watch():\n"
+        "    while True:\n"
+        "        for f in glob.glob(f'/proc/{os.getpid()}/task/*/children'):\n"
+        "            for pid in open(f).read().split():\n"
+        "                try:\n"
+        "                    hwm = [l for l in open(f'/proc/{pid}/status') if l.startswith('VmHWM')]\n"
+        "                except OSError:\n"
+        "                    continue\n"
+        "                if hwm:\n"
+        "                    peaks[pid] = max(peaks.get(pid, 0), int(hwm[0].split()[1]))\n"
+        "        time.sleep(0.05)\n"
+        "threading.Thread(target=watch, daemon=True).start()\n"
         f"c = TrainConfig.make(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
         f"workers={workers})\n"
         "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
-        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+        "print(sum(peaks.values()), len(peaks))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    main_kb, worker_kb = (int(v) for v in out.split()[-2:])
-    return (main_kb + (workers - 1) * worker_kb) / 1024.0
+    main_kb, worker_kb, seen = (int(v) for v in out.split()[-3:])
+    if seen < workers - 1:
+        raise RuntimeError(f"saw {seen} of {workers - 1} physics workers while training; their memory is not counted")
+    return (main_kb + worker_kb) / 1024.0
 
 
 def shared_reference(folder: Path, script: str, seconds: float) -> dict | None:

@@ -1,6 +1,8 @@
 """Physical invariants of the pymunk world."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -344,3 +346,18 @@ def test_spaces_out_of_play_are_frozen_and_the_rest_unaffected():
         assert np.array_equal(a[[0, 1, 4, 5]], b[[0, 1, 4, 5]])
         assert np.array_equal(b[2:4], frozen)
     assert part.steps.tolist() == [40, 40, 0, 0, 40, 40]
+
+
+def test_a_physics_worker_imports_the_world_not_the_rules_or_the_learners():
+    # a worker process starts with this import; the env, learners and numba would cost it ~70 MB
+    code = (
+        "import sys, pursuit_physics.world.workers; "
+        "print(' '.join(m for m in ('numba', 'pursuit_physics.env', 'pursuit_physics.learning', "
+        "'pursuit_physics.sensors', 'cv2', 'matplotlib') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == ""
+    # and the package's names still load on first use
+    code = "import pursuit_physics as pp; print(pp.PursuitEvasionEnv.__name__, 'register_sensor' in dir(pp))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["PursuitEvasionEnv", "True"]

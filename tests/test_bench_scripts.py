@@ -94,3 +94,15 @@ def test_the_lidar_benchmark_compares_the_two_observations():
         cwd=ROOT,
     ).stdout
     assert "| PettingZoo env, K=1 |" in out and "| vector env, K=64 |" in out
+
+
+def test_the_compile_benchmark_times_each_phase_of_a_first_run(monkeypatch):
+    from benchmarks import bench_compile
+
+    # with the suite's own numba cache: the phases run (their timing is the benchmark's, not the test's)
+    phases = bench_compile.run_once(None)
+    assert set(phases) == {"import", "tabular", "trackers_lidar", "total"}
+    assert phases["total"] >= phases["import"] + phases["tabular"] + phases["trackers_lidar"] - 1e-6 > 0
+    monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
+    with pytest.raises(SystemExit):  # nothing would compile: it says so rather than time plain Python
+        bench_compile.main(["--rounds", "1"])

@@ -235,8 +235,13 @@ def _update(
                 for a in range(4):
                     for b in range(4):
                         updated[a, b] = c[a, b] - gain[a, 0] * c[0, b] - gain[a, 1] * c[1, b]
-                c = 0.5 * (updated + updated.T)
+                for a in range(4):
+                    for b in range(4):
+                        c[a, b] = 0.5 * (updated[a, b] + updated[b, a])
                 m[0] = min(max(m[0], 0.0), bounds[0])
                 m[1] = min(max(m[1], 0.0), bounds[1])
-            mean[k, p] = m
-            cov[k, p] = c
+            # element by element: a slice assignment compiles numba's shape-error formatting (seconds)
+            for a in range(4):
+                mean[k, p, a] = m[a]
+                for b in range(4):
+                    cov[k, p, a, b] = c[a, b]

@@ -163,7 +163,7 @@ def _observe(
     others = np.empty(robots, dtype=np.int64)
     keys = np.empty(robots)
     marks = np.full(segments.shape[0], -1, dtype=np.int64)
-    stamp = 0
+    stamp = np.int64(0)  # not the literal 0: numba would compile ray_distance_grid for it as well
     # each ray's direction relative to the heading, rotated by the heading below (no trig per ray)
     ray_cos = np.empty(rays)
     ray_sin = np.empty(rays)

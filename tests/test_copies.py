@@ -80,9 +80,10 @@ def test_single_agent_env_copy_continues_exactly(env_id):
             twin.reset()
 
 
-@pytest.mark.parametrize("k", [1, 40])
-def test_vector_env_copy_continues_with_the_same_observations(k):
-    env = PursuitEvasionVectorEnv(num_envs=k, map="paper", max_steps=80)
+@pytest.mark.parametrize(("k", "tracker"), [(1, "none"), (40, "none"), (8, "histogram"), (8, "kalman")])
+def test_vector_env_copy_continues_with_the_same_observations(k, tracker):
+    # a tracker's beliefs are part of the state: a copy that restarted them would read other sectors
+    env = PursuitEvasionVectorEnv(num_envs=k, map="paper", max_steps=80, tracker=tracker)
     env.reset(seed=3)
     rng = np.random.default_rng(1)
     for _ in range(50):
@@ -97,6 +98,8 @@ def test_vector_env_copy_continues_with_the_same_observations(k):
         for x, y in zip(a[1:4], b[1:4], strict=True):
             np.testing.assert_array_equal(x, y)
         gaps.append(_pose_gap(env.game.poses, twin.game.poses))
+        if tracker != "none":
+            np.testing.assert_allclose(env.game.tracker.belief(), twin.game.tracker.belief(), atol=1e-9)
     # joint and contact impulses start anew in the copy (documented): close, not bit-equal
     assert max(gaps) < 1e-2
 

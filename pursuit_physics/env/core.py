@@ -406,6 +406,15 @@ class Game:
         """Length of each robot's lidar observation vector."""
         return self.config.vector_size
 
+    def tracker_state(self) -> tuple[Any, np.ndarray | None]:
+        """The tracker with its beliefs and the games whose tracker starts over at the next
+        observation, for a copy of this game to :meth:`set_tracker_state` (``(None, None)`` without one)."""
+        return self.tracker, self._track_reset
+
+    def set_tracker_state(self, state: tuple[Any, np.ndarray | None]) -> None:
+        """Put back a :meth:`tracker_state` (of a game with the same settings)."""
+        self.tracker, self._track_reset = state
+
     def drawn_belief(self, observer: int = 0) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
         """What a video shows of robot ``observer``'s tracker in every game: its belief of its first
         opponent ``(K, W, H)`` and, for a Gaussian tracker, that estimate's ``(mean (K, 2), cov (K, 2, 2))``;

@@ -281,10 +281,12 @@ class PursuitEvasionVectorEnv(VectorEnv):
         that pymunk does not expose start anew in the copy, so a game's poses can drift from the
         original's by up to a few hundredths of a cell in contacts until its next reset; the
         discrete observations stayed the same in our measurements (see
-        :meth:`~pursuit_physics.world.World.snapshot`)."""
+        :meth:`~pursuit_physics.world.World.snapshot`). A tracker is copied with its beliefs (a
+        plugin's tracker must pickle for that)."""
         return {
             "settings": self._settings,
             "world": self.game.world.snapshot(),
+            "tracker": self.game.tracker_state(),
             "in_play": self.game.in_play.copy(),
             "started": self._started,
             "rng_state": self.np_random.bit_generator.state,
@@ -296,6 +298,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["settings"])
         self.game.world.restore(state["world"])
+        if "tracker" in state:  # copies from before trackers were copied restart them
+            self.game.set_tracker_state(state["tracker"])
         in_play = np.array(state["in_play"], dtype=bool)
         in_play.flags.writeable = False  # the game replaces it, never changes it in place
         self.game.in_play = in_play

@@ -145,3 +145,15 @@ def test_supersuit_concatenated_vector_env_steps():
         finished += int(np.sum(terms | truncs))
     assert finished > 0  # episodes ended and the wrapper reset them
     vec.close()
+
+
+def test_a_tracker_that_does_not_pickle_restarts_in_the_copy_with_a_warning(caplog):
+    env = PursuitEvasionVectorEnv(num_envs=2, map="small", tracker="histogram")
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.int64))
+    env.game.tracker.callback = lambda: None  # as a plugin's tracker might hold: lambdas do not pickle
+    twin = copy.deepcopy(env)
+    assert "does not pickle" in caplog.text
+    assert twin.game.tracker is not env.game.tracker and not hasattr(twin.game.tracker, "callback")
+    obs = twin.step(np.zeros(2, dtype=np.int64))[0]  # it starts its trackers over and plays on
+    assert obs.shape == env.step(np.zeros(2, dtype=np.int64))[0].shape

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import pickle
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -15,6 +17,8 @@ from ..maps import Map
 from .config import GameConfig
 from .core import Game, restart_games
 from .parallel import RENDER_FPS, agent_spaces
+
+log = logging.getLogger(__name__)
 
 __all__ = ["BatchedOpponent", "PursuitEvasionVectorEnv"]
 
@@ -283,10 +287,9 @@ class PursuitEvasionVectorEnv(VectorEnv):
         discrete observations stayed the same in our measurements (see
         :meth:`~pursuit_physics.world.World.snapshot`). A tracker is copied with its beliefs (a
         plugin's tracker must pickle for that)."""
-        return {
+        state = {
             "settings": self._settings,
             "world": self.game.world.snapshot(),
-            "tracker": self.game.tracker_state(),
             "in_play": self.game.in_play.copy(),
             "started": self._started,
             "rng_state": self.np_random.bit_generator.state,
@@ -294,6 +297,13 @@ class PursuitEvasionVectorEnv(VectorEnv):
             "needs_reset": self._needs_reset.copy(),
             "captured": self._captured.copy(),
         }
+        tracker = self.game.tracker_state()
+        try:
+            pickle.dumps(tracker[0])
+            state["tracker"] = tracker
+        except Exception as exc:  # a plugin's tracker that does not pickle: the copy restarts it
+            log.warning("tracker %r does not pickle (%s); the copy's trackers start over", self.config.tracker, exc)
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["settings"])

@@ -312,7 +312,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         and m["metric"] == "median_steps"), None)  # fmt: skip
         what = json.dumps(s["setting"]) if s["setting"] else "(base settings)"
         if learned:
-            lo, hi = learned["ci"]
+            lo, hi = max(learned["ci"][0], 0.0), learned["ci"][1]  # a t interval of few seeds can dip below 0 steps
             print(f"{what}: learned pursuer vs random evader, median steps {learned['mean']:.1f} "
                   f"(95% CI {lo:.1f}-{hi:.1f}, {learned['n']} seeds)")  # fmt: skip
         else:

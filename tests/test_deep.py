@@ -367,3 +367,11 @@ def test_ctrl_c_stops_a_ppo_run_at_its_next_checkpoint(tmp_path):
     assert "Traceback" not in err and "stopping after this update" in err and "--resume" in err
     saved = read_checkpoint(run, None, ["pursuer_0"], ["pursuers"]).steps_done
     assert saved % 512 == 0 and 512 <= saved < 60000 and f"env-step {saved} is saved" in err
+
+
+def test_the_side_by_side_table_clips_intervals_to_what_a_figure_can_be():
+    from pursuit_physics.analysis.deep_table import _cell
+
+    wide = {"mean": 670.7, "ci": [-742.0, 2083.4]}  # a t interval over three seeds, one of them 14 steps
+    assert _cell(wide, clip=(0, 999)) == "670.7 (0.0-999.0)"
+    assert _cell({"mean": 0.33, "ci": [-0.5, 1.2]}, percent=True, clip=(0, 1)) == "33% (0-100)"

@@ -10,7 +10,8 @@
 Rows, per map and training evader (random or flee): the PPO pursuer on the lidar with continuous
 and with discrete actions, the tabular learner on the grid, and the scripted chaser and a random
 pursuer (the baselines of the same evaluations), each against the evader it trained with. Every
-figure is the mean over seeds with a 95% Student-t interval; capture within the episode limit,
+figure is the mean over seeds with a 95% Student-t interval (clipped to what it can be: a rate to
+0-100%, a median to 0 and the episode limit); capture within the episode limit,
 median steps (an uncaught episode counts its full length), that median over the random
 pursuer's, and each learner's env-steps and wall time of training (``RUN/training.json``).
 """
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from pursuit_physics.analysis import finished_sweeps
+from pursuit_physics.constants import MAX_STEPS
 from pursuit_physics.stats import t_interval
 
 
@@ -78,9 +80,11 @@ def rows(sweeps: list[Path]) -> list[dict[str, Any]]:
             key = (str(merged.get("map", "paper")), str(merged.get("evader_policy", "learn")))
             evader = key[1] if key[1] in ("random", "flee") else "learned"
             steps, seconds = _training(folder, setting)
+            longest = int(merged.get("max_steps", MAX_STEPS))  # no median exceeds the episode limit
             out.setdefault(key, []).append(
                 {
                     "pursuer": _label(sweep, setting),
+                    "max_steps": longest,
                     "capture": _metric(setting, "learned", evader, "capture_rate"),
                     "median": _metric(setting, "learned", evader, "median_steps"),
                     "steps": steps,
@@ -97,6 +101,7 @@ def rows(sweeps: list[Path]) -> list[dict[str, Any]]:
                         "steps": "",
                         "seconds": "",
                         "seeds": len(setting["seeds"]),
+                        "max_steps": longest,
                     }
     table = []
     for key in sorted(out, key=lambda k: (k[0] != "small", k[0], k[1] != "random", k[1])):
@@ -120,7 +125,8 @@ def table(sweeps: list[Path]) -> str:
     for r in rows(sweeps):
         lines.append(
             f"| {r['map']} | {r['evader']} | {r['pursuer']} | {r['seeds']} | {r['steps']} | {r['seconds']} | "
-            f"{_cell(r['capture'], percent=True, clip=(0, 1))} | {_cell(r['median'], clip=(0, 1e9))} | {r['ratio']} |"
+            f"{_cell(r['capture'], percent=True, clip=(0, 1))} | {_cell(r['median'], clip=(0, r['max_steps']))} | "
+            f"{r['ratio']} |"
         )
     return "\n".join(lines)
 

@@ -361,3 +361,7 @@ def test_a_physics_worker_imports_the_world_not_the_rules_or_the_learners():
     code = "import pursuit_physics as pp; print(pp.PursuitEvasionEnv.__name__, 'register_sensor' in dir(pp))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["PursuitEvasionEnv", "True"]
+    # __all__ stays a literal for static tools; it must name exactly what loads on first use
+    import pursuit_physics as pp
+
+    assert set(pp.__all__) - {"__version__"} == set(pp._EXPORTS)

@@ -297,10 +297,8 @@ class PursuitEvasionVectorEnv(VectorEnv):
             "needs_reset": self._needs_reset.copy(),
             "captured": self._captured.copy(),
         }
-        tracker = self.game.tracker_state()
-        try:
-            pickle.dumps(tracker[0])
-            state["tracker"] = tracker
+        try:  # pickled once here, so a deep copy does not walk the beliefs a second time
+            state["tracker"] = pickle.dumps(self.game.tracker_state())
         except Exception as exc:  # a plugin's tracker that does not pickle: the copy restarts it
             log.warning("tracker %r does not pickle (%s); the copy's trackers start over", self.config.tracker, exc)
         return state
@@ -309,7 +307,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         self.__init__(**state["settings"])
         self.game.world.restore(state["world"])
         if "tracker" in state:  # copies from before trackers were copied restart them
-            self.game.set_tracker_state(state["tracker"])
+            self.game.set_tracker_state(pickle.loads(state["tracker"]))
         in_play = np.array(state["in_play"], dtype=bool)
         in_play.flags.writeable = False  # the game replaces it, never changes it in place
         self.game.in_play = in_play

@@ -50,14 +50,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3, help="cold processes, each with an empty cache")
     args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1, got {args.rounds}")
     if os.environ.get("NUMBA_DISABLE_JIT") == "1":
         parser.error("NUMBA_DISABLE_JIT=1 compiles nothing: unset it to time the compile")
     cold, warm = [], None
-    for _ in range(args.rounds):
+    for i in range(args.rounds):
         cache = tempfile.mkdtemp(prefix="numba-cache-")
         try:
             cold.append(run_once(cache))
-            warm = run_once(cache)
+            if i == args.rounds - 1:  # the one warm process, with the cache the last round left
+                warm = run_once(cache)
         finally:
             shutil.rmtree(cache, ignore_errors=True)
     print(f"| phase | cold, {args.rounds} runs (s) | with the cache (s) |")

@@ -169,15 +169,17 @@ class QLearner:
         terminal: np.ndarray,
         next_actions: np.ndarray,
     ) -> None:
+        # Contiguous arrays: the trainer hands over columns of its (K, R) arrays, and a strided view
+        # would compile the kernel a second time.
         td_update(
             self._values,
             self.n_actions,
             self.state_index(obs),
-            np.asarray(actions, dtype=np.int64),
-            np.asarray(rewards, dtype=np.float64),
+            np.ascontiguousarray(actions, dtype=np.int64),
+            np.ascontiguousarray(rewards, dtype=np.float64),
             self.state_index(next_obs),
-            np.asarray(terminal, dtype=np.bool_),
-            np.asarray(next_actions, dtype=np.int64),
+            np.ascontiguousarray(terminal, dtype=np.bool_),
+            np.ascontiguousarray(next_actions, dtype=np.int64),
             self.lr,
             self.gamma,
         )

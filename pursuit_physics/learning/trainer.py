@@ -30,7 +30,7 @@ import numpy as np
 from ..config import ConfigError
 from ..constants import N_ACTIONS, TEAMS, Action
 from ..env.config import GameConfig, resolve_map
-from ..env.core import Game, Rollout, RolloutStep
+from ..env.core import EpisodeSlots, Game, Rollout, RolloutStep
 from ..files import StorageError, current_umask, storage_error
 from ..maps import Map
 from ..world import PhysicsWorkers, resolve_workers
@@ -45,6 +45,9 @@ from .registry import checked_state, is_deep, make_learner
 __all__ = ["TrainResult", "Trainer", "config_hash", "train"]
 
 log = logging.getLogger(__name__)
+
+_all = np.logical_and.reduce  # the ndarray methods go through a Python wrapper first
+_any = np.logical_or.reduce
 
 
 EXECUTION_SETTINGS = ("workers",)
@@ -176,20 +179,36 @@ class Trainer:
 
     # ------------------------------------------------------------------ training
 
-    def _choose(self, seat: Seat, rollout: Rollout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _choose(
+        self, seat: Seat, rollout: Rollout, epsilons: np.ndarray, every: tuple[np.ndarray, ...]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A seat's exploring actions for its agents that act next: ``(games, agents, actions)``,
-        member after member (the order of the seat's batch)."""
+        member after member (the order of the seat's batch). ``epsilons`` ``(K,)`` is each game's
+        exploration rate; ``every`` holds ``arange(K)`` and, per agent, ``full(K, agent)``: the
+        indices returned (the same arrays) when one agent acts in every game, the common case."""
         acting = rollout.acting
-        games = [acting[:, a].nonzero()[0] for a in seat.agents]
-        agents = [np.full(len(g), a) for g, a in zip(games, seat.agents, strict=True)]
-        if len(games) == 1:  # one agent: a column of the observations, not a gather
-            games_, agents_ = games[0], agents[0]
-            obs = rollout.obs[games_, seat.agents[0]]
+        if len(seat.agents) == 1:
+            agent = seat.agents[0]
+            column = acting[:, agent]
+            if _all(column):  # every game: a view of the observations' column, no gathers
+                games_, agents_ = every[0], every[1 + agent]
+                return games_, agents_, self.learners[seat.name].act(rollout.obs[:, agent], epsilons)
+            games_ = column.nonzero()[0]
+            agents_ = np.full(len(games_), agent)
+            obs = rollout.obs[games_, agent]
         else:
-            games_, agents_ = np.concatenate(games), np.concatenate(agents)
+            games = [acting[:, a].nonzero()[0] for a in seat.agents]
+            games_ = np.concatenate(games)
+            agents_ = np.concatenate([np.full(len(g), a) for g, a in zip(games, seat.agents, strict=True)])
             obs = rollout.obs[games_, agents_]
-        epsilon = self.schedule(rollout.slots.episode_of[games_])
-        return games_, agents_, self.learners[seat.name].act(obs, epsilon)
+        return games_, agents_, self.learners[seat.name].act(obs, epsilons[games_])
+
+    def _epsilons(self, slots: EpisodeSlots) -> np.ndarray:
+        """``(K,)`` each game's exploration rate, from the episode it plays (read-only: it is handed to
+        the learners as it is)."""
+        epsilons = self.schedule(slots.episode_of)
+        epsilons.flags.writeable = False
+        return epsilons
 
     def run_round(self, n_episodes: int, on_episodes: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
         """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows.
@@ -204,33 +223,52 @@ class Trainer:
         rows = np.zeros((n_episodes, len(self.metrics_fields)))
         actions = action_buffer(self.game_config, k)
         frozen = [(members, policy, rng) for _, members, policy, rng in self.frozen]
-        chosen = {seat.name: self._choose(seat, rollout) for seat in self.seats}
+        every = (np.arange(k), *(np.full(k, a) for a in range(self.game_config.n_agents)))
+        for index in every:
+            index.flags.writeable = False  # shared by every step's chosen tuples
+        epsilons = self._epsilons(rollout.slots)  # changes only when episodes end
+        chosen = {seat.name: self._choose(seat, rollout, epsilons, every) for seat in self.seats}
         while not rollout.all_finished:
             actions[:] = Action.STOP
             for games, agents, acts in chosen.values():
-                actions[games, agents] = as_actions(acts, actions)
+                if games is every[0]:
+                    actions[:, agents[0]] = as_actions(acts, actions)
+                else:
+                    actions[games, agents] = as_actions(acts, actions)
             if frozen:
                 team_actions(game, rollout.obs, frozen, actions, np.flatnonzero(rollout.slots.active))
             step = rollout.step(actions)
             result = step.result
+            ended = step.finished
+            if len(ended.games):
+                epsilons = self._epsilons(rollout.slots)
             for seat in self.seats:
                 learner = self.learners[seat.name]
                 games, agents, acts = chosen[seat.name]
-                transition = (
-                    step.obs[games, agents],
-                    acts,
-                    result.rewards[games, agents],
-                    result.obs[games, agents],
-                    result.terminated[games, agents],
-                )
+                if games is every[0]:  # one agent in every game: columns, not gathers
+                    agent = agents[0]
+                    transition = (
+                        step.obs[:, agent],
+                        acts,
+                        result.rewards[:, agent],
+                        result.obs[:, agent],
+                        result.terminated[:, agent],
+                    )
+                else:
+                    transition = (
+                        step.obs[games, agents],
+                        acts,
+                        result.rewards[games, agents],
+                        result.obs[games, agents],
+                        result.terminated[games, agents],
+                    )
                 if learner.on_policy:  # chooses first, then learns from the choice
-                    chosen[seat.name] = self._choose(seat, rollout)
+                    chosen[seat.name] = self._choose(seat, rollout, epsilons, every)
                     learner.update(*transition, next_actions=self._next_actions(step, chosen[seat.name], games, agents))
                 else:  # the paper's order: learns, then chooses with the updated table
                     learner.update(*transition)
-                    chosen[seat.name] = self._choose(seat, rollout)
-            self.env_steps += int(step.acting.any(axis=1).sum())
-            ended = step.finished
+                    chosen[seat.name] = self._choose(seat, rollout, epsilons, every)
+            self.env_steps += np.count_nonzero(_any(step.acting, axis=1))
             if len(ended.games):
                 first_row = rollout.slots.finished - len(ended.games)
                 block = rows[first_row : first_row + len(ended.games)]

@@ -185,10 +185,12 @@ def grid_reference(seconds: float) -> float:
 
 def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1) -> float:
     """Peak resident memory of a separate process that trains ``episodes`` episodes at K games, plus the
-    sum of its physics workers' peaks (each worker's VmHWM, read from /proc while it runs: the
-    children's ru_maxrss would count the trainer's own size, which Linux carries over a fork's exec)."""
+    sum of its physics workers' peaks: each process's own VmHWM from /proc (a worker's read while it
+    runs). ``ru_maxrss`` would not do: Linux carries it over a fork's exec, so a process reports at
+    least the size of the process that started it (the trainer for a worker, this benchmark for
+    the trainer)."""
     code = (
-        "import glob, os, resource, tempfile, pathlib, threading, time\n"
+        "import glob, os, tempfile, pathlib, threading, time\n"
         "from pursuit_physics.learning import TrainConfig, train\n"
         "peaks = {}\n"
         "def watch():\n"
@@ -206,7 +208,7 @@ def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1)
         f"c = TrainConfig.make(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
         f"workers={workers})\n"
         "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "print([l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1])\n"
         "print(sum(peaks.values()), len(peaks))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -15,7 +15,7 @@ For each setting (solver iterations x substeps), in one process:
 
     python -m benchmarks.bench_physics [--soak-steps 300] [--settings 20x10,10x10,5x10,5x8] [--json]
 
-``--soak-steps`` is per map and policy at K = 64; the README's table used the default.
+``--soak-steps`` is per map and policy at K = 64; the physics page's table used the default.
 """
 
 from __future__ import annotations

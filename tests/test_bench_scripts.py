@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks import probe_drive
@@ -106,3 +107,16 @@ def test_the_compile_benchmark_times_each_phase_of_a_first_run(monkeypatch):
     monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
     with pytest.raises(SystemExit):  # nothing would compile: it says so rather than time plain Python
         bench_compile.main(["--rounds", "1"])
+
+
+def test_the_memory_benchmark_counts_the_trainer_not_the_process_that_started_it():
+    """Linux carries ``ru_maxrss`` over a fork's exec: read that way, a trainer started by a large
+    process would report at least the starter's size."""
+    from benchmarks.bench import training_peak_rss_mb
+
+    ballast = np.ones(2**28 // 8)  # 256 MB, touched, before the trainer is started
+    with open("/proc/self/status", encoding="ascii") as f:
+        starter_mb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+    peak = training_peak_rss_mb("small", 4, 8)
+    del ballast
+    assert 50 < peak < starter_mb - 128, (peak, starter_mb)  # a small trainer: about 170 MB

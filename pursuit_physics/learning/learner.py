@@ -28,6 +28,9 @@ class Learner(Protocol):
     chosen its next actions, so ``next_actions`` holds them (SARSA); an off-policy one before,
     so its next choice already sees the update (Q-learning, the paper's order), and
     ``next_actions`` is None.
+
+    The arrays handed in are the trainer's own and read-only to a learner: often views (a
+    column of the step's observations, the games' exploration rates), so copy what is kept.
     """
 
     on_policy: bool

@@ -49,6 +49,9 @@ log = logging.getLogger(__name__)
 _all = np.logical_and.reduce  # the ndarray methods go through a Python wrapper first
 _any = np.logical_or.reduce
 
+Where = tuple[Any, Any]
+"""An index of some agents' entries in a ``(K, R)`` array: ``(games, agents)`` or ``(slice(None), agent)``."""
+
 
 EXECUTION_SETTINGS = ("workers",)
 """Settings that change how fast a run goes, never its results: a run may resume with other values."""
@@ -179,29 +182,25 @@ class Trainer:
 
     # ------------------------------------------------------------------ training
 
-    def _choose(
-        self, seat: Seat, rollout: Rollout, epsilons: np.ndarray, every: tuple[np.ndarray, ...]
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A seat's exploring actions for its agents that act next: ``(games, agents, actions)``,
-        member after member (the order of the seat's batch). ``epsilons`` ``(K,)`` is each game's
-        exploration rate; ``every`` holds ``arange(K)`` and, per agent, ``full(K, agent)``: the
-        indices returned (the same arrays) when one agent acts in every game, the common case."""
+    def _choose(self, seat: Seat, rollout: Rollout, epsilons: np.ndarray) -> tuple[Where, np.ndarray]:
+        """A seat's exploring actions for its agents that act next: ``(where, actions)``, where
+        ``where`` indexes their entries in a ``(K, R)`` array, member after member (the order of the
+        seat's batch): ``(games, agents)``, or ``(slice(None), agent)`` when one agent acts in every
+        game (the common case: columns of the step's arrays, not gathers). ``epsilons`` ``(K,)`` is
+        each game's exploration rate."""
         acting = rollout.acting
         if len(seat.agents) == 1:
             agent = seat.agents[0]
             column = acting[:, agent]
-            if _all(column):  # every game: a view of the observations' column, no gathers
-                games_, agents_ = every[0], every[1 + agent]
-                return games_, agents_, self.learners[seat.name].act(rollout.obs[:, agent], epsilons)
+            if _all(column):
+                return (slice(None), agent), self.learners[seat.name].act(rollout.obs[:, agent], epsilons)
             games_ = column.nonzero()[0]
             agents_ = np.full(len(games_), agent)
-            obs = rollout.obs[games_, agent]
         else:
             games = [acting[:, a].nonzero()[0] for a in seat.agents]
             games_ = np.concatenate(games)
             agents_ = np.concatenate([np.full(len(g), a) for g, a in zip(games, seat.agents, strict=True)])
-            obs = rollout.obs[games_, agents_]
-        return games_, agents_, self.learners[seat.name].act(obs, epsilons[games_])
+        return (games_, agents_), self.learners[seat.name].act(rollout.obs[games_, agents_], epsilons[games_])
 
     def _epsilons(self, slots: EpisodeSlots) -> np.ndarray:
         """``(K,)`` each game's exploration rate, from the episode it plays (read-only: it is handed to
@@ -223,18 +222,12 @@ class Trainer:
         rows = np.zeros((n_episodes, len(self.metrics_fields)))
         actions = action_buffer(self.game_config, k)
         frozen = [(members, policy, rng) for _, members, policy, rng in self.frozen]
-        every = (np.arange(k), *(np.full(k, a) for a in range(self.game_config.n_agents)))
-        for index in every:
-            index.flags.writeable = False  # shared by every step's chosen tuples
         epsilons = self._epsilons(rollout.slots)  # changes only when episodes end
-        chosen = {seat.name: self._choose(seat, rollout, epsilons, every) for seat in self.seats}
+        chosen = {seat.name: self._choose(seat, rollout, epsilons) for seat in self.seats}
         while not rollout.all_finished:
             actions[:] = Action.STOP
-            for games, agents, acts in chosen.values():
-                if games is every[0]:
-                    actions[:, agents[0]] = as_actions(acts, actions)
-                else:
-                    actions[games, agents] = as_actions(acts, actions)
+            for where, acts in chosen.values():
+                actions[where] = as_actions(acts, actions)
             if frozen:
                 team_actions(game, rollout.obs, frozen, actions, np.flatnonzero(rollout.slots.active))
             step = rollout.step(actions)
@@ -244,30 +237,14 @@ class Trainer:
                 epsilons = self._epsilons(rollout.slots)
             for seat in self.seats:
                 learner = self.learners[seat.name]
-                games, agents, acts = chosen[seat.name]
-                if games is every[0]:  # one agent in every game: columns, not gathers
-                    agent = agents[0]
-                    transition = (
-                        step.obs[:, agent],
-                        acts,
-                        result.rewards[:, agent],
-                        result.obs[:, agent],
-                        result.terminated[:, agent],
-                    )
-                else:
-                    transition = (
-                        step.obs[games, agents],
-                        acts,
-                        result.rewards[games, agents],
-                        result.obs[games, agents],
-                        result.terminated[games, agents],
-                    )
+                where, acts = chosen[seat.name]
+                transition = (step.obs[where], acts, result.rewards[where], result.obs[where], result.terminated[where])
                 if learner.on_policy:  # chooses first, then learns from the choice
-                    chosen[seat.name] = self._choose(seat, rollout, epsilons, every)
-                    learner.update(*transition, next_actions=self._next_actions(step, chosen[seat.name], games, agents))
+                    chosen[seat.name] = self._choose(seat, rollout, epsilons)
+                    learner.update(*transition, next_actions=self._next_actions(step, chosen[seat.name], where))
                 else:  # the paper's order: learns, then chooses with the updated table
                     learner.update(*transition)
-                    chosen[seat.name] = self._choose(seat, rollout, epsilons, every)
+                    chosen[seat.name] = self._choose(seat, rollout, epsilons)
             self.env_steps += np.count_nonzero(_any(step.acting, axis=1))
             if len(ended.games):
                 first_row = rollout.slots.finished - len(ended.games)
@@ -279,16 +256,14 @@ class Trainer:
         return rows
 
     @staticmethod
-    def _next_actions(
-        step: RolloutStep, chosen: tuple[np.ndarray, np.ndarray, np.ndarray], games: np.ndarray, agents: np.ndarray
-    ) -> np.ndarray:
-        """For each transition ``(games[i], agents[i])``, the action chosen next in the same episode,
-        or -1 where the agent's episode ended with it."""
-        next_games, next_agents, next_acts = chosen
+    def _next_actions(step: RolloutStep, chosen: tuple[Where, np.ndarray], where: Where) -> np.ndarray:
+        """For each transition at ``where`` (see :meth:`_choose`), the action chosen next in the same
+        episode, or -1 where the agent's episode ended with it."""
+        next_where, next_acts = chosen
         table = np.full(step.acting.shape, -1, dtype=np.int64)
-        table[next_games, next_agents] = next_acts
+        table[next_where] = next_acts
         table[step.finished.games] = -1  # those games restarted: their next actions are a new episode's
-        return table[games, agents]
+        return table[where]
 
 
 def _start_run(run_dir: Path, config: TrainConfig, game: GameConfig, fields: tuple[str, ...], force: bool) -> None:

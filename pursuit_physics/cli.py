@@ -14,7 +14,7 @@ import shlex
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -116,10 +116,25 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
             action = argparse.BooleanOptionalAction if default else "store_true"
             parser.add_argument(flag, dest=f.name, action=action, default=argparse.SUPPRESS, help=help_text)
         else:
-            parse = f.metadata.get("parse", type(default))
+            parse = _argument_type(f.metadata.get("parse", type(default)))
             parser.add_argument(
                 flag, dest=f.name, type=parse, default=argparse.SUPPRESS, metavar=f.name.upper(), help=help_text
             )
+
+
+def _argument_type(parse: Callable[[str], Any]) -> Callable[[str], Any]:
+    """A field's parser as an argparse type: its ValueError's message is what argparse prints
+    (argparse would otherwise say "invalid parse_workers value")."""
+    if parse in (int, float, str):
+        return parse
+
+    def convert(text: str) -> Any:
+        try:
+            return parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return convert
 
 
 def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
@@ -328,6 +343,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     if not 1 <= args.width <= 100_001 or args.width % 2 == 0:
         raise UsageError(f"--width: must be an odd number in [1, 100001], got {args.width}")
+    if not Path(args.run).is_dir():
+        raise UsageError(f"{args.run}: no such run or sweep folder")
     try:
         from .learning.sweep import is_sweep
         from .plots import plot_sweep
@@ -523,6 +540,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         return _fail(f"{where}{exc.strerror or exc}", 1)
     except PluginError as exc:  # a plugin broke its contract mid-run
+        if exc.__cause__ is not None:
+            logging.getLogger("pursuit_physics").debug("the plugin's traceback:", exc_info=exc.__cause__)
         return _fail(str(exc), 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)

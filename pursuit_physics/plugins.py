@@ -13,10 +13,11 @@ import importlib
 import importlib.util
 import os
 import sys
+import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ENV_VAR", "PluginError", "Registry", "add_plugins", "load_plugins"]
+__all__ = ["ENV_VAR", "PluginError", "Registry", "add_plugins", "load_plugins", "plugin_failure"]
 
 ENV_VAR = "PURSUIT_PHYSICS_PLUGINS"
 ENTRY_POINTS = "pursuit_physics.plugins"
@@ -76,6 +77,21 @@ def _import(spec: str) -> None:
         raise
     except Exception as exc:  # noqa: BLE001 - any failure of third-party code, named
         raise PluginError(f"plugin {spec}: {_reason(exc)}") from None
+
+
+def plugin_failure(what: str, exc: BaseException) -> PluginError:
+    """The one-line error for a plugin's code that raised: ``what`` (``"learner 'x': act"``), the
+    exception, and the file and line of the plugin's frame it came from. Raise it ``from exc``:
+    the traceback stays as its cause, which ``pursuit-physics -v`` prints."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    ours = str(Path(__file__).resolve().parent) + os.sep
+    # the innermost frame outside this package and the installed libraries (numpy...), else the
+    # innermost outside this package (a plugin installed as a package)
+    not_ours = [f for f in frames if not f.filename.startswith(ours)]
+    theirs = [f for f in not_ours if not f.filename.startswith((sys.prefix, sys.base_prefix))]
+    frame = (theirs or not_ours or frames or [None])[-1]
+    where = f" ({frame.filename}:{frame.lineno})" if frame is not None else ""
+    return PluginError(f"{what} raised {_reason(exc)}{where}")
 
 
 def _reason(exc: BaseException) -> str:

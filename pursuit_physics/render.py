@@ -22,6 +22,7 @@ import numpy as np
 from .constants import SENSOR_FOV, SENSOR_RANGE, TEAMS, WALL_RADIUS
 from .files import atomic_write
 from .maps import Map
+from .plugins import PluginError, plugin_failure
 from .sensors import FieldOfView, Sensor
 
 __all__ = ["COLOURS", "Renderer", "VideoError", "VideoWriter", "contact_sheet", "field_polygon", "map_image"]
@@ -227,6 +228,18 @@ class Renderer:
         """Forget the trails (a new episode)."""
         self._trails = []
 
+    def _render_sensor(self, img: np.ndarray, poses: np.ndarray) -> None:
+        """The sensor's overlay; what a plugin sensor's raises is a one-line PluginError naming it."""
+        if type(self.sensor).__module__.startswith("pursuit_physics."):
+            self.sensor.render(img, self.to_pixels, poses)
+            return
+        try:
+            self.sensor.render(img, self.to_pixels, poses)
+        except PluginError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - third-party code, named
+            raise plugin_failure(f"sensor {type(self.sensor).__name__}: render", exc) from exc
+
     def draw(
         self,
         poses: np.ndarray,
@@ -303,7 +316,7 @@ class Renderer:
                 at = (centre[0] // 16 + r_px // 16 + 2, centre[1] // 16 - r_px // 16)
                 cv2.putText(img, str(index[i]), at, cv2.FONT_HERSHEY_SIMPLEX, self.scale / 60, colour, 1, cv2.LINE_AA)
         if self.sensor is not None and live:
-            self.sensor.render(img, self.to_pixels, poses[live])
+            self._render_sensor(img, poses[live])
         if over:
             # between the last evader and its nearest pursuer (one against one: the two robots)
             evader = poses[np.flatnonzero(teams == 1)[-1], :2]

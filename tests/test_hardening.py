@@ -114,6 +114,16 @@ def test_output_paths_that_cannot_be_written(tmp_path, capsys):
     assert not (tmp_path / "m.png").exists()
 
 
+def test_a_bad_workers_value_and_a_missing_run_say_what_is_wrong(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", *TINY, "--workers", "x", "--out", str(tmp_path / "run")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --workers: expected 'auto' or a whole number, got 'x'" in err and "parse_workers" not in err
+    assert main(["plot", str(tmp_path / "nothing")]) == 2
+    _one_line_error(capsys, str(tmp_path / "nothing"), "no such run or sweep folder")
+
+
 def test_read_only_folder(tmp_path, capsys, monkeypatch):
     # Root may write anywhere, so the file system's refusal is simulated where it would surface.
     def refuse(*args, **kwargs):

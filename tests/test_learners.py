@@ -84,6 +84,63 @@ def test_learner_names_are_checked_and_broken_learners_named():
         trainer.checkpoint()
 
 
+class _Broken(QLearner):
+    """A plugin's learner with one bug, chosen by ``mode``."""
+
+    mode = ""
+
+    def act(self, obs, epsilon):
+        actions = super().act(obs, epsilon)
+        if self.mode == "column":
+            return actions[:, None]
+        if self.mode == "range":
+            return actions + 6
+        if self.mode == "float":
+            return actions + 0.5
+        if self.mode == "list":
+            return actions.tolist()
+        if self.mode == "act raises":
+            raise KeyError("no such row")
+        return actions
+
+    def update(self, *args, **kwargs):
+        if self.mode == "update raises":
+            raise ZeroDivisionError("lr")
+        super().update(*args, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("mode", "message"),
+    [
+        ("column", r"act returned int64 array of shape \(4, 1\), expected integer actions of shape \(4,\)"),
+        ("range", r"act returned actions in \[\d, \d+\], outside \[0, 5\]"),
+        ("float", r"act returned float64 array of shape \(4,\), expected integer actions of shape \(4,\)"),
+        ("list", r"act returned list, expected integer actions of shape \(4,\)"),
+        ("act raises", r"act raised KeyError: 'no such row' \(.*test_learners.py:\d+\)"),
+        ("update raises", r"update raised ZeroDivisionError: lr \(.*test_learners.py:\d+\)"),
+    ],
+)
+def test_a_learner_that_breaks_the_protocol_or_raises_is_a_one_line_plugin_error(mode, message):
+    broken = type("Broken", (_Broken,), {"mode": mode})
+    pp.register_learner("broken_test", broken, replace=True)
+    with Trainer(TrainConfig.make(map="small", learner="broken_test", episodes=8, envs=4, max_steps=20)) as trainer:
+        with pytest.raises(PluginError, match="^learner 'broken_test': " + message + "$") as info:
+            trainer.run_round(8)
+    assert "\n" not in str(info.value)
+
+
+def test_a_checked_plugin_learner_trains_as_the_learner_itself():
+    """The checks read a plugin learner's actions, never change them: the same tables."""
+    pp.register_learner("plain_test", type("Plain", (_Broken,), {}), replace=True)
+    tables = []
+    for learner in ("q", "plain_test"):
+        with Trainer(TrainConfig.make(map="small", learner=learner, episodes=40, envs=4, max_steps=40)) as trainer:
+            trainer.run_round(40)
+            tables.append({k: v.copy() for k, v in trainer.learners["pursuer_0"].state().items()})
+            assert (type(trainer.learners["pursuer_0"]).__name__ == "_CheckedLearner") == (learner != "q")
+    assert tables[0].keys() == tables[1].keys() and all(np.array_equal(tables[0][k], tables[1][k]) for k in tables[0])
+
+
 def test_a_state_its_learner_refuses_is_a_one_line_error_naming_the_file(tmp_path, capsys):
     run = tmp_path / "run"
     train(TrainConfig.make(map="small", episodes=8, envs=4, max_steps=40), run, progress=False)

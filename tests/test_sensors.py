@@ -121,6 +121,46 @@ def test_a_sensor_that_breaks_the_protocol_is_a_one_line_plugin_error(factory, m
     assert "sensor 'broken_test'" in str(info.value) and "\n" not in str(info.value)
 
 
+class _Raising(_Constant):
+    def measure(self, view):
+        return 1 // 0  # a plugin's bug
+
+    def render(self, frame, to_pixels, poses):
+        raise KeyError("no colour")
+
+
+def test_a_sensor_that_raises_is_a_one_line_plugin_error_naming_its_line(tmp_path, capsys):
+    from pursuit_physics.render import Renderer
+
+    pp.register_sensor("raising_test", _Raising, replace=True)
+    with pytest.raises(PluginError) as info:
+        Game(pp.GameConfig.make("small", sensor="raising_test")).reset(np.random.default_rng(0))
+    line = _Raising.measure.__code__.co_firstlineno + 1
+    division = "ZeroDivisionError: integer division or modulo by zero"
+    assert str(info.value) == f"sensor 'raising_test': measure raised {division} ({__file__}:{line})"
+    assert isinstance(info.value.__cause__, ZeroDivisionError)  # the traceback kept for -v
+    renderer = Renderer(pp.load_map("small"), sensor=_Raising(), size=64)
+    with pytest.raises(PluginError, match=r"sensor _Raising: render raised KeyError: 'no colour' \(.*test_sensors.py:"):
+        renderer.draw(np.array([[1.5, 1.5, 0.0], [5.5, 5.5, 0.0]]))
+    # the CLI: one line and exit 1, the plugin's traceback only with -v
+    plugin = tmp_path / "raising.py"
+    plugin.write_text(
+        "import pursuit_physics as pp\n"
+        "class S(pp.Sensor):\n"
+        "    n_values = 2\n"
+        "    def measure(self, view):\n"
+        "        raise RuntimeError('broken')\n"
+        "pp.register_sensor('raising_cli_test', S, replace=True)\n"
+    )
+    args = ["--plugin", str(plugin), "train", "--map", "small", "--sensor", "raising_cli_test", "--episodes", "2"]
+    assert main([*args, "--quiet", "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == (
+        f"pursuit-physics: error: sensor 'raising_cli_test': measure raised RuntimeError: broken ({plugin}:5)"
+    )
+    assert "Traceback" not in err
+
+
 def _cli(*args, env=None):
     return subprocess.run(
         [sys.executable, "-m", "pursuit_physics.cli", *args],

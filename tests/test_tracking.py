@@ -283,6 +283,24 @@ def test_a_tracker_that_breaks_the_protocol_is_a_one_line_plugin_error():
         pp.GameConfig.make("small", tracker="histogramm")
 
 
+class _RaisingPredict(_WrongShape):
+    def measure(self, view):
+        return np.zeros(view.sensed.shape, dtype=np.int64)
+
+    def predict(self):
+        raise IndexError("no belief yet")
+
+
+def test_a_tracker_that_raises_is_a_one_line_plugin_error_naming_its_line():
+    pp.register_tracker("raising_test", _RaisingPredict, replace=True)
+    game = Game("small", 1, tracker="raising_test")
+    game.reset(np.random.default_rng(0))
+    with pytest.raises(PluginError) as info:
+        game.step(np.zeros((1, 2), dtype=np.int64))
+    line = _RaisingPredict.predict.__code__.co_firstlineno + 1
+    assert str(info.value) == f"tracker 'raising_test': predict raised IndexError: no belief yet ({__file__}:{line})"
+
+
 def test_train_eval_render_and_exploit_take_a_tracker(tmp_path, capsys):
     run = tmp_path / "run"
     base = ["train", "--map", "small", "--episodes", "40", "--envs", "8", "--max-steps", "40", "--tracker", "histogram"]

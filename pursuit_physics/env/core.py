@@ -19,7 +19,7 @@ from numba import njit
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
 from ..discrete import observe, sight
 from ..maps import Map
-from ..plugins import PluginError
+from ..plugins import PluginError, plugin_failure
 from ..sensors import SensorView, make_tracker
 from ..sensors.lidar import lidar_observation
 from ..world import PhysicsWorkers, World
@@ -295,7 +295,7 @@ class Game:
             return None
         if self.view is None:
             self.observe()
-        got = self.sensor.features(self.view)
+        got = self._call("sensor", "features", self.view)
         shape = (*self.view.sensed.shape, n)
         if not isinstance(got, np.ndarray) or got.shape != shape or got.dtype.kind not in "fiu":
             what = f"{got.dtype} array of shape {got.shape}" if isinstance(got, np.ndarray) else type(got).__name__
@@ -306,20 +306,11 @@ class Game:
 
     def _track(self, view: SensorView) -> np.ndarray:
         """The tracker's readings, after starting over the games reset since the last observation."""
-        tracker = self.tracker
-        name = f"tracker {self.config.tracker!r}"
-        try:
-            if self._track_reset is not None:
-                tracker.reset(view, self._track_reset)
-                self._track_reset = None
-            z = tracker.measure(view)
-        except PluginError:
-            raise
-        except Exception as exc:
-            if type(tracker).__module__.startswith("pursuit_physics."):
-                raise
-            raise PluginError(f"{name}: {type(exc).__name__}: {exc}") from exc
-        return _checked_readings(z, tracker.n_values, view.sensed.shape, name)
+        if self._track_reset is not None:
+            self._call("tracker", "reset", view, self._track_reset)
+            self._track_reset = None
+        z = self._call("tracker", "measure", view)
+        return _checked_readings(z, self.tracker.n_values, view.sensed.shape, f"tracker {self.config.tracker!r}")
 
     def beliefs(self) -> dict[str, np.ndarray] | None:
         """The tracker's beliefs at the latest observation (None without a tracker), computed once per
@@ -335,12 +326,12 @@ class Game:
             return self._beliefs
         pairs = tracker.pairs
         shape = (self.n_games, len(pairs), self.map.width, self.map.height)
-        belief = tracker.belief()
+        belief = self._call("tracker", "belief")
         if not isinstance(belief, np.ndarray) or belief.shape != shape:
             got = f"an array of shape {belief.shape}" if isinstance(belief, np.ndarray) else type(belief).__name__
             raise PluginError(f"tracker {self.config.tracker!r}: belief returned {got}, expected shape {shape}")
         out = {"pairs": pairs, "belief": belief}
-        estimate = tracker.estimate()
+        estimate = self._call("tracker", "estimate")
         if estimate is not None:
             out["belief_mean"], out["belief_cov"] = estimate
         self._beliefs, self._beliefs_of = out, self.view
@@ -425,12 +416,25 @@ class Game:
         estimate = (mine["belief_mean"][:, 0], mine["belief_cov"][:, 0]) if "belief_mean" in mine else None
         return mine["belief"][:, 0], estimate
 
+    def _call(self, kind: str, method: str, *args: Any) -> Any:
+        """``self.sensor.method(*args)`` (``kind`` "sensor") or the tracker's; what a plugin's
+        raises is a one-line PluginError naming it (the bundled ones' errors are bugs, shown whole)."""
+        obj = self.sensor if kind == "sensor" else self.tracker
+        if type(obj).__module__.startswith("pursuit_physics."):
+            return getattr(obj, method)(*args)
+        try:
+            return getattr(obj, method)(*args)
+        except PluginError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - third-party code, named
+            raise plugin_failure(f"{kind} {getattr(self.config, kind)!r}: {method}", exc) from exc
+
     def _measure(self, view: SensorView) -> np.ndarray:
         """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError
         (the bundled sensors' readings are tested instead, and not checked at every step)."""
-        z = self.sensor.measure(view)
         if self._bundled_sensor:
-            return z
+            return self.sensor.measure(view)
+        z = self._call("sensor", "measure", view)
         return _checked_readings(z, self.sensor.n_values, view.sensed.shape, f"sensor {self.config.sensor!r}")
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
@@ -443,7 +447,7 @@ class Game:
         before = self.in_play  # replaced below, never changed in place
         self.world.step(actions, active)
         if self.tracker is not None and self._track_reset is None:
-            self.tracker.predict()
+            self._call("tracker", "predict")
         obs, sensed, distance, to_pursuer = self._observe()
         # Pursuers are robots [0, P), evaders [P, R). An evader is caught when its nearest pursuer
         # is within the capture distance (the pursuers' own entries of `near` are their distances

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..plugins import PluginError, Registry
+from ..plugins import PluginError, Registry, plugin_failure
 from .learner import Learner
 from .ppo import PPOPolicy
 from .qlearning import QLearner, SarsaLearner
@@ -68,7 +68,73 @@ def make_learner(
         raise PluginError(f"learner {name!r}: the factory returned {type(learner).__name__}, with {what}")
     if getattr(learner, "rng", None) is not rng:
         raise PluginError(f"learner {name!r}: it must keep the generator it is given as .rng (for checkpoints)")
-    return learner
+    if type(learner).__module__.startswith("pursuit_physics."):
+        return learner  # the bundled learners' actions are tested instead, and not checked at every call
+    return _CheckedLearner(name, learner, n_actions)
+
+
+class _CheckedLearner:
+    """A plugin's learner whose calls are checked: actions that break the protocol (shape, type,
+    range), and any exception its code raises, become a one-line :class:`PluginError` naming the
+    learner. Everything else is the learner's own: attributes are read through, and ``isinstance``
+    sees the learner's class."""
+
+    def __init__(self, name: str, learner: Learner, n_actions: int) -> None:
+        self._name, self._learner, self._n_actions = name, learner, n_actions
+        self._continuous = bool(getattr(learner, "continuous", False))
+
+    def __getattr__(self, attribute: str):  # noqa: ANN204 - whatever the learner has
+        return getattr(self._learner, attribute)
+
+    @property  # type: ignore[misc]
+    def __class__(self) -> type:  # isinstance() sees the learner's own class
+        return type(self._learner)
+
+    def _call(self, method: str, *args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        try:
+            return getattr(self._learner, method)(*args, **kwargs)
+        except PluginError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - third-party code, named
+            raise plugin_failure(f"learner {self._name!r}: {method}", exc) from exc
+
+    def _checked(self, method: str, actions: object, n: int) -> np.ndarray:
+        if self._continuous:
+            shape, expected = (n, 2), "finite commands"
+            ok = isinstance(actions, np.ndarray) and actions.dtype.kind in "fiu" and bool(np.isfinite(actions).all())
+        else:
+            shape, expected = (n,), "integer actions"
+            ok = isinstance(actions, np.ndarray) and actions.dtype.kind in "iu"
+        if not ok or actions.shape != shape:  # type: ignore[union-attr]
+            is_array = isinstance(actions, np.ndarray)
+            got = f"{actions.dtype} array of shape {actions.shape}" if is_array else type(actions).__name__
+            raise PluginError(f"learner {self._name!r}: {method} returned {got}, expected {expected} of shape {shape}")
+        if not self._continuous and n:
+            low, high = int(actions.min()), int(actions.max())
+            if low < 0 or high >= self._n_actions:
+                span = f"[{low}, {high}], outside [0, {self._n_actions - 1}]"
+                raise PluginError(f"learner {self._name!r}: {method} returned actions in {span}")
+        return actions
+
+    def act(self, obs: np.ndarray, epsilon: np.ndarray | float) -> np.ndarray:
+        return self._checked("act", self._call("act", obs, epsilon), len(obs))
+
+    def greedy(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        return self._checked("greedy", self._call("greedy", obs, rng), len(obs))
+
+    def update(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 - the Learner protocol's
+        self._call("update", *args, **kwargs)
+
+    def state(self) -> dict[str, np.ndarray]:
+        return self._call("state")
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        try:
+            self._learner.load_state(state)
+        except (ValueError, KeyError, TypeError, PluginError):
+            raise  # a state it refuses: the caller names the file it came from
+        except Exception as exc:  # noqa: BLE001 - third-party code, named
+            raise plugin_failure(f"learner {self._name!r}: load_state", exc) from exc
 
 
 def checked_state(name: str, learner: Learner) -> dict[str, np.ndarray]:

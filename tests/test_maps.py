@@ -425,6 +425,30 @@ def test_a_new_format_is_one_module_and_one_registration(tmp_path, monkeypatch):
     assert set(obs) == {"pursuer_0", "evader_0"}
 
 
+def _raising_reader(source, robot_radius):
+    return source.text.split()[7]  # a plugin's bug: an IndexError
+
+
+def test_a_plugin_format_that_raises_or_returns_no_map_is_a_one_line_error(tmp_path, capsys):
+    from pursuit_physics.maps import register_map_format
+
+    register_map_format("raising_test", (".raises",), _raising_reader)
+    register_map_format("no_map_test", (".nomap",), lambda source, robot_radius: {"walls": []})
+    (tmp_path / "a.raises").write_text("x\n")
+    (tmp_path / "a.nomap").write_text("x\n")
+    line = _raising_reader.__code__.co_firstlineno + 1
+    assert main(["map", "check", str(tmp_path / "a.raises")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"pursuit-physics: error: {tmp_path / 'a.raises'}: map format 'raising_test': read raised "
+        f"IndexError: list index out of range ({__file__}:{line})"
+    )
+    assert main(["train", "--map", str(tmp_path / "a.nomap"), "--episodes", "2", "--out", str(tmp_path / "r")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("a.nomap: map format 'no_map_test': read returned dict, not a Map") and "\n" not in err
+    assert not (tmp_path / "r").exists()
+
+
 def test_formats_sharing_a_suffix_are_told_apart_by_content(tmp_path):
     from pursuit_physics.maps import map_formats
 

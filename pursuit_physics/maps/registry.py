@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..constants import ROBOT_RADIUS
-from ..plugins import load_plugins
+from ..plugins import PluginError, load_plugins, plugin_failure
 from .files import read_text
 from .model import Map, MapError
 
@@ -158,10 +158,27 @@ def load_map(path_or_name: str | Path, robot_radius: float = ROBOT_RADIUS) -> Ma
     source.text  # noqa: B018 - read (and check) the file before any format looks at it
     candidates = [f for f in map_formats() if path.suffix.lower() in f.suffixes]
     for fmt in candidates:
-        if fmt.claims is not None and fmt.claims(source):
-            return fmt.read(source, robot_radius)
+        if fmt.claims is not None and _call(fmt, "claims", source):
+            return _call(fmt, "read", source, robot_radius)
     fallback = [f for f in candidates if f.claims is None]
     if not fallback:
         names = ", ".join(f.name for f in candidates)
         raise MapError(f"{path}: none of the formats for {path.suffix} ({names}) reads this file")
-    return fallback[-1].read(source, robot_radius)
+    return _call(fallback[-1], "read", source, robot_radius)
+
+
+def _call(fmt: MapFormat, part: str, *args: Any) -> Any:
+    """A format's ``read`` or ``claims``. A plugin format's code that raises anything but a
+    MapError, or a reader that returns no Map, is a one-line PluginError naming the format."""
+    function = getattr(fmt, part)
+    if getattr(function, "__module__", "").startswith("pursuit_physics."):
+        return function(*args)
+    try:
+        result = function(*args)
+    except (MapError, PluginError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - third-party code, named
+        raise plugin_failure(f"{args[0].path}: map format {fmt.name!r}: {part}", exc) from exc
+    if part == "read" and not isinstance(result, Map):
+        raise PluginError(f"{args[0].path}: map format {fmt.name!r}: read returned {type(result).__name__}, not a Map")
+    return result

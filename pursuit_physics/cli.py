@@ -61,20 +61,24 @@ def cmd_map_show(args: argparse.Namespace) -> int:
     except MapError as exc:
         return _fail(str(exc), 1)
     out = Path(args.out) if args.out else Path(f"{safe_name(game_map.name)}.png")
-    _check_output(out, folder=False)
+    _check_output(out, folder=False, suffix=".png")
     write_png(out, map_image(game_map, size=args.size))
     print(f"wrote {out}")
     return 0
 
 
-def _check_output(path: Path, folder: bool) -> None:
+def _check_output(path: Path, folder: bool, suffix: str = "") -> None:
     """Refuse an output path that cannot be written, before any work: a file where a folder is
-    needed (or the other way round), or a nearest existing folder that is not writable."""
+    needed (or the other way round), an existing file of another kind than ``suffix`` (a run's
+    config.json given as a report's path is not overwritten), or a nearest existing folder that
+    is not writable."""
     if path.exists():
         if folder and not path.is_dir():
             raise UsageError(f"{path}: exists and is not a folder")
         if not folder and path.is_dir():
             raise UsageError(f"{path}: is a folder; give a file name")
+        if suffix and path.suffix.lower() != suffix:
+            raise UsageError(f"{path}: exists and is not a {suffix} file; not overwriting it (give a {suffix} path)")
     ancestor = path.absolute().parent
     while not ancestor.exists():
         ancestor = ancestor.parent
@@ -248,7 +252,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else None
     if out is not None:
-        _check_output(out, folder=False)
+        _check_output(out, folder=False, suffix=".html")
     try:
         path = write_report(Path(args.run), out, progress=not args.quiet)
     except (RunError, MapError) as exc:

@@ -124,6 +124,15 @@ def test_a_bad_workers_value_and_a_missing_run_say_what_is_wrong(tmp_path, capsy
     _one_line_error(capsys, str(tmp_path / "nothing"), "no such run or sweep folder")
 
 
+def test_an_output_path_of_another_kind_of_file_is_not_overwritten(run_copy, capsys):
+    before = _snapshot(run_copy)
+    assert main(["report", str(run_copy), "--out", str(run_copy / "config.json"), "--quiet"]) == 2
+    _one_line_error(capsys, "config.json: exists and is not a .html file; not overwriting it")
+    assert main(["map", "show", "small", "--out", str(run_copy / "metrics.csv")]) == 2
+    _one_line_error(capsys, "metrics.csv: exists and is not a .png file")
+    assert _snapshot(run_copy) == before
+
+
 def test_read_only_folder(tmp_path, capsys, monkeypatch):
     # Root may write anywhere, so the file system's refusal is simulated where it would surface.
     def refuse(*args, **kwargs):

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..config import ConfigError, check_int
 from ..files import atomic_write, safe_name
+from ..plugins import PluginError
 from ..stats import t_interval
 from . import runs
 from .config import MAX_SEED, EvalConfig, TrainConfig
@@ -440,6 +441,6 @@ if __name__ == "__main__":  # a trial process: python -m pursuit_physics.learnin
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep decides when its trials stop
     try:
         run_trial(json.loads(sys.argv[1]))
-    except (runs.RunError, ConfigError, OSError, ValueError) as exc:
+    except (runs.RunError, ConfigError, OSError, ValueError, PluginError) as exc:
         print(f"trial {json.loads(sys.argv[1])['folder']}: {exc}", file=sys.stderr)
         sys.exit(1)

@@ -1,7 +1,9 @@
 """The learner seam: the registry, run folders that keep any learner's whole state, and the example."""
 
+import copy
 import json
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +16,7 @@ from pursuit_physics.cli import main
 from pursuit_physics.config import ConfigError
 from pursuit_physics.learning import QLearner, TrainConfig, Trainer, load_qtables, train
 from pursuit_physics.learning.evaluate import run_learners
+from pursuit_physics.learning.registry import make_learner
 from pursuit_physics.learning.runs import read_checkpoint, read_config, run_game, write_checkpoint
 from pursuit_physics.plugins import PluginError
 
@@ -139,6 +142,13 @@ def test_a_checked_plugin_learner_trains_as_the_learner_itself():
             tables.append({k: v.copy() for k, v in trainer.learners["pursuer_0"].state().items()})
             assert (type(trainer.learners["pursuer_0"]).__name__ == "_CheckedLearner") == (learner != "q")
     assert tables[0].keys() == tables[1].keys() and all(np.array_equal(tables[0][k], tables[1][k]) for k in tables[0])
+    # a copy or a pickle of a checked learner is a checked copy of the learner
+    pp.register_learner("copied_test", _Broken, replace=True)
+    learner = make_learner("copied_test", (10, 10, 4, 2), 6, 0.1, 0.9, np.random.default_rng(0))
+    learner.table[0, 0, 0, 0, 1] = 3.0
+    for copied in (copy.deepcopy(learner), pickle.loads(pickle.dumps(learner))):
+        assert type(copied).__name__ == "_CheckedLearner" and isinstance(copied, _Broken)
+        assert copied.table[0, 0, 0, 0, 1] == 3.0 and copied.table is not learner.table
 
 
 def test_a_state_its_learner_refuses_is_a_one_line_error_naming_the_file(tmp_path, capsys):

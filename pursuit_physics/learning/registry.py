@@ -10,6 +10,7 @@ its whole :meth:`~pursuit_physics.learning.learner.Learner.state`.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -73,6 +74,9 @@ def make_learner(
     return _CheckedLearner(name, learner, n_actions)
 
 
+_CHECKED_OWN = frozenset({"_name", "_learner", "_n_actions", "_continuous"})
+
+
 class _CheckedLearner:
     """A plugin's learner whose calls are checked: actions that break the protocol (shape, type,
     range), and any exception its code raises, become a one-line :class:`PluginError` naming the
@@ -84,11 +88,16 @@ class _CheckedLearner:
         self._continuous = bool(getattr(learner, "continuous", False))
 
     def __getattr__(self, attribute: str):  # noqa: ANN204 - whatever the learner has
+        if attribute in _CHECKED_OWN:  # not set yet (an object being unpickled): no recursion
+            raise AttributeError(attribute)
         return getattr(self._learner, attribute)
 
     @property  # type: ignore[misc]
     def __class__(self) -> type:  # isinstance() sees the learner's own class
         return type(self._learner)
+
+    def __reduce__(self) -> tuple[Any, ...]:  # a copy or a pickle is checked as well
+        return (_CheckedLearner, (self._name, self._learner, self._n_actions))
 
     def _call(self, method: str, *args, **kwargs):  # noqa: ANN002, ANN003, ANN202
         try:

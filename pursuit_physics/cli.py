@@ -391,7 +391,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+COMMANDS = ("map", "train", "eval", "sweep", "plot", "exploit", "render", "report")
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: every command's flags, or (``only``) just those of one command,
+    the others listed by name and help. The job classes whose fields are the flags import the
+    package's heavier parts (numba's kernels among them), which ``--help`` and ``map check`` need not
+    wait for."""
     parser = _Parser(
         prog="pursuit-physics",
         description="2D robot pursuit-evasion with rigid-body physics and tabular Q-learning.",
@@ -408,37 +415,43 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    map_parser = sub.add_parser("map", help="check or draw map files")
-    map_sub = map_parser.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
-    check = map_sub.add_parser("check", help="validate a map and print a one-line summary")
-    check.add_argument("file", help="map file (.txt, .yaml, .yml) or bundled map name")
-    check.set_defaults(func=cmd_map_check)
-    show = map_sub.add_parser("show", help="draw a map with its spawn cells to a PNG")
-    show.add_argument("file", help="map file or bundled map name")
-    show.add_argument("--out", help="PNG to write (default: NAME.png)")
-    show.add_argument("--size", type=int, default=640, help="pixels along the longer side (default 640)")
-    show.set_defaults(func=cmd_map_show)
+    def wanted(command: str) -> bool:
+        return only is None or only == command
 
-    from .learning.config import EvalConfig, TrainConfig
+    map_parser = sub.add_parser("map", help="check or draw map files")
+    if wanted("map"):
+        map_sub = map_parser.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
+        check = map_sub.add_parser("check", help="validate a map and print a one-line summary")
+        check.add_argument("file", help="map file (.txt, .yaml, .yml) or bundled map name")
+        check.set_defaults(func=cmd_map_check)
+        show = map_sub.add_parser("show", help="draw a map with its spawn cells to a PNG")
+        show.add_argument("file", help="map file or bundled map name")
+        show.add_argument("--out", help="PNG to write (default: NAME.png)")
+        show.add_argument("--size", type=int, default=640, help="pixels along the longer side (default 640)")
+        show.set_defaults(func=cmd_map_show)
 
     train = sub.add_parser(
         "train",
         help="train pursuers and evaders against each other (or against a frozen side)",
         description="Independent Q-learning (or SARSA, or one table per team) for every agent on a physics world.",
     )
-    add_dataclass_flags(train, TrainConfig)
-    train.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
-    train.add_argument("--resume", metavar="RUN", help="continue a stopped or killed run from its last checkpoint")
-    train.add_argument("--force", action="store_true", help="replace an existing run folder")
-    train.add_argument("--quiet", action="store_true", help="no progress bar")
-    train.set_defaults(func=cmd_train)
+    if wanted("train"):
+        from .learning.config import TrainConfig
+
+        add_dataclass_flags(train, TrainConfig)
+        train.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
+        train.add_argument("--resume", metavar="RUN", help="continue a stopped or killed run from its last checkpoint")
+        train.add_argument("--force", action="store_true", help="replace an existing run folder")
+        train.add_argument("--quiet", action="store_true", help="no progress bar")
+        train.set_defaults(func=cmd_train)
 
     ev = sub.add_parser("eval", help="evaluate a run's learned policies against random and scripted baselines")
-    ev.add_argument("run", help="run folder")
-    add_dataclass_flags(ev, EvalConfig)
-    ev.set_defaults(func=cmd_eval)
+    if wanted("eval"):
+        from .learning.config import EvalConfig
 
-    from .learning.sweep import SweepConfig
+        ev.add_argument("run", help="run folder")
+        add_dataclass_flags(ev, EvalConfig)
+        ev.set_defaults(func=cmd_eval)
 
     sweep = sub.add_parser(
         "sweep",
@@ -447,18 +460,20 @@ def build_parser() -> argparse.ArgumentParser:
         "grid is trained and evaluated once per seed, each trial an ordinary run folder under --out. Running "
         "the same command again resumes the sweep.",
     )
-    sweep.add_argument("--out", required=True, help="the sweep's folder")
-    add_dataclass_flags(sweep, SweepConfig)
-    _grid_flags(sweep)
-    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
-    sweep.set_defaults(func=cmd_sweep)
+    if wanted("sweep"):
+        from .learning.sweep import SweepConfig
+
+        sweep.add_argument("--out", required=True, help="the sweep's folder")
+        add_dataclass_flags(sweep, SweepConfig)
+        _grid_flags(sweep)
+        sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+        sweep.set_defaults(func=cmd_sweep)
 
     plot = sub.add_parser("plot", help="draw a run's (or a sweep's) learning curves into RUN/plots/")
-    plot.add_argument("run", help="run folder")
-    plot.add_argument("--width", type=int, default=101, help="median filter width in episodes (default 101)")
-    plot.set_defaults(func=cmd_plot)
-
-    from .learning.exploit import ExploitConfig
+    if wanted("plot"):
+        plot.add_argument("run", help="run folder")
+        plot.add_argument("--width", type=int, default=101, help="median filter width in episodes (default 101)")
+        plot.set_defaults(func=cmd_plot)
 
     exploit = sub.add_parser(
         "exploit",
@@ -467,19 +482,23 @@ def build_parser() -> argparse.ArgumentParser:
         "them, evaluate it and the run's own agents of that side from the same start states, and write "
         "RUN/exploit_<against>.json.",
     )
-    exploit.add_argument("run", help="run folder")
-    add_dataclass_flags(exploit, ExploitConfig)
-    exploit.add_argument("--quiet", action="store_true", help="no progress bar")
-    exploit.set_defaults(func=cmd_exploit)
+    if wanted("exploit"):
+        from .learning.exploit import ExploitConfig
 
-    from .record import RenderConfig
+        exploit.add_argument("run", help="run folder")
+        add_dataclass_flags(exploit, ExploitConfig)
+        exploit.add_argument("--quiet", action="store_true", help="no progress bar")
+        exploit.set_defaults(func=cmd_exploit)
 
     render = sub.add_parser("render", help="write capture videos of a run's policies (no display needed)")
-    render.add_argument("run", help="run folder")
-    add_dataclass_flags(render, RenderConfig)
-    render.add_argument("--out", help="folder for the videos (default: videos/RUN_NAME)")
-    render.add_argument("--quiet", action="store_true", help="no progress bar")
-    render.set_defaults(func=cmd_render)
+    if wanted("render"):
+        from .record import RenderConfig
+
+        render.add_argument("run", help="run folder")
+        add_dataclass_flags(render, RenderConfig)
+        render.add_argument("--out", help="folder for the videos (default: videos/RUN_NAME)")
+        render.add_argument("--quiet", action="store_true", help="no progress bar")
+        render.set_defaults(func=cmd_render)
 
     report = sub.add_parser(
         "report",
@@ -488,12 +507,21 @@ def build_parser() -> argparse.ArgumentParser:
         "the settings grid, the summary over seeds with 95%% intervals and the curves with bands. Every picture is "
         "embedded; nothing is fetched from elsewhere.",
     )
-    report.add_argument("run", help="run or sweep folder")
-    report.add_argument("--out", help="the HTML file to write (default: RUN/report.html)")
-    report.add_argument("--quiet", action="store_true", help="no progress bar")
-    report.set_defaults(func=cmd_report)
+    if wanted("report"):
+        report.add_argument("run", help="run or sweep folder")
+        report.add_argument("--out", help="the HTML file to write (default: RUN/report.html)")
+        report.add_argument("--quiet", action="store_true", help="no progress bar")
+        report.set_defaults(func=cmd_report)
 
     return parser
+
+
+def _command(argv: Sequence[str]) -> str:
+    """The command a command line names (its first word that is not an option), or "" for none."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in COMMANDS else ""
+    return ""
 
 
 def _take_plugins(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -525,7 +553,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             add_plugins(plugins)
     except (UsageError, PluginError) as exc:
         return _fail(str(exc), 2)
-    parser = build_parser()
+    parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,

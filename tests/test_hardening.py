@@ -7,6 +7,8 @@ good run changed.
 
 import errno
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +69,24 @@ def test_every_subcommand_has_working_help(capsys):
         assert info.value.code == 0
         out = capsys.readouterr().out
         assert "usage:" in out and "Traceback" not in out
+
+
+def test_help_and_map_check_do_not_wait_for_the_kernels():
+    """The top-level help and ``map check`` build only their own part of the parser: they import
+    neither the learners nor numba (their import alone takes most of a second)."""
+    code = (
+        "import sys\n"
+        "from pursuit_physics.cli import main\n"
+        "assert main(['map', 'check', 'small']) == 0\n"
+        "try:\n"
+        "    main(['--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "heavy = ('numba', 'pymunk', 'pursuit_physics.learning', 'pursuit_physics.env')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
 
 
 @pytest.mark.parametrize(

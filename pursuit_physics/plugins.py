@@ -17,7 +17,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ENV_VAR", "PluginError", "Registry", "add_plugins", "load_plugins", "plugin_failure"]
+__all__ = ["ENV_VAR", "PluginError", "Registry", "add_plugins", "call_plugin", "load_plugins", "plugin_failure"]
 
 ENV_VAR = "PURSUIT_PHYSICS_PLUGINS"
 ENTRY_POINTS = "pursuit_physics.plugins"
@@ -92,6 +92,20 @@ def plugin_failure(what: str, exc: BaseException) -> PluginError:
     frame = (theirs or not_ours or frames or [None])[-1]
     where = f" ({frame.filename}:{frame.lineno})" if frame is not None else ""
     return PluginError(f"{what} raised {_reason(exc)}{where}")
+
+
+def call_plugin(
+    what: str, function: Any, *args: Any, passing: tuple[type[BaseException], ...] = (), **kwargs: Any
+) -> Any:
+    """``function(*args, **kwargs)``, a plugin's code: what it raises becomes :func:`plugin_failure`'s
+    one-line error naming ``what``, but a PluginError and the ``passing`` exceptions (those its
+    contract lets it raise, such as a MapError for a malformed file)."""
+    try:
+        return function(*args, **kwargs)
+    except (PluginError, *passing):
+        raise
+    except Exception as exc:  # noqa: BLE001 - third-party code, named
+        raise plugin_failure(what, exc) from exc
 
 
 def _reason(exc: BaseException) -> str:

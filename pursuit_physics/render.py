@@ -22,7 +22,7 @@ import numpy as np
 from .constants import SENSOR_FOV, SENSOR_RANGE, TEAMS, WALL_RADIUS
 from .files import atomic_write
 from .maps import Map
-from .plugins import PluginError, plugin_failure
+from .plugins import call_plugin
 from .sensors import FieldOfView, Sensor
 
 __all__ = ["COLOURS", "Renderer", "VideoError", "VideoWriter", "contact_sheet", "field_polygon", "map_image"]
@@ -232,13 +232,8 @@ class Renderer:
         """The sensor's overlay; what a plugin sensor's raises is a one-line PluginError naming it."""
         if type(self.sensor).__module__.startswith("pursuit_physics."):
             self.sensor.render(img, self.to_pixels, poses)
-            return
-        try:
-            self.sensor.render(img, self.to_pixels, poses)
-        except PluginError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - third-party code, named
-            raise plugin_failure(f"sensor {type(self.sensor).__name__}: render", exc) from exc
+        else:
+            call_plugin(f"sensor {type(self.sensor).__name__}: render", self.sensor.render, img, self.to_pixels, poses)
 
     def draw(
         self,

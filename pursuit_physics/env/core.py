@@ -19,7 +19,7 @@ from numba import njit
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
 from ..discrete import observe, sight
 from ..maps import Map
-from ..plugins import PluginError, plugin_failure
+from ..plugins import PluginError, call_plugin
 from ..sensors import SensorView, make_tracker
 from ..sensors.lidar import lidar_observation
 from ..world import PhysicsWorkers, World
@@ -420,14 +420,10 @@ class Game:
         """``self.sensor.method(*args)`` (``kind`` "sensor") or the tracker's; what a plugin's
         raises is a one-line PluginError naming it (the bundled ones' errors are bugs, shown whole)."""
         obj = self.sensor if kind == "sensor" else self.tracker
+        function = getattr(obj, method)
         if type(obj).__module__.startswith("pursuit_physics."):
-            return getattr(obj, method)(*args)
-        try:
-            return getattr(obj, method)(*args)
-        except PluginError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - third-party code, named
-            raise plugin_failure(f"{kind} {getattr(self.config, kind)!r}: {method}", exc) from exc
+            return function(*args)
+        return call_plugin(f"{kind} {getattr(self.config, kind)!r}: {method}", function, *args)
 
     def _measure(self, view: SensorView) -> np.ndarray:
         """The sensor's readings, checked: a plugin that breaks the protocol is a one-line PluginError

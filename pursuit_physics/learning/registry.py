@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..plugins import PluginError, Registry, plugin_failure
+from ..plugins import PluginError, Registry, call_plugin
 from .learner import Learner
 from .ppo import PPOPolicy
 from .qlearning import QLearner, SarsaLearner
@@ -99,13 +99,9 @@ class _CheckedLearner:
     def __reduce__(self) -> tuple[Any, ...]:  # a copy or a pickle is checked as well
         return (_CheckedLearner, (self._name, self._learner, self._n_actions))
 
-    def _call(self, method: str, *args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        try:
-            return getattr(self._learner, method)(*args, **kwargs)
-        except PluginError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - third-party code, named
-            raise plugin_failure(f"learner {self._name!r}: {method}", exc) from exc
+    def _call(self, method: str, *args: Any, passing: tuple[type[BaseException], ...] = (), **kwargs: Any) -> Any:
+        function = getattr(self._learner, method)
+        return call_plugin(f"learner {self._name!r}: {method}", function, *args, passing=passing, **kwargs)
 
     def _checked(self, method: str, actions: object, n: int) -> np.ndarray:
         if self._continuous:
@@ -131,19 +127,15 @@ class _CheckedLearner:
     def greedy(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         return self._checked("greedy", self._call("greedy", obs, rng), len(obs))
 
-    def update(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 - the Learner protocol's
+    def update(self, *args: Any, **kwargs: Any) -> None:  # as the trainer calls it, with or without next_actions
         self._call("update", *args, **kwargs)
 
     def state(self) -> dict[str, np.ndarray]:
         return self._call("state")
 
     def load_state(self, state: dict[str, np.ndarray]) -> None:
-        try:
-            self._learner.load_state(state)
-        except (ValueError, KeyError, TypeError, PluginError):
-            raise  # a state it refuses: the caller names the file it came from
-        except Exception as exc:  # noqa: BLE001 - third-party code, named
-            raise plugin_failure(f"learner {self._name!r}: load_state", exc) from exc
+        # a state it refuses (ValueError, KeyError, TypeError): the caller names the file it came from
+        self._call("load_state", state, passing=(ValueError, KeyError, TypeError))
 
 
 def checked_state(name: str, learner: Learner) -> dict[str, np.ndarray]:

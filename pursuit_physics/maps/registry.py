@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..constants import ROBOT_RADIUS
-from ..plugins import PluginError, load_plugins, plugin_failure
+from ..plugins import PluginError, call_plugin, load_plugins
 from .files import read_text
 from .model import Map, MapError
 
@@ -173,12 +173,8 @@ def _call(fmt: MapFormat, part: str, *args: Any) -> Any:
     function = getattr(fmt, part)
     if getattr(function, "__module__", "").startswith("pursuit_physics."):
         return function(*args)
-    try:
-        result = function(*args)
-    except (MapError, PluginError):
-        raise
-    except Exception as exc:  # noqa: BLE001 - third-party code, named
-        raise plugin_failure(f"{args[0].path}: map format {fmt.name!r}: {part}", exc) from exc
+    what = f"{args[0].path}: map format {fmt.name!r}: {part}"
+    result = call_plugin(what, function, *args, passing=(MapError,))
     if part == "read" and not isinstance(result, Map):
-        raise PluginError(f"{args[0].path}: map format {fmt.name!r}: read returned {type(result).__name__}, not a Map")
+        raise PluginError(f"{what} returned {type(result).__name__}, not a Map")
     return result

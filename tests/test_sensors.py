@@ -121,6 +121,10 @@ def test_a_sensor_that_breaks_the_protocol_is_a_one_line_plugin_error(factory, m
     assert "sensor 'broken_test'" in str(info.value) and "\n" not in str(info.value)
 
 
+BROKEN_PLUGIN = Path(__file__).parent / "data" / "broken_sensor_plugin.py"
+BROKEN_LINE = 10  # its raise
+
+
 class _Raising(_Constant):
     def measure(self, view):
         return 1 // 0  # a plugin's bug
@@ -129,7 +133,7 @@ class _Raising(_Constant):
         raise KeyError("no colour")
 
 
-def test_a_sensor_that_raises_is_a_one_line_plugin_error_naming_its_line(tmp_path, capsys):
+def test_a_sensor_that_raises_is_a_one_line_plugin_error_naming_its_line(tmp_path, capsys, monkeypatch):
     from pursuit_physics.render import Renderer
 
     pp.register_sensor("raising_test", _Raising, replace=True)
@@ -143,20 +147,14 @@ def test_a_sensor_that_raises_is_a_one_line_plugin_error_naming_its_line(tmp_pat
     with pytest.raises(PluginError, match=r"sensor _Raising: render raised KeyError: 'no colour' \(.*test_sensors.py:"):
         renderer.draw(np.array([[1.5, 1.5, 0.0], [5.5, 5.5, 0.0]]))
     # the CLI: one line and exit 1, the plugin's traceback only with -v
-    plugin = tmp_path / "raising.py"
-    plugin.write_text(
-        "import pursuit_physics as pp\n"
-        "class S(pp.Sensor):\n"
-        "    n_values = 2\n"
-        "    def measure(self, view):\n"
-        "        raise RuntimeError('broken')\n"
-        "pp.register_sensor('raising_cli_test', S, replace=True)\n"
-    )
-    args = ["--plugin", str(plugin), "train", "--map", "small", "--sensor", "raising_cli_test", "--episodes", "2"]
+    monkeypatch.setenv("PURSUIT_PHYSICS_PLUGINS", "")  # --plugin adds to it: restored after the test
+    plugin = BROKEN_PLUGIN
+    args = ["--plugin", str(plugin), "train", "--map", "small", "--sensor", "broken_plugin_test", "--episodes", "2"]
     assert main([*args, "--quiet", "--out", str(tmp_path / "run")]) == 1
     err = capsys.readouterr().err
+    line = BROKEN_LINE
     assert err.strip().splitlines()[-1] == (
-        f"pursuit-physics: error: sensor 'raising_cli_test': measure raised RuntimeError: broken ({plugin}:5)"
+        f"pursuit-physics: error: sensor 'broken_plugin_test': measure raised RuntimeError: broken ({plugin}:{line})"
     )
     assert "Traceback" not in err
 

@@ -201,18 +201,10 @@ def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path
 
 
 def test_a_trial_stopped_by_a_broken_plugin_says_so_in_one_line(tmp_path, monkeypatch):
-    plugin = tmp_path / "broken.py"
-    plugin.write_text(
-        "import pursuit_physics as pp\n"
-        "class S(pp.Sensor):\n"
-        "    n_values = 2\n"
-        "    def measure(self, view):\n"
-        "        raise RuntimeError('broken')\n"
-        "pp.register_sensor('broken_sweep_test', S, replace=True)\n"
-    )
+    plugin = Path(__file__).parent / "data" / "broken_sensor_plugin.py"
     monkeypatch.setenv("PURSUIT_PHYSICS_PLUGINS", "")
     out = tmp_path / "sweep"
-    args = ["--plugin", str(plugin), "sweep", "--out", str(out), "--map", "small", "--sensor", "broken_sweep_test"]
+    args = ["--plugin", str(plugin), "sweep", "--out", str(out), "--map", "small", "--sensor", "broken_plugin_test"]
     proc = subprocess.run(
         [sys.executable, "-m", "pursuit_physics.cli", *args, "--episodes", "4", "--seeds", "0", "--quiet"],
         capture_output=True,
@@ -223,7 +215,7 @@ def test_a_trial_stopped_by_a_broken_plugin_says_so_in_one_line(tmp_path, monkey
     lines = [line for line in proc.stderr.splitlines() if not line.startswith("INFO")]
     assert "Traceback" not in proc.stderr, proc.stderr
     assert lines == [
-        f"trial {out}/default/seed-0: sensor 'broken_sweep_test': measure raised RuntimeError: broken ({plugin}:5)",
+        f"trial {out}/default/seed-0: sensor 'broken_plugin_test': measure raised RuntimeError: broken ({plugin}:10)",
         f"pursuit-physics: error: 1 trial(s) failed, first {out}/default/seed-0 (its error is above); "
         "run the sweep again to retry",
     ]

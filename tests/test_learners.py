@@ -146,6 +146,8 @@ def test_a_checked_plugin_learner_trains_as_the_learner_itself():
     pp.register_learner("copied_test", _Broken, replace=True)
     learner = make_learner("copied_test", (10, 10, 4, 2), 6, 0.1, 0.9, np.random.default_rng(0))
     learner.table[0, 0, 0, 0, 1] = 3.0
+    learner.lr = 0.5  # written through to the learner itself
+    assert learner._learner.lr == 0.5 and "lr" not in vars(learner)
     for copied in (copy.deepcopy(learner), pickle.loads(pickle.dumps(learner))):
         assert type(copied).__name__ == "_CheckedLearner" and isinstance(copied, _Broken)
         assert copied.table[0, 0, 0, 0, 1] == 3.0 and copied.table is not learner.table

@@ -80,8 +80,8 @@ _CHECKED_OWN = frozenset({"_name", "_learner", "_n_actions", "_continuous"})
 class _CheckedLearner:
     """A plugin's learner whose calls are checked: actions that break the protocol (shape, type,
     range), and any exception its code raises, become a one-line :class:`PluginError` naming the
-    learner. Everything else is the learner's own: attributes are read through, and ``isinstance``
-    sees the learner's class."""
+    learner. Everything else is the learner's own: attributes are read and written through, and
+    ``isinstance`` sees the learner's class."""
 
     def __init__(self, name: str, learner: Learner, n_actions: int) -> None:
         self._name, self._learner, self._n_actions = name, learner, n_actions
@@ -91,6 +91,12 @@ class _CheckedLearner:
         if attribute in _CHECKED_OWN:  # not set yet (an object being unpickled): no recursion
             raise AttributeError(attribute)
         return getattr(self._learner, attribute)
+
+    def __setattr__(self, attribute: str, value: Any) -> None:  # a setting changed is the learner's
+        if attribute in _CHECKED_OWN:
+            object.__setattr__(self, attribute, value)
+        else:
+            setattr(self._learner, attribute, value)
 
     @property  # type: ignore[misc]
     def __class__(self) -> type:  # isinstance() sees the learner's own class

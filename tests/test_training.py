@@ -433,3 +433,15 @@ def test_metrics_are_byte_identical_with_workers_1_2_and_auto(tmp_path):
         files[workers] = ((out / "metrics.csv").read_bytes(), (out / "qtables.npz").read_bytes())
     assert files["1"] == files["2"] == files["auto"]
     assert len(files["1"][0].splitlines()) == 257  # the header and every episode
+
+
+def test_a_long_run_of_one_game_at_a_time_says_how_to_go_faster(tmp_path, monkeypatch, caplog):
+    from pursuit_physics.learning import trainer as trainer_module
+
+    monkeypatch.setattr(trainer_module, "_SLOW_ALONE", 4)
+    caplog.set_level("INFO", logger="pursuit_physics")
+    for envs, out in ((1, "alone"), (2, "batched")):
+        config = TrainConfig.make(map="small", episodes=4, envs=envs, max_steps=20)
+        trainer_module.train(config, tmp_path / out, progress=False)
+    hints = [r for r in caplog.records if "--envs 64 plays about ten times" in r.getMessage()]
+    assert len(hints) == 1  # the run of one game at a time only

@@ -129,7 +129,8 @@ class TrainConfig:
     seed: int = 0
     """seed of every random generator of the run"""
     envs: int = 1
-    """games played at once in one physics world; 1 keeps the paper's sequential updates"""
+    """games played at once in one physics world; 1 keeps the paper's sequential updates, and is the
+    slowest (64 plays about ten times the env-steps per second)"""
     workers: int | str = field(default="auto", metadata={"parse": parse_workers})
     """processes that step the physics, this one included, or auto: one per idle core from 128 games on (results
     do not depend on it)"""

@@ -266,6 +266,10 @@ class Trainer:
         return table[where]
 
 
+_SLOW_ALONE = 5_000
+"""From this many episodes, a run of one game at a time says how to go faster."""
+
+
 def _start_run(run_dir: Path, config: TrainConfig, game: GameConfig, fields: tuple[str, ...], force: bool) -> None:
     """Create the run folder with its config and metrics header. The new folder is written beside
     ``run_dir`` first and renamed into place, so ``--force`` replaces an old run only once the new
@@ -347,6 +351,11 @@ def train(
                 config.episodes,
                 config.envs,
             )
+            if config.envs == 1 and config.episodes >= _SLOW_ALONE:
+                log.info(
+                    "one game at a time (--envs 1, the paper's sequential updates): "
+                    "--envs 64 plays about ten times the env-steps per second"
+                )
         bar = _progress(config.episodes, trainer.episodes_done, progress)
         recent = RecentEpisodes(bar, count=True)
         start = time.perf_counter()

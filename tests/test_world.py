@@ -365,3 +365,28 @@ def test_a_physics_worker_imports_the_world_not_the_rules_or_the_learners():
     import pursuit_physics as pp
 
     assert set(pp.__all__) - {"__version__"} == set(pp._EXPORTS)
+
+
+def test_a_long_lived_env_keeps_only_its_current_robots():
+    """pymunk's Space.remove keeps each removed shape (and so its body) until Space.step, which the
+    native step never calls: every reset then leaked the robots it replaced (1.8 KB a reset)."""
+    import gc
+
+    import pymunk
+
+    from pursuit_physics import PursuitEvasionEnv
+
+    def circles() -> int:
+        gc.collect()
+        return sum(isinstance(o, pymunk.Circle) for o in gc.get_objects())
+
+    env = PursuitEvasionEnv(map="small", pursuers=2, evaders=2)  # two evaders: one is caught and removed
+    env.reset(seed=0)
+    before = circles()
+    for _ in range(100):
+        env.reset()
+        for _ in range(20):
+            if not env.agents:
+                break
+            env.step({a: env.action_space(a).sample() for a in env.agents})
+    assert circles() == before

@@ -25,6 +25,7 @@ __all__ = [
     "BodyBatch",
     "PivotAnchors",
     "constraint_pointer",
+    "forget_removed_shapes",
     "native_step",
     "segments_clear",
     "space_pointer",
@@ -50,6 +51,13 @@ def untrack_new_bodies(space: pymunk.Space) -> None:
     """Forget the bodies ``Space.add`` queued for a mass check in the next ``Space.step``: the native
     step never runs that check, so without this every body ever added stays referenced."""
     space._bodies_to_check.clear()
+
+
+def forget_removed_shapes(space: pymunk.Space) -> None:
+    """Drop ``Space.remove``'s references to the shapes it removed, which ``Space.step`` clears
+    (to keep them alive through its callbacks): the native step never does, so without this
+    every robot ever removed, with its body, stays in memory (about 1.8 KB per game reset)."""
+    space._removed_shapes.clear()
 
 
 def segments_clear(space: Any, starts: list[list[float]], ends: list[list[float]], shape_filter: Any) -> list[bool]:

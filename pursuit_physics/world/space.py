@@ -252,6 +252,7 @@ class _Space:
         old = [p for i in range(first, first + self.n_robots) if self.present[i] for p in self._parts[i]]
         if old:
             self.space.remove(*old)
+            _pymunk.forget_removed_shapes(self.space)
         parts = []
         for agent in range(self.n_robots):
             x, y, theta = poses[agent]
@@ -332,6 +333,7 @@ class _Space:
         if not gone:
             return
         self.space.remove(*(p for i in gone for p in self._parts[i]))
+        _pymunk.forget_removed_shapes(self.space)
         self.present[gone] = False
         self._index_rows()
         self._read()

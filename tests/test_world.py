@@ -390,3 +390,23 @@ def test_a_long_lived_env_keeps_only_its_current_robots():
                 break
             env.step({a: env.action_space(a).sample() for a in env.agents})
     assert circles() == before
+
+
+def test_pivot_anchors_set_every_value_and_keep_only_a_few_converted():
+    """Continuous commands give a new anchor at almost every step: each is set exactly, and only
+    the first few are kept converted (keeping all grew the memory by 0.5 KB a step)."""
+    import pymunk
+
+    from pursuit_physics.world import _pymunk
+
+    a, b = pymunk.Body(1, 1), pymunk.Body(1, 1)
+    joints = [pymunk.PivotJoint(a, b, (0, 0), (0, 0)) for _ in range(2)]
+    pointers = [_pymunk.constraint_pointer(j) for j in joints]
+    anchors = _pymunk.PivotAnchors()
+    values = np.random.default_rng(0).uniform(-2, 2, (1000, 2))
+    for ys in values:
+        anchors.set(pointers, ys.tolist())
+    assert [tuple(j.anchor_a) for j in joints] == [(0.0, values[-1, 0]), (0.0, values[-1, 1])]
+    assert len(anchors._values) <= _pymunk._CACHED_ANCHORS
+    anchors.set(pointers, [0.0, 0.0])  # a value of the discrete drive, once more
+    assert [tuple(j.anchor_a) for j in joints] == [(0.0, 0.0), (0.0, 0.0)]

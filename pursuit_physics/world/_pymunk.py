@@ -82,11 +82,18 @@ def constraint_pointer(constraint: pymunk.Constraint) -> Any:
     return constraint._constraint
 
 
+_CACHED_ANCHORS = 64
+"""Distinct anchor values a :class:`PivotAnchors` keeps converted: the discrete drive has a few;
+continuous commands give a new one at almost every step, which are passed as they come."""
+
+
 class PivotAnchors:
     """Sets pivot joints' first anchor to ``(0, y)`` by native calls with prebuilt arguments.
 
     pymunk has no batch setter for joints, so this is one native call per joint; the anchors
-    take a few distinct values (one per kind of move), each converted to a ``cpVect`` once.
+    of the discrete drive take a few distinct values (one per kind of move), each converted to a
+    ``cpVect`` once. Continuous commands' values, all different, are converted at each call
+    rather than kept (keeping them grew the memory by 0.5 KB a step).
     """
 
     def __init__(self) -> None:
@@ -99,11 +106,13 @@ class PivotAnchors:
         values = self._values
         try:
             vectors = list(map(values.__getitem__, ys))
-        except KeyError:  # a value not met before: build its cpVect once
+        except KeyError:  # a value not met before: build its cpVect once, while there is room
             for y in set(ys).difference(values):
+                if len(values) >= _CACHED_ANCHORS:
+                    break
                 self._owners[y] = owner = _ffi.new("cpVect *", (0.0, y))
                 values[y] = owner[0]
-            vectors = list(map(values.__getitem__, ys))
+            vectors = [values[y] if y in values else (0.0, y) for y in ys]  # cffi converts a tuple
         # map() runs the loop without a Python frame per joint; deque(maxlen=0) drains it.
         deque(map(self._set, pointers, vectors), maxlen=0)
 

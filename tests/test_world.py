@@ -378,7 +378,7 @@ def test_a_long_lived_env_keeps_only_its_current_robots():
 
     def circles() -> int:
         gc.collect()
-        return sum(isinstance(o, pymunk.Circle) for o in gc.get_objects())
+        return sum(type(o) is pymunk.Circle for o in gc.get_objects())  # no __class__ lookups
 
     env = PursuitEvasionEnv(map="small", pursuers=2, evaders=2)  # two evaders: one is caught and removed
     env.reset(seed=0)

@@ -445,3 +445,40 @@ def test_a_long_run_of_one_game_at_a_time_says_how_to_go_faster(tmp_path, monkey
         trainer_module.train(config, tmp_path / out, progress=False)
     hints = [r for r in caplog.records if "--envs 64 plays about ten times" in r.getMessage()]
     assert len(hints) == 1  # the run of one game at a time only
+
+
+def test_a_run_another_process_is_training_is_refused_until_it_ends(tmp_path):
+    """A second `train --resume` (or `--force`) of a run still being trained would append the same
+    episodes again and race for its checkpoint: refused while the first holds the run's lock, which
+    the kernel releases however the first ends (a SIGKILL here), so the run then resumes."""
+    run = tmp_path / "run"
+    proc = subprocess.Popen(_train_cmd(run, episodes=100_000), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for(lambda: _rows(run) > 0, proc)  # under way: its first checkpoint is written
+        assert proc.poll() is None
+        for flags in (["--resume", str(run)], ["--map", "small", "--episodes", "4", "--out", str(run), "--force"]):
+            second = subprocess.run(
+                [sys.executable, "-m", "pursuit_physics.cli", "train", *flags, "--quiet"],
+                capture_output=True, text=True, timeout=60, check=False,
+            )  # fmt: skip
+            assert second.returncode == 2
+            assert second.stderr.strip().splitlines() == [
+                f"pursuit-physics: error: {run}: another process is training this run; "
+                "let it finish (or stop it, then --resume)"
+            ]
+        assert json.loads((run / "config.json").read_text())["config"]["episodes"] == 100_000  # not replaced
+    finally:
+        proc.kill()
+        proc.wait()
+    resumed = subprocess.Popen(
+        [sys.executable, "-m", "pursuit_physics.cli", "train", "--resume", str(run), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = resumed.stderr.readline()  # its first log line: resuming, or the refusal
+    finally:
+        resumed.kill()
+        resumed.wait()
+    assert f"resuming {run} at episode" in line, line

@@ -46,7 +46,16 @@ from .baselines import Policy
 from .config import TrainConfig
 from .evaluate import frozen_team
 from .ppo import PPOPolicy
-from .trainer import RecentEpisodes, TrainResult, _GracefulStop, _progress, _start_run, config_hash, write_final
+from .trainer import (
+    RecentEpisodes,
+    RunClaim,
+    TrainResult,
+    _GracefulStop,
+    _progress,
+    _start_run,
+    config_hash,
+    write_final,
+)
 
 __all__ = ["POLICY_FILE", "DeepTrainer", "actor_state", "require_deep", "sampling_policy", "train_deep"]
 
@@ -344,7 +353,7 @@ def train_deep(
     require_deep(config.learner)
     saved = runs.read_config(run_dir) if resume else None
     trainer = DeepTrainer(config, runs.run_map(run_dir, saved) if saved else None)
-    with trainer:
+    with RunClaim(run_dir, resume) as claim, trainer:
         if resume:
             if (run_dir / runs.CHECKPOINT).exists():
                 checkpoint = runs.read_checkpoint(
@@ -364,7 +373,7 @@ def train_deep(
                     "%s with --envs 1 collects every rollout from one game: --envs 8 trains about 4 times faster",
                     config.learner,
                 )
-            _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force)
+            _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force, claim)
             log.info(
                 "training %s on %s with %s (%s): %d env-steps, %d game(s) at once",
                 run_dir,

@@ -54,6 +54,10 @@ FORMAT = 3
 READABLE_FORMATS = (2, 3)
 """Format 2 stored one table per learner, and no learner kinds (all were the run's ``learner``)."""
 CONFIG = "config.json"
+LOCK = ".lock"
+"""The empty file a training process holds locked (``flock``) in its run folder: a second process
+that would train into the same folder (``--resume``, ``--force``, a sweep run twice) is refused.
+The kernel drops the lock when its holder exits, however it ends, so a killed run resumes."""
 METRICS = "metrics.csv"
 CHECKPOINT = "checkpoint.npz"
 QTABLES = "qtables.npz"
@@ -517,3 +521,35 @@ def load_qtables(path: str | Path) -> dict[str, Any]:
     w, h = (int(v) for v in grid)
     tables = {name: state["table"] for name, state in states.items() if "table" in state}
     return {"states": states, "kinds": kinds, "tables": tables, "grid": (w, h), "sensor": sensor, "map_sha256": sha}
+
+
+def lock_run(folder: Path, create: bool = True) -> int | None:
+    """Lock ``folder``'s :data:`LOCK` file for this process; return its descriptor (close it to
+    unlock), or None where there is nothing to lock (no ``flock`` on this platform, or
+    ``create=False`` and no lock file). A folder another process holds is a RunError."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock, as before
+        return None
+    try:
+        fd = os.open(folder / LOCK, os.O_RDWR | (os.O_CREAT if create else 0), 0o644)
+    except FileNotFoundError:
+        if create:
+            raise RunError(f"{folder}: no such run folder") from None
+        return None
+    except OSError as exc:
+        raise storage_error(folder / LOCK, exc, "cannot lock the run") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise RunError(
+            f"{folder}: another process is training this run; let it finish (or stop it, then --resume)"
+        ) from None
+    return fd
+
+
+def unlock_run(fd: int | None) -> None:
+    """Release a :func:`lock_run` lock (the file stays: removing it would race another locker)."""
+    if fd is not None:
+        os.close(fd)

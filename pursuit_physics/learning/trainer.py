@@ -270,10 +270,29 @@ _SLOW_ALONE = 5_000
 """From this many episodes, a run of one game at a time says how to go faster."""
 
 
-def _start_run(run_dir: Path, config: TrainConfig, game: GameConfig, fields: tuple[str, ...], force: bool) -> None:
-    """Create the run folder with its config and metrics header. The new folder is written beside
-    ``run_dir`` first and renamed into place, so ``--force`` replaces an old run only once the new
-    one has started, and a failure (a full disk, a read-only file system) leaves the old one whole."""
+class RunClaim:
+    """The lock on the run folder a process trains into (see :data:`runs.LOCK`), released on exit."""
+
+    def __init__(self, run_dir: Path, resume: bool) -> None:
+        self.fd: int | None = None
+        if resume and runs.is_run(run_dir):
+            self.fd = runs.lock_run(run_dir)
+
+    def __enter__(self) -> RunClaim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        runs.unlock_run(self.fd)
+        self.fd = None
+
+
+def _start_run(
+    run_dir: Path, config: TrainConfig, game: GameConfig, fields: tuple[str, ...], force: bool, claim: RunClaim
+) -> None:
+    """Create the run folder with its config and metrics header, and ``claim`` its lock. The new
+    folder is written beside ``run_dir`` first and renamed into place, so ``--force`` replaces an
+    old run only once the new one has started (and never one another process is training), and a
+    failure (a full disk, a read-only file system) leaves the old one whole."""
     if run_dir.exists() and not run_dir.is_dir():
         raise runs.RunError(f"{run_dir}: exists and is not a folder")
     if run_dir.is_dir() and any(run_dir.iterdir()):
@@ -293,10 +312,15 @@ def _start_run(run_dir: Path, config: TrainConfig, game: GameConfig, fields: tup
         os.chmod(staging, 0o777 & ~current_umask())  # mkdtemp makes 0700 folders
         runs.write_config(staging, config, game)
         runs.write_metrics_header(staging, fields)
+        claim.fd = runs.lock_run(staging)  # the lock goes with the folder when it is renamed
         if run_dir.is_dir():  # an old run (with --force) or an empty folder
-            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{run_dir.name}.old-"))
-            os.replace(run_dir, old)
-            os.replace(staging, run_dir)
+            held = runs.lock_run(run_dir, create=False)  # refused while another process trains it
+            try:
+                old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{run_dir.name}.old-"))
+                os.replace(run_dir, old)
+                os.replace(staging, run_dir)
+            finally:
+                runs.unlock_run(held)
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(staging, run_dir)
@@ -328,7 +352,8 @@ def train(
         return train_deep(config, run_dir, resume, force, progress)
     saved = runs.read_config(run_dir) if resume else None
     trainer = Trainer(config, runs.run_map(run_dir, saved) if saved else None)
-    with trainer:  # stops the physics workers however training ends
+    # the claim: released however training ends; the physics workers: stopped so
+    with RunClaim(run_dir, resume) as claim, trainer:
         if resume:
             if (run_dir / runs.CHECKPOINT).exists():
                 checkpoint = runs.read_checkpoint(run_dir, config, list(trainer.learners), list(trainer.generators))
@@ -341,7 +366,7 @@ def train(
                 return TrainResult(run_dir, trainer.episodes_done, 0.0, 0)
             log.info("resuming %s at episode %d of %d", run_dir, trainer.episodes_done, config.episodes)
         else:
-            _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force)
+            _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force, claim)
             log.info(
                 "training %s on %s, %d pursuer(s) against %d evader(s): %d episodes, %d game(s) at once",
                 run_dir,

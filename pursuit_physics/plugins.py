@@ -17,7 +17,16 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ENV_VAR", "PluginError", "Registry", "add_plugins", "call_plugin", "load_plugins", "plugin_failure"]
+__all__ = [
+    "ENV_VAR",
+    "PluginError",
+    "Registry",
+    "add_plugins",
+    "call_plugin",
+    "is_bundled",
+    "load_plugins",
+    "plugin_failure",
+]
 
 ENV_VAR = "PURSUIT_PHYSICS_PLUGINS"
 ENTRY_POINTS = "pursuit_physics.plugins"
@@ -77,6 +86,12 @@ def _import(spec: str) -> None:
         raise
     except Exception as exc:  # noqa: BLE001 - any failure of third-party code, named
         raise PluginError(f"plugin {spec}: {_reason(exc)}") from None
+
+
+def is_bundled(obj: object) -> bool:
+    """``obj`` (a sensor, tracker or learner, or a function) is this package's own code, not a
+    plugin's: its errors are bugs to show whole, and its results need no checking."""
+    return (getattr(obj, "__module__", None) or "").startswith("pursuit_physics.")
 
 
 def plugin_failure(what: str, exc: BaseException) -> PluginError:

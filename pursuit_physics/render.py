@@ -22,7 +22,7 @@ import numpy as np
 from .constants import SENSOR_FOV, SENSOR_RANGE, TEAMS, WALL_RADIUS
 from .files import atomic_write
 from .maps import Map
-from .plugins import call_plugin
+from .plugins import call_plugin, is_bundled
 from .sensors import FieldOfView, Sensor
 
 __all__ = ["COLOURS", "Renderer", "VideoError", "VideoWriter", "contact_sheet", "field_polygon", "map_image"]
@@ -230,7 +230,7 @@ class Renderer:
 
     def _render_sensor(self, img: np.ndarray, poses: np.ndarray) -> None:
         """The sensor's overlay; what a plugin sensor's raises is a one-line PluginError naming it."""
-        if type(self.sensor).__module__.startswith("pursuit_physics."):
+        if is_bundled(self.sensor):
             self.sensor.render(img, self.to_pixels, poses)
         else:
             call_plugin(f"sensor {type(self.sensor).__name__}: render", self.sensor.render, img, self.to_pixels, poses)

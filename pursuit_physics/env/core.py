@@ -19,7 +19,7 @@ from numba import njit
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
 from ..discrete import observe, sight
 from ..maps import Map
-from ..plugins import PluginError, call_plugin
+from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import SensorView, make_tracker
 from ..sensors.lidar import lidar_observation
 from ..world import PhysicsWorkers, World
@@ -157,7 +157,7 @@ class Game:
             workers=workers,
         )
         self.sensor = config.sensor_model
-        self._bundled_sensor = type(self.sensor).__module__.startswith("pursuit_physics.")
+        self._bundled_sensor = is_bundled(self.sensor)
         self.tracker = make_tracker(config.tracker)
         """this game's own tracker (None without one): its beliefs are of these K games"""
         self._track_reset: np.ndarray | None = np.arange(n_games) if self.tracker is not None else None
@@ -421,7 +421,7 @@ class Game:
         raises is a one-line PluginError naming it (the bundled ones' errors are bugs, shown whole)."""
         obj = self.sensor if kind == "sensor" else self.tracker
         function = getattr(obj, method)
-        if type(obj).__module__.startswith("pursuit_physics."):
+        if is_bundled(obj):
             return function(*args)
         return call_plugin(f"{kind} {getattr(self.config, kind)!r}: {method}", function, *args)
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..plugins import PluginError, Registry, call_plugin
+from ..plugins import PluginError, Registry, call_plugin, is_bundled
 from .learner import Learner
 from .ppo import PPOPolicy
 from .qlearning import QLearner, SarsaLearner
@@ -69,7 +69,7 @@ def make_learner(
         raise PluginError(f"learner {name!r}: the factory returned {type(learner).__name__}, with {what}")
     if getattr(learner, "rng", None) is not rng:
         raise PluginError(f"learner {name!r}: it must keep the generator it is given as .rng (for checkpoints)")
-    if type(learner).__module__.startswith("pursuit_physics."):
+    if is_bundled(learner):
         return learner  # the bundled learners' actions are tested instead, and not checked at every call
     return _CheckedLearner(name, learner, n_actions)
 

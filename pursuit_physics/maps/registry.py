@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..constants import ROBOT_RADIUS
-from ..plugins import PluginError, call_plugin, load_plugins
+from ..plugins import PluginError, call_plugin, is_bundled, load_plugins
 from .files import read_text
 from .model import Map, MapError
 
@@ -171,7 +171,7 @@ def _call(fmt: MapFormat, part: str, *args: Any) -> Any:
     """A format's ``read`` or ``claims``. A plugin format's code that raises anything but a
     MapError, or a reader that returns no Map, is a one-line PluginError naming the format."""
     function = getattr(fmt, part)
-    if getattr(function, "__module__", "").startswith("pursuit_physics."):
+    if is_bundled(function):
         return function(*args)
     what = f"{args[0].path}: map format {fmt.name!r}: {part}"
     result = call_plugin(what, function, *args, passing=(MapError,))

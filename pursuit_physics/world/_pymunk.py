@@ -25,8 +25,8 @@ __all__ = [
     "BodyBatch",
     "PivotAnchors",
     "constraint_pointer",
-    "forget_removed_shapes",
     "native_step",
+    "remove",
     "segments_clear",
     "space_pointer",
     "untrack_new_bodies",
@@ -53,10 +53,11 @@ def untrack_new_bodies(space: pymunk.Space) -> None:
     space._bodies_to_check.clear()
 
 
-def forget_removed_shapes(space: pymunk.Space) -> None:
-    """Drop ``Space.remove``'s references to the shapes it removed, which ``Space.step`` clears
-    (to keep them alive through its callbacks): the native step never does, so without this
-    every robot ever removed, with its body, stays in memory (about 1.8 KB per game reset)."""
+def remove(space: pymunk.Space, *parts: Any) -> None:
+    """``Space.remove(*parts)``, then drop the references it keeps to the removed shapes for
+    ``Space.step`` to clear (alive through its callbacks): the native step never does, so without
+    this every robot ever removed, with its body, stays in memory (about 1.8 KB per game reset)."""
+    space.remove(*parts)
     space._removed_shapes.clear()
 
 

@@ -251,8 +251,7 @@ class _Space:
         first = g * self.n_robots
         old = [p for i in range(first, first + self.n_robots) if self.present[i] for p in self._parts[i]]
         if old:
-            self.space.remove(*old)
-            _pymunk.forget_removed_shapes(self.space)
+            _pymunk.remove(self.space, *old)
         parts = []
         for agent in range(self.n_robots):
             x, y, theta = poses[agent]
@@ -332,8 +331,7 @@ class _Space:
         gone = [i for i in flat.tolist() if self.present[i]]
         if not gone:
             return
-        self.space.remove(*(p for i in gone for p in self._parts[i]))
-        _pymunk.forget_removed_shapes(self.space)
+        _pymunk.remove(self.space, *(p for i in gone for p in self._parts[i]))
         self.present[gone] = False
         self._index_rows()
         self._read()

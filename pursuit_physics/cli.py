@@ -513,6 +513,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         report.add_argument("--quiet", action="store_true", help="no progress bar")
         report.set_defaults(func=cmd_report)
 
+    if tuple(sub.choices) != COMMANDS:  # _command() finds the command to build by these names
+        raise RuntimeError(f"COMMANDS {COMMANDS} differ from the parser's {tuple(sub.choices)}")
     return parser
 
 

@@ -30,13 +30,41 @@ class UsageError(Exception):
     """A bad flag value; exits with status 2."""
 
 
+def _open_bars() -> list[Any]:
+    """The progress bars on screen (none when tqdm was never imported)."""
+    tqdm = sys.modules.get("tqdm")
+    return list(getattr(getattr(tqdm, "tqdm", None), "_instances", ()))
+
+
 def _fail(message: str, status: int) -> int:
+    for bar in _open_bars():  # a bar's line ends before the error's starts
+        bar.close()
     print(f"pursuit-physics: error: {one_line(message)}", file=sys.stderr)
     return status
 
 
+def _print_beside_bars(text: str) -> None:
+    """Print a line to stderr on a line of its own, the progress bars drawn again below it."""
+    if _open_bars():
+        from tqdm import tqdm
+
+        tqdm.write(text, file=sys.stderr)
+    else:
+        print(text, file=sys.stderr)
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
-    print(f"pursuit-physics: warning: {message}", file=sys.stderr)
+    _print_beside_bars(f"pursuit-physics: warning: {message}")
+
+
+class _LogHandler(logging.Handler):
+    """Log lines to stderr, each on a line of its own whatever progress bar is showing."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            _print_beside_bars(self.format(record))
+        except Exception:  # noqa: BLE001 - logging must never raise
+            self.handleError(record)
 
 
 # --------------------------------------------------------------------------- map
@@ -557,10 +585,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(exc), 2)
     parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+    handler = _LogHandler()
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, handlers=[handler])
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
     warnings.simplefilter("always", MapWarning)
     warnings.showwarning = _show_warning

@@ -132,6 +132,20 @@ def test_a_learner_that_breaks_the_protocol_or_raises_is_a_one_line_plugin_error
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
+def test_a_plugin_error_starts_its_own_line_below_the_progress_bar(tmp_path):
+    """The bar is on screen when the learner breaks; the error line must not join the bar's line."""
+    plugin = ROOT / "tests" / "data" / "broken_learner_plugin.py"
+    args = ["--plugin", str(plugin), "train", "--map", "small", "--learner", "broken_learner_test"]
+    args += ["--episodes", "30", "--out", str(tmp_path / "run")]
+    proc = subprocess.run([sys.executable, "-m", "pursuit_physics.cli", *args], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "train:" in proc.stderr  # the bar was drawn
+    lines = proc.stderr.split("\n")  # a bar redraws with carriage returns: only a newline starts a line
+    errors = [line for line in lines if "error:" in line]
+    assert len(errors) == 1 and errors[0].startswith("pursuit-physics: error: learner 'broken_learner_test': act")
+
+
 def test_a_checked_plugin_learner_trains_as_the_learner_itself():
     """The checks read a plugin learner's actions, never change them: the same tables."""
     pp.register_learner("plain_test", type("Plain", (_Broken,), {}), replace=True)

@@ -17,7 +17,7 @@ from pursuit_physics.discrete import cells
 from pursuit_physics.env.core import Game
 from pursuit_physics.maps import bundled_maps
 from pursuit_physics.plugins import PluginError
-from pursuit_physics.sensors import SensorView, make_tracker
+from pursuit_physics.sensors import HistogramTracker, SensorView, make_tracker
 from pursuit_physics.sensors.cells import cell_moves
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -281,6 +281,52 @@ def test_a_tracker_that_breaks_the_protocol_is_a_one_line_plugin_error():
         pp.register_tracker("none", _WrongShape)
     with pytest.raises(ValueError, match="tracker.*must be none or a registered tracker.*did you mean 'histogram'"):
         pp.GameConfig.make("small", tracker="histogramm")
+
+
+class _BadBelief(HistogramTracker):
+    """The histogram filter with its belief corrupted one way, by ``damage``."""
+
+    damage = "negative"
+
+    def belief(self):
+        belief = super().belief().astype(np.float64)
+        if self.damage == "negative":
+            belief[..., 1, 1] += belief[..., 0, 0] + 0.25  # still sums to 1: a signed measure
+            belief[..., 0, 0] = -0.25
+        elif self.damage == "sum":
+            belief *= 2.0
+        elif self.damage == "nan":
+            belief[..., 1, 1] = np.nan
+        elif self.damage == "wall":
+            belief *= 0.5
+            belief[..., 3, 4] += 0.5  # a wall cell of the small map
+        return belief
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ("negative", r"belief returned negative values \(the least -0\.25\)"),
+        ("sum", r"belief returned a belief summing to 2 \(game 0, pair 0\), expected 1 over the cells"),
+        ("nan", r"belief returned values that are not finite"),
+        ("wall", r"belief returned 0\.5 on a wall cell, expected 0 on walls"),
+    ],
+)
+def test_a_belief_that_is_not_a_distribution_is_a_one_line_plugin_error(damage, message):
+    pp.register_tracker("bad_belief_test", type("Bad", (_BadBelief,), {"damage": damage}), replace=True)
+    game = Game("small", 2, tracker="bad_belief_test")
+    assert game.map.solid[3, 4]
+    game.reset(np.random.default_rng(0))
+    with pytest.raises(PluginError, match=r"^tracker 'bad_belief_test': " + message):
+        game.beliefs()
+    env = pp.PursuitEvasionEnv(map="small", tracker="bad_belief_test")
+    with pytest.raises(PluginError, match="bad_belief_test"):  # the env's infos hold the belief
+        env.reset(seed=0)
+    # the same filter, its belief untouched, passes the check
+    pp.register_tracker("good_belief_test", type("Good", (HistogramTracker,), {}), replace=True)
+    good = Game("small", 2, tracker="good_belief_test")
+    good.reset(np.random.default_rng(0))
+    assert good.beliefs()["belief"].shape == (2, 2, 10, 10)
 
 
 class _RaisingPredict(_WrongShape):

@@ -82,6 +82,31 @@ _min = np.minimum.reduce
 _max = np.maximum.reduce
 
 
+BELIEF_TOLERANCE = 1e-4
+"""How far from 1 a belief's sum over the cells may be (a float32 belief of a large map rounds)."""
+
+
+def _not_a_distribution(belief: np.ndarray, solid: np.ndarray) -> str:
+    """What keeps ``(K, P, W, H)`` beliefs from being distributions over the cells (``""`` if nothing):
+    each must be finite, non-negative, sum to 1 and be 0 on the wall cells ``solid`` ``(W, H)``."""
+    if belief.dtype.kind not in "fiu":
+        return f"{belief.dtype} values, expected a distribution over the cells"
+    values = belief.astype(np.float64, copy=False)
+    if not np.isfinite(values).all():
+        return "values that are not finite, expected a distribution over the cells"
+    if values.size and values.min() < 0:
+        return f"negative values (the least {values.min():.3g}), expected a distribution over the cells"
+    sums = values.sum(axis=(2, 3))
+    worst = np.unravel_index(np.argmax(np.abs(sums - 1.0)), sums.shape) if sums.size else None
+    if worst is not None and abs(sums[worst] - 1.0) > BELIEF_TOLERANCE:
+        game, pair = (int(i) for i in worst)
+        return f"a belief summing to {sums[worst]:.6g} (game {game}, pair {pair}), expected 1 over the cells"
+    on_walls = values[:, :, solid]
+    if on_walls.size and on_walls.max() > 0:
+        return f"{on_walls.max():.3g} on a wall cell, expected 0 on walls"
+    return ""
+
+
 def _checked_readings(z: object, n: int, shape: tuple[int, ...], name: str) -> np.ndarray:
     """A sensor's or tracker's readings, checked: a plugin that breaks the protocol is a one-line PluginError."""
     if not isinstance(z, np.ndarray) or z.shape != shape or z.dtype.kind not in "iub":
@@ -330,6 +355,10 @@ class Game:
         if not isinstance(belief, np.ndarray) or belief.shape != shape:
             got = f"an array of shape {belief.shape}" if isinstance(belief, np.ndarray) else type(belief).__name__
             raise PluginError(f"tracker {self.config.tracker!r}: belief returned {got}, expected shape {shape}")
+        if not is_bundled(tracker):
+            problem = _not_a_distribution(belief, self.map.solid)
+            if problem:
+                raise PluginError(f"tracker {self.config.tracker!r}: belief returned {problem}")
         out = {"pairs": pairs, "belief": belief}
         estimate = self._call("tracker", "estimate")
         if estimate is not None:

@@ -117,7 +117,9 @@ class Tracker(Sensor):
     @abstractmethod
     def belief(self) -> np.ndarray:
         """``(K, P, W, H)`` the belief of each pair of :attr:`pairs` over the map's cells: each sums to 1
-        and is 0 on cells where no robot's centre can be."""
+        and is 0 on cells where no robot's centre can be. A plugin's belief is checked where it is
+        used (the envs' infos, videos): one that is not finite, has a negative value, does not sum
+        to 1 (within 1e-4) or puts mass on a wall cell is a one-line error naming the tracker."""
 
     def point_estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(positions (K, P, 2), confident (K, P))``: each pair's estimated opponent position and

@@ -37,9 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.native_share import trainer_native_share
-from pursuit_physics import PursuitEvasionEnv
-from pursuit_physics.learning import TrainConfig, Trainer
+from benchmarks.measures import pettingzoo_env, print_rows, tracking_figures, trainer, trainer_native_share
+from pursuit_physics.learning import TrainConfig
 from pursuit_physics.maps import load_map
 from pursuit_physics.world import World, testing
 
@@ -88,43 +87,6 @@ def pymunk_body_by_body(map_name: str, seconds: float) -> float:
         _poses = [(b.position.x, b.position.y, b.angle) for b in robots]
         actions += 1
     return (time.perf_counter() - start) / actions * 1e6
-
-
-def pettingzoo_env(map_name: str, seconds: float, **settings: object) -> float:
-    """Microseconds per step of one env through the PettingZoo parallel API (random actions; game
-    ``settings`` as the env takes them)."""
-    env = PursuitEvasionEnv(map=map_name, **settings)
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    steps = 0
-    start = time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        if not env.agents:
-            env.reset()
-        env.step({a: int(rng.integers(6)) for a in env.agents})
-        steps += 1
-    return (time.perf_counter() - start) / steps * 1e6
-
-
-def trainer(map_name: str, k: int, seconds: float, workers: int | str = 1, tracker: str = "none") -> float:
-    """Env-steps per second of the batched trainer (both agents learning) with K games.
-
-    Each round plays 4 K episodes (at least 64), so the round's tail, where finished games
-    wait for the longest episode, weighs as in a real run of 1000-episode rounds at K = 64-256.
-    Early training (epsilon near 1) is the costly phase: robots bump into walls the most.
-    """
-    config = TrainConfig.make(
-        map=map_name, episodes=10**9, envs=k, checkpoint_every=10**9, workers=workers, tracker=tracker
-    )
-    with Trainer(config) as t:
-        t.run_round(k)  # starts the workers, if any: not part of the steady state
-        steps = t.env_steps
-        start = time.perf_counter()
-        while True:
-            t.run_round(max(4 * k, 64))
-            if time.perf_counter() - start >= seconds:
-                break
-        return (t.env_steps - steps) / (time.perf_counter() - start)
 
 
 def grid_reference(seconds: float) -> float:
@@ -280,7 +242,6 @@ def main() -> None:
                     speed = trainer(args.map, k, args.seconds, w)
                 rows.append({"envs": k, "workers": w, "competing_load": busy, "steps_per_s": round(speed)})
     shares = {k: trainer_native_share(TrainConfig.make(map=args.map, envs=k, workers=1), 1000) for k in (64, 256)}
-    from benchmarks.bench_tracking import print_rows, tracking_figures
 
     tracking = tracking_figures(args.map, args.seconds)
     rss = training_peak_rss_mb(args.map, 256, 512)

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from benchmarks.bench import pettingzoo_env
+from benchmarks.measures import pettingzoo_env
 from pursuit_physics.env.vector import PursuitEvasionVectorEnv
 
 

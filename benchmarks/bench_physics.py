@@ -22,15 +22,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 
 import numpy as np
 
-from pursuit_physics.constants import ROBOT_RADIUS, Action
+from benchmarks.measures import motion_errors, soak_margins
+from pursuit_physics.constants import ROBOT_RADIUS
 from pursuit_physics.env.core import Game
-from pursuit_physics.maps import bundled_maps, load_map, wall_distance
-from pursuit_physics.world import Drive, World, wrap_angle
+from pursuit_physics.maps import bundled_maps, load_map
+from pursuit_physics.world import World
 
 R = ROBOT_RADIUS
 
@@ -51,56 +51,6 @@ def cost_us(iterations: int, substeps: int, k: int = 256, steps: int = 40) -> fl
     for a in actions:
         world.step(a)
     return (time.perf_counter() - start) / steps / k * 1e6
-
-
-def motion_errors(iterations: int, substeps: int) -> dict[str, float]:
-    game_map = load_map("open")
-    forward = turn = arc = 0.0
-    for heading in np.linspace(-math.pi, math.pi, 8, endpoint=False):
-        world = World(game_map, 1, substeps=substeps, iterations=iterations)
-        world.set_poses(np.array([[[8.5, 8.5, heading], [15.5, 15.5, 0.0]]]))
-        for _ in range(3):  # from rest, then while moving
-            before = world.poses[0, 0].copy()
-            after = world.step(np.array([[Action.FORWARD, Action.STOP]]))[0, 0]
-            forward = max(forward, abs(float(np.hypot(*(after[:2] - before[:2]))) - 1.0))
-        for action in (Action.TURN_LEFT, Action.TURN_RIGHT):
-            before = world.poses[0, 0].copy()
-            after = world.step(np.array([[action, Action.STOP]]))[0, 0]
-            turned = math.degrees(float(wrap_angle(after[2] - before[2])))
-            turn = max(turn, abs(abs(turned) - 90.0))
-        for action, side in ((Action.MOVE_TURN_LEFT, 1), (Action.MOVE_TURN_RIGHT, -1)):
-            before = world.poses[0, 0].copy()
-            after = world.step(np.array([[action, Action.STOP]]))[0, 0]
-            lin, ang = Drive().body_velocities()[action]
-            radius = lin / abs(ang)
-            theta = before[2]
-            centre = before[:2] + side * radius * np.array([-math.sin(theta), math.cos(theta)])
-            end_angle = theta - side * math.pi / 2 + side * abs(ang)
-            ideal = centre + radius * np.array([math.cos(end_angle), math.sin(end_angle)])
-            arc = max(arc, float(np.linalg.norm(after[:2] - ideal)))
-    return {"forward": forward, "turn_deg": turn, "arc": arc}
-
-
-def soak_margins(iterations: int, substeps: int, steps: int, k: int = 64) -> dict[str, float]:
-    wall, robots, passed, game_steps = math.inf, math.inf, 0, 0
-    for map_name in bundled_maps():
-        game_map = load_map(map_name)
-        for policy in ("random", "wall_seeker"):
-            world = World(game_map, k, substeps=substeps, iterations=iterations)
-            rng = np.random.default_rng(7)
-            world.set_poses(Game(game_map).spawn_poses(rng, k))
-            for _ in range(steps):
-                if policy == "random":
-                    actions = rng.integers(6, size=(k, 2))
-                else:  # mostly forward: robots keep driving into walls
-                    actions = rng.choice(6, size=(k, 2), p=[0.02, 0.7, 0.06, 0.06, 0.08, 0.08])
-                xy = world.step(actions)[..., :2]
-                wall = min(wall, float(wall_distance(xy, game_map.walls).min()) - R)
-                robots = min(robots, float(np.linalg.norm(xy[:, 0] - xy[:, 1], axis=1).min()) - 2 * R)
-                cells = np.floor(xy).astype(int).clip(0, [game_map.width - 1, game_map.height - 1])
-                passed += int(game_map.solid[cells[..., 0], cells[..., 1]].sum())
-                game_steps += k
-    return {"wall": wall, "robots": robots, "passed": passed, "soak_game_steps": game_steps}
 
 
 def main() -> None:

@@ -16,29 +16,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 from pathlib import Path
 
-from pursuit_physics.learning import TrainConfig, Trainer, runs
-from pursuit_physics.maps import Map
-from pursuit_physics.world import testing
-
-
-def trainer_native_share(
-    config: TrainConfig, episodes: int, run: Path | None = None, at: int = 0, game_map: Map | None = None
-) -> tuple[float, float]:
-    """Env-steps per second of one round of ``episodes`` episodes and the share of its wall time
-    spent inside the native steps (from ``run``'s checkpoint at episode ``at`` when given)."""
-    config = dataclasses.replace(config, episodes=max(10**9, at + episodes), checkpoint_every=10**9)
-    with Trainer(config, game_map) as trainer:
-        if run is not None:
-            trainer.restore(runs.read_checkpoint(run))
-            trainer.episodes_done = at  # the exploration rate of that phase
-        with testing.native_timer() as spent:
-            start = time.perf_counter()
-            trainer.run_round(episodes)
-            total = time.perf_counter() - start
-        return trainer.env_steps / total, spent[0] / total
+from benchmarks.measures import trainer_native_share
+from pursuit_physics.learning import TrainConfig, runs
 
 
 def main() -> None:

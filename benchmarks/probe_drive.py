@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from benchmarks import bench_physics
+from benchmarks.measures import motion_errors, soak_margins
 from pursuit_physics.constants import SOLVER_ITERATIONS, SUBSTEPS, WALL_RADIUS
 from pursuit_physics.env.core import Game
 from pursuit_physics.maps import load_map
@@ -141,8 +141,8 @@ def main() -> None:
     for name in names:
         variant = VARIANTS[name]
         with patched(variant):
-            motion = bench_physics.motion_errors(SOLVER_ITERATIONS, variant.substeps)
-            soak = bench_physics.soak_margins(SOLVER_ITERATIONS, variant.substeps, args.soak_steps)
+            motion = motion_errors(SOLVER_ITERATIONS, variant.substeps)
+            soak = soak_margins(SOLVER_ITERATIONS, variant.substeps, args.soak_steps)
         cost = statistics.median(costs[name])
         print(
             f"| {name} | {cost:.2f} | {cost / base:.2f} | {motion['forward']:.4f} | {motion['turn_deg']:.3f} "

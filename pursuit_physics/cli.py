@@ -129,16 +129,33 @@ def _docs(cls: type) -> dict[str, str]:
     return docs
 
 
-def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[str, ...] = ()) -> None:
+def _flag_groups(parser: argparse.ArgumentParser, groups: dict[str, tuple[str, ...]] | None) -> Callable[[str], Any]:
+    """Where a setting's flag goes: its argparse group of ``groups`` (created in their order), else the parser."""
+    if not groups:
+        return lambda name: parser
+    made = {title: parser.add_argument_group(f"{title} settings") for title in groups}
+    where = {name: made[title] for title, names in groups.items() for name in names}
+    return lambda name: where.get(name, parser)
+
+
+def add_dataclass_flags(
+    parser: argparse.ArgumentParser,
+    cls: type,
+    skip: tuple[str, ...] = (),
+    groups: dict[str, tuple[str, ...]] | None = None,
+) -> None:
     """One ``--flag`` per dataclass field (a held group's fields flat among them, as ``--max-steps``
-    of the game), typed by its default, with its docstring as help.
+    of the game), typed by its default, with its docstring as help; with ``groups`` (title: field
+    names), each listed flag under its title in ``--help``.
 
     Flags not given stay out of the namespace (``SUPPRESS``), so a job can tell what was set.
     """
     docs = _docs(cls)
+    group_of = _flag_groups(parser, groups)
     for f in flat_fields(cls):
         if f.name in skip:
             continue
+        where = group_of(f.name)
         flag = "--" + f.name.replace("_", "-")
         default = f.default
         # argparse formats help with %: a literal one (as in "95%") must be doubled
@@ -146,10 +163,10 @@ def add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[
         if isinstance(default, bool):
             # a setting on by default is turned off with --no-NAME
             action = argparse.BooleanOptionalAction if default else "store_true"
-            parser.add_argument(flag, dest=f.name, action=action, default=argparse.SUPPRESS, help=help_text)
+            where.add_argument(flag, dest=f.name, action=action, default=argparse.SUPPRESS, help=help_text)
         else:
             parse = _argument_type(f.metadata.get("parse", type(default)))
-            parser.add_argument(
+            where.add_argument(
                 flag, dest=f.name, type=parse, default=argparse.SUPPRESS, metavar=f.name.upper(), help=help_text
             )
 
@@ -186,7 +203,7 @@ def _job_config(args: argparse.Namespace, cls: type) -> Any:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from .learning import RunError, TrainConfig, train
-    from .learning.trainer import EXECUTION_SETTINGS
+    from .learning.lifecycle import EXECUTION_SETTINGS
 
     given = _given(args, TrainConfig)
     if args.resume:
@@ -236,7 +253,7 @@ def _setting_error(exc: ConfigError, config: Any, run_dir: Path) -> str:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from .learning import EvalConfig, RunError
-    from .learning.evaluate import evaluate_run, results_table
+    from .learning.evaluate import evaluate_run, evaluation_path, results_table
 
     config = _job_config(args, EvalConfig)
     try:
@@ -246,13 +263,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
     except (RunError, MapError) as exc:
         raise UsageError(str(exc)) from None
     print(results_table(results))
-    print(f"wrote {Path(args.run) / 'eval.csv'} and {Path(args.run) / 'eval.json'}")
+    path = evaluation_path(Path(args.run), config)
+    print(f"wrote {path.with_suffix('.csv')} and {path}")
     return 0
 
 
 def cmd_exploit(args: argparse.Namespace) -> int:
     from .learning import RunError
-    from .learning.exploit import ExploitConfig, exploit_run, exploit_table
+    from .learning.config import ExploitConfig
+    from .learning.exploit import exploit_run, exploit_table
 
     config = _job_config(args, ExploitConfig)
     run_dir = Path(args.run)
@@ -292,17 +311,19 @@ def cmd_report(args: argparse.Namespace) -> int:
 def _grid_flags(parser: argparse.ArgumentParser) -> None:
     """Every train setting as a sweep flag taking one value or comma-separated values (a grid)."""
     from .learning import TrainConfig
+    from .learning.config import TRAIN_GROUPS
     from .learning.sweep import NOT_GRIDDED
 
     docs = _docs(TrainConfig)
+    group_of = _flag_groups(parser, TRAIN_GROUPS)
     for f in flat_fields(TrainConfig):
         if f.name in NOT_GRIDDED:
             continue
         flag = "--" + f.name.replace("_", "-")
         help_text = f"{docs.get(f.name, '')} (default: {f.default}; comma-separated values: a grid)".replace("%", "%%")
         kwargs: dict[str, Any] = {"nargs": "?", "const": "true"} if isinstance(f.default, bool) else {}
-        parser.add_argument(flag, dest=f"grid_{f.name}", default=argparse.SUPPRESS, metavar="V[,V...]",
-                            help=help_text, **kwargs)  # fmt: skip
+        group_of(f.name).add_argument(flag, dest=f"grid_{f.name}", default=argparse.SUPPRESS, metavar="V[,V...]",
+                                      help=help_text, **kwargs)  # fmt: skip
 
 
 def _grid_values(args: argparse.Namespace) -> tuple[dict[str, list[Any]], dict[str, Any]]:
@@ -339,7 +360,8 @@ def _grid_values(args: argparse.Namespace) -> tuple[dict[str, list[Any]], dict[s
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .learning import RunError
-    from .learning.sweep import SweepConfig, run_sweep
+    from .learning.config import SweepConfig
+    from .learning.sweep import run_sweep
 
     config = _job_config(args, SweepConfig)
     grid, base = _grid_values(args)
@@ -391,7 +413,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     from .learning import RunError
-    from .record import RenderConfig, RenderError, record_run
+    from .learning.config import RenderConfig
+    from .record import RenderError, record_run
     from .render import VideoError
 
     config = _job_config(args, RenderConfig)
@@ -464,13 +487,14 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         description="Independent Q-learning (or SARSA, or one table per team) for every agent on a physics world.",
     )
     if wanted("train"):
-        from .learning.config import TrainConfig
+        from .learning.config import TRAIN_GROUPS, TrainConfig
 
-        add_dataclass_flags(train, TrainConfig)
-        train.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
-        train.add_argument("--resume", metavar="RUN", help="continue a stopped or killed run from its last checkpoint")
-        train.add_argument("--force", action="store_true", help="replace an existing run folder")
-        train.add_argument("--quiet", action="store_true", help="no progress bar")
+        add_dataclass_flags(train, TrainConfig, groups=TRAIN_GROUPS)
+        folder = train.add_argument_group("run folder")
+        folder.add_argument("--out", help="run folder (default: runs/MAP-TIMESTAMP)")
+        folder.add_argument("--resume", metavar="RUN", help="continue a stopped or killed run from its last checkpoint")
+        folder.add_argument("--force", action="store_true", help="replace an existing run folder")
+        folder.add_argument("--quiet", action="store_true", help="no progress bar")
         train.set_defaults(func=cmd_train)
 
     ev = sub.add_parser("eval", help="evaluate a run's learned policies against random and scripted baselines")
@@ -489,7 +513,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         "the same command again resumes the sweep.",
     )
     if wanted("sweep"):
-        from .learning.sweep import SweepConfig
+        from .learning.config import SweepConfig
 
         sweep.add_argument("--out", required=True, help="the sweep's folder")
         add_dataclass_flags(sweep, SweepConfig)
@@ -511,7 +535,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         "RUN/exploit_<against>.json.",
     )
     if wanted("exploit"):
-        from .learning.exploit import ExploitConfig
+        from .learning.config import ExploitConfig
 
         exploit.add_argument("run", help="run folder")
         add_dataclass_flags(exploit, ExploitConfig)
@@ -520,7 +544,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
     render = sub.add_parser("render", help="write capture videos of a run's policies (no display needed)")
     if wanted("render"):
-        from .record import RenderConfig
+        from .learning.config import RenderConfig
 
         render.add_argument("run", help="run folder")
         add_dataclass_flags(render, RenderConfig)

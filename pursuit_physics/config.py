@@ -10,11 +10,15 @@ import textwrap
 from functools import cache
 from typing import Any
 
+import numpy as np
+
 __all__ = [
     "ConfigError",
     "check_float",
     "check_int",
     "check_workers",
+    "finite_number",
+    "whole_number",
     "field_docs",
     "flat_fields",
     "from_flat",
@@ -116,23 +120,41 @@ def to_flat(config: Any) -> dict[str, Any]:
     return out
 
 
-def check_int(cfg: object, name: str, low: int, high: int) -> None:
-    """Raise :class:`ConfigError` unless field ``name`` of ``cfg`` is a whole number in ``[low, high]``."""
-    value = getattr(cfg, name)
-    if isinstance(value, bool) or not isinstance(value, int):
+def whole_number(name: str, value: Any, low: int, high: int) -> int:
+    """``value`` as an int, or a :class:`ConfigError` naming ``name`` unless it is a whole number in
+    ``[low, high]`` (numpy's integers count; booleans do not). Every job and the game check with this."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
         raise ConfigError(name, f"expected a whole number, got {value!r}")
-    if not low <= value <= high:
+    if not low <= int(value) <= high:
         raise ConfigError(name, f"must be in [{low}, {high}], got {value}")
+    return int(value)
+
+
+def finite_number(name: str, value: Any, low: float, high: float, low_open: bool = False) -> float:
+    """``value`` as a float, or a :class:`ConfigError` naming ``name`` unless it is a finite number in
+    ``[low, high]`` (``(low, high]`` with ``low_open``; numpy's numbers count, booleans do not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ConfigError(name, f"expected a finite number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ConfigError(name, f"expected a finite number, got {value!r}")
+    if not (low < number if low_open else low <= number) or number > high:
+        raise ConfigError(name, f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {number:g}")
+    return number
+
+
+def check_int(cfg: object, name: str, low: int, high: int) -> None:
+    """Check field ``name`` of ``cfg`` with :func:`whole_number` and store it as a plain int."""
+    object.__setattr__(cfg, name, whole_number(name, getattr(cfg, name), low, high))
 
 
 def check_float(cfg: object, name: str, low: float, high: float, low_open: bool = False) -> None:
-    """Raise :class:`ConfigError` unless field ``name`` is a finite number in ``[low, high]``
-    (``(low, high]`` with ``low_open``)."""
+    """Check field ``name`` of ``cfg`` with :func:`finite_number`; a numpy number is stored as a plain
+    float (a Python int stays as it is: ``lr=1`` is written back as given)."""
     value = getattr(cfg, name)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(name, f"expected a finite number, got {value!r}")
-    if not (low < value if low_open else low <= value) or value > high:
-        raise ConfigError(name, f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {value:g}")
+    number = finite_number(name, value, low, high, low_open)
+    if not isinstance(value, int | float):
+        object.__setattr__(cfg, name, number)
 
 
 def parse_workers(text: str) -> int | str:

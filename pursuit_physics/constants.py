@@ -106,3 +106,6 @@ SOLVER_ITERATIONS = 5
 GAMES_PER_SPACE = 32
 """Games tiled in one pymunk space; a world of more games holds several spaces (see world.World)."""
 DEFAULT_MAP = "paper"
+
+RENDER_FPS = 10
+"""Frames per second of the envs' render metadata and of capture videos by default."""

@@ -34,6 +34,14 @@ def _figure():  # noqa: ANN202
     return plt
 
 
+def _legend_below(ax, handles=None, labels=None) -> None:  # noqa: ANN001
+    """The legend under the axes, off the data (the saved figure grows to hold it)."""
+    if handles is None:
+        handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=min(3, len(handles)),
+              fontsize="small", frameon=False)  # fmt: skip
+
+
 def _save(fig, path: Path) -> Path:  # noqa: ANN001
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
@@ -61,7 +69,7 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
         ax.plot(episode, median_filter(values, width), color=colour, lw=1.6, label=f"{label} ({width}-episode median)")
     ax.axhline(0, color="0.4", lw=0.8)
     ax.set(xlabel="episode", ylabel="episode return (summed reward)", title="Returns per episode (paper Fig. 4)")
-    ax.legend(loc="best")
+    _legend_below(ax)
     written.append(_save(fig, out_dir / "returns.png"))
     plt.close(fig)
 
@@ -69,7 +77,7 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
     ax.scatter(episode, metrics["steps"], color="tab:green", **point)
     ax.plot(episode, median_filter(metrics["steps"], width), color="darkgreen", lw=1.6, label=f"{width}-episode median")
     ax.set(xlabel="episode", ylabel="steps until capture (or truncation)", title="Steps per episode (paper Fig. 5)")
-    ax.legend(loc="best")
+    _legend_below(ax)
     written.append(_save(fig, out_dir / "steps.png"))
     plt.close(fig)
 
@@ -77,15 +85,29 @@ def plot_run(run_dir: Path, width: int = 101) -> list[Path]:
     window = max(1, min(1000, len(episode) // 10))
     rate = np.convolve(metrics["captured"], np.ones(window) / window, mode="valid")
     ax.plot(episode[window - 1 :], rate, color="tab:purple", lw=1.6, label=f"{window}-episode mean")
-    ax2 = ax.twinx()
-    ax2.plot(episode, metrics["epsilon"], color="0.5", lw=1, ls="--", label="epsilon")
     ax.set(xlabel="episode", ylabel="capture rate (every evader)", title="Capture rate over training", ylim=(0, 1.02))
-    ax2.set(ylabel="exploration rate epsilon", ylim=(0, 1.02))
-    lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-    ax.legend(lines, [ln.get_label() for ln in lines], loc="lower right")
+    lines = ax.get_legend_handles_labels()[0]
+    schedule = _epsilon_schedule(run_dir)
+    if schedule is not None:
+        # the schedule itself: rows are in the order episodes finish, so drawn by row the
+        # epsilon of many games played at once is a jagged band
+        ax2 = ax.twinx()
+        shown = np.arange(int(episode.max()) + 1)
+        ax2.plot(shown, schedule(shown), color="0.5", lw=1, ls="--", label="epsilon (the schedule)")
+        ax2.set(ylabel="exploration rate epsilon", ylim=(0, 1.02))
+        lines += ax2.get_legend_handles_labels()[0]
+    _legend_below(ax, lines, [ln.get_label() for ln in lines])
     written.append(_save(fig, out_dir / "capture_rate.png"))
     plt.close(fig)
     return written
+
+
+def _epsilon_schedule(run_dir: Path):  # noqa: ANN202
+    """The run's epsilon schedule, or None for a learner that follows none (a deep learner's)."""
+    from .learning.registry import is_deep
+
+    config = runs.read_config(run_dir)["config"]
+    return None if is_deep(config.learner) else config.epsilon_schedule()
 
 
 def team_return(metrics: dict[str, np.ndarray], team: str) -> tuple[np.ndarray, int]:
@@ -139,14 +161,14 @@ def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
         band(ax, per["evader"], colours[i % len(colours)], f"{name}: evader", ls="--")
     ax.axhline(0, color="0.4", lw=0.8)
     ax.set(xlabel="episode", ylabel=f"return ({width}-episode median)", title="Returns, mean over seeds (paper Fig. 4)")
-    ax.legend(loc="best", fontsize="small")
+    _legend_below(ax)
     written.append(_save(fig, out_dir / "returns.png"))
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(9, 4.8))
     for i, (name, per) in enumerate(curves.items()):
         band(ax, per["steps"], colours[i % len(colours)], name)
     ax.set(xlabel="episode", ylabel=f"steps ({width}-episode median)", title="Steps, mean over seeds (paper Fig. 5)")
-    ax.legend(loc="best", fontsize="small")
+    _legend_below(ax)
     written.append(_save(fig, out_dir / "steps.png"))
     plt.close(fig)
     return written

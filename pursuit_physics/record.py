@@ -11,20 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, check_float, check_int
 from .constants import EVADER, PURSUER
 from .env.config import GameConfig
 from .env.core import Game, Rollout
-from .env.parallel import RENDER_FPS
 from .learning import runs
-from .learning.baselines import EVADER_POLICIES, PURSUER_POLICIES, Policy, action_buffer, team_actions
-from .learning.config import MAX_SEED, TeamOverrides, check_teams, teams_of
+from .learning.baselines import Policy, action_buffer, team_actions
+from .learning.config import PICKS, RenderConfig, teams_of
 from .learning.evaluate import make_policies, run_learners
-from .render import FORMATS, MAX_IMAGE_SIDE, Renderer, VideoWriter, contact_sheet, write_png
+from .render import Renderer, VideoWriter, contact_sheet, write_png
 
 __all__ = ["PICKS", "RenderConfig", "RenderError", "record_run"]
 
-PICKS = ("typical", "capture", "any")
+
 PROBE_EPISODES = 50
 """Episodes played, not drawn, to learn what a typical capture of the policies looks like."""
 TRIES_PER_VIDEO = 50
@@ -38,55 +36,6 @@ class RenderError(RuntimeError):
 
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class RenderConfig(TeamOverrides):
-    """Settings of ``pursuit-physics render``."""
-
-    episodes: int = 5
-    """episodes to write, one file each"""
-    format: str = "mp4"
-    """mp4 (OpenCV mp4v), webm (VP9 or VP8), gif, or png (a folder of frames)"""
-    seed: int = 0
-    """seed of the episodes' start states and policies"""
-    pursuer: str = "learned"
-    """pursuer policy: learned (the run's greedy policy), random or chase"""
-    evader: str = "learned"
-    """evader policy: learned, random or flee"""
-    pick: str = "typical"
-    """which episodes to write: typical (captures within a factor 2 of the median capture length of the first 50
-    episodes played), capture (any capture) or any; falls back to any capture, then to any episode, with a note"""
-    until_capture: bool = False
-    """the same as --pick capture"""
-    min_steps: int = 0
-    """skip episodes shorter than this many steps"""
-    fps: float = float(RENDER_FPS)
-    """frames per second of the videos"""
-    size: int = 640
-    """pixels along the longer side of the map"""
-    sheet_every: int = 0
-    """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
-    belief: bool = True
-    """with a tracker, draw pursuer_0's belief of its first opponent as a heat map (and a Kalman tracker's ellipse)"""
-
-    def validate(self) -> None:
-        """Raise :class:`ConfigError` naming the first bad field."""
-        check_teams(self)
-        check_int(self, "episodes", 1, 10_000)
-        check_int(self, "seed", 0, MAX_SEED)
-        if self.format not in FORMATS:
-            raise ConfigError("format", f"must be one of {', '.join(FORMATS)}, got {self.format!r}")
-        if self.pursuer not in PURSUER_POLICIES:
-            raise ConfigError("pursuer", f"must be one of {', '.join(PURSUER_POLICIES)}, got {self.pursuer!r}")
-        if self.evader not in EVADER_POLICIES:
-            raise ConfigError("evader", f"must be one of {', '.join(EVADER_POLICIES)}, got {self.evader!r}")
-        check_float(self, "fps", 0.0, 1000.0, low_open=True)
-        check_int(self, "size", 64, MAX_IMAGE_SIDE)
-        check_int(self, "sheet_every", 0, 100_000)
-        if self.pick not in PICKS:
-            raise ConfigError("pick", f"must be one of {', '.join(PICKS)}, got {self.pick!r}")
-        check_int(self, "min_steps", 0, 1_000_000)
 
 
 def _suffix(fmt: str) -> str:

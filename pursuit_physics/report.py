@@ -101,15 +101,20 @@ def _run_sections(folder: Path) -> list[tuple[str, Any]]:
 
 
 def _settings(saved: dict[str, Any]) -> str:
+    from .learning.config import applicable_settings
 
-    config = saved["config"].flat()
-    rows = [(k, v) for k, v in config.items()]
+    config = saved["config"]
     versions = saved.get("versions", {})
     recorded = saved.get("map", {})
-    text = "<h2>Settings</h2>" + _table(["setting", "value"], rows, left=2)
+    text = "<h2>Settings</h2><div class='grid'>"
+    for group, settings in applicable_settings(config).items():
+        text += f"<figure><h3>{html.escape(group)}</h3>" + _table(["setting", "value"], settings.items(), left=2)
+        text += "</figure>"
+    text += "</div>"
     text += (
-        f"<p class='note'>map {html.escape(str(recorded.get('name', config['map'])))}, "
-        f"{html.escape(str(recorded.get('size', '')))} cells, "
+        f"<p class='note'>Only the settings the run's learner ({html.escape(config.learner)}) reads. "
+        f"Map {html.escape(str(recorded.get('name', config.game.map)))}, "
+        f"{html.escape('x'.join(map(str, recorded.get('size', ()))))} cells, "
         f"sha256 {html.escape(str(recorded.get('sha256', ''))[:16])}; "
         f"created {html.escape(str(saved.get('created', '')))}; "
         + ", ".join(f"{html.escape(k)} {html.escape(str(v))}" for k, v in versions.items())
@@ -130,33 +135,31 @@ def _curves(folder: Path, sweep: bool) -> str:
 
 
 def _evaluation(folder: Path) -> str:
-    path = folder / "eval.json"
-    if not path.is_file():
+    from .learning.evaluate import RESULT_COLUMNS, evaluations, result_cells
+
+    found = evaluations(folder)
+    if not found:
         return (
             "<h2>Evaluation</h2><p class='note'>Not evaluated yet: "
             f"<code>pursuit-physics eval {html.escape(str(folder))}</code> adds it.</p>"
         )
-    data = _json(path)
-    results = data.get("results", [])
-    eps = data.get("epsilon", 0.0)
-    head = ["pursuer", "evader", "episodes", "capture rate", "median steps (95% CI)", "pursuer return", "evader return"]
-    rows = [
-        (
-            r["pursuer"],
-            r["evader"],
-            r["episodes"],
-            f"{100 * r['capture_rate']:.0f}%",
-            f"{r['median_steps']:g} ({r['median_steps_ci'][0]:g}-{r['median_steps_ci'][1]:g})",
-            f"{r['pursuer_return_mean']:.1f}",
-            f"{r['evader_return_mean']:.1f}",
+    text = "<h2>Evaluation</h2>"
+    if len(found) > 1:
+        text += f"<p class='note'>{len(found)} evaluations, each with its own settings.</p>"
+    for label, data in found:
+        eps = data.get("epsilon", 0.0)
+        how = "greedy" if not eps else f"epsilon-greedy at {eps:g}"
+        settings = data.get("settings", {})
+        episodes = settings.get("episodes") if isinstance(settings, dict) else None
+        title = "default settings" if label == "default" else label.replace("_", ", ").replace("-", " ")
+        text += (
+            f"<h3>{html.escape(title)}</h3><p class='note'>Learned policies {how}; "
+            f"seed {html.escape(str(data.get('seed')))}"
+            + (f"; {html.escape(str(episodes))} episodes per pairing" if episodes else "")
+            + "; the interval is a bootstrap of the median.</p>"
+            + _table(list(RESULT_COLUMNS), [result_cells(r) for r in data.get("results", [])], left=2)
         )
-        for r in results
-    ]
-    how = "greedy" if not eps else f"epsilon-greedy at {eps:g}"
-    return (
-        f"<h2>Evaluation</h2><p class='note'>Learned policies {how}; seed {html.escape(str(data.get('seed')))}; "
-        "the interval is a bootstrap of the median.</p>" + _table(head, rows, left=2)
-    )
+    return text
 
 
 def _exploitability(folder: Path) -> str:
@@ -247,7 +250,7 @@ def _mean_and_interval(figure: dict[str, Any], max_steps: int) -> tuple[str, str
         return f"{100 * mean:.1f}%", f"{100 * low:.1f} to {100 * high:.1f}%"
     if "steps" in figure["metric"]:
         low, high = max(low, 0.0), min(high, float(max_steps))
-    return _number(mean), f"{_number(low)} to {_number(high)}"
+    return f"{mean:.1f}", f"{low:.1f} to {high:.1f}"  # as the sweep's closing lines print them
 
 
 # --------------------------------------------------------------------------- pieces
@@ -261,10 +264,6 @@ def _json(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise runs.RunError(f"{path}: expected a JSON object")
     return data
-
-
-def _number(value: float) -> str:
-    return f"{value:.3g}" if abs(value) < 10 else f"{value:.1f}"
 
 
 def _data_uri(data: bytes, mime: str) -> str:

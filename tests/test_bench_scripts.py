@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from benchmarks import probe_drive
-from benchmarks.native_share import trainer_native_share
+from benchmarks.measures import trainer_native_share
 from pursuit_physics.cli import main
 from pursuit_physics.learning import TrainConfig
 from pursuit_physics.world import _pymunk, testing
@@ -18,6 +18,7 @@ from pursuit_physics.world import _pymunk, testing
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_path):
     native = _pymunk.native_step
     speed, share = trainer_native_share(TrainConfig.make(map="small", envs=8, workers=1, max_steps=60), 16)
@@ -59,7 +60,7 @@ def test_drive_probe_builds_its_variant_only_inside_the_block():
         world = World(load_map("open"), 1)
         parts = testing.local_spaces(world)[0]._parts[0]
         assert len(parts) == 5 and parts[1].moment < float("inf")  # tank.py's gear joint, a finite moment
-        errors = probe_drive.bench_physics.motion_errors(5, 10)
+        errors = probe_drive.motion_errors(5, 10)
         assert errors["turn_deg"] <= 1.0 and errors["forward"] <= 0.02
     with probe_drive.patched(probe_drive.VARIANTS["gearless-8"]):
         World(load_map("open"), 1, substeps=8)
@@ -72,7 +73,7 @@ def test_drive_probe_builds_its_variant_only_inside_the_block():
 
 @pytest.mark.slow
 def test_the_tracking_benchmark_measures_every_tracker():
-    from benchmarks.bench_tracking import TRACKERS, tracker_us_per_game_step
+    from benchmarks.measures import TRACKERS, tracker_us_per_game_step
 
     for name in TRACKERS:
         assert tracker_us_per_game_step("small", name, 2, 0.01) > 0
@@ -86,6 +87,7 @@ def test_the_tracking_benchmark_measures_every_tracker():
     assert all(f"(f) trainer, K=64, {name} tracker" in out for name in TRACKERS)
 
 
+@pytest.mark.slow
 def test_the_lidar_benchmark_compares_the_two_observations():
     out = subprocess.run(
         [sys.executable, "-m", "benchmarks.bench_lidar", "--map", "small", "--rounds", "1", "--seconds", "0.05"],

@@ -335,8 +335,25 @@ def test_the_stable_baselines3_example_trains_and_evaluates(capsys, monkeypatch,
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     result = module.main(["--steps", "2048"])
-    assert np.isfinite(result["mean_return"]) and 1 <= result["median_steps"] <= 999
     assert "after 2048 env-steps" in capsys.readouterr().out
+    # the baseline: a random pursuer on the example's env, over as many episodes. 2,048 env-steps
+    # teach PPO little, but its pursuer must not play worse than at random, and the random one must
+    # catch its evader (a median of 999 would say capture is broken, and hold any policy equal)
+    import gymnasium as gym
+
+    env = gym.make("pursuit_physics/Pursuer-v0", map="small", observation="lidar", continuous_actions=True)
+    env.action_space.seed(0)
+    lengths = []
+    for episode in range(20):
+        env.reset(seed=episode)
+        steps, done = 0, False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            steps, done = steps + 1, terminated or truncated
+        lengths.append(steps)
+    random_median = float(np.median(lengths))
+    assert random_median < 500
+    assert np.isfinite(result["mean_return"]) and 1 <= result["median_steps"] <= 1.5 * random_median
 
 
 def test_a_full_disk_mid_training_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):

@@ -57,9 +57,10 @@ def test_a_best_response_against_a_barely_trained_side_gains(barely_trained, cap
 @pytest.mark.slow
 def test_eval_epsilon_explores_and_is_recorded(barely_trained, capsys):
     assert main(["eval", str(barely_trained), "--episodes", "40", "--envs", "8"]) == 0
-    greedy = json.loads((barely_trained / "eval.json").read_text())
+    greedy = json.loads((barely_trained / "evals" / "episodes-40_envs-8.json").read_text())
     assert main(["eval", str(barely_trained), "--episodes", "40", "--envs", "8", "--epsilon", "0.3"]) == 0
-    exploring = json.loads((barely_trained / "eval.json").read_text())
+    exploring = json.loads((barely_trained / "evals" / "episodes-40_envs-8_epsilon-0.3.json").read_text())
+    assert json.loads((barely_trained / "evals" / "episodes-40_envs-8.json").read_text()) == greedy  # kept
     assert greedy["epsilon"] == 0.0 and exploring["epsilon"] == 0.3
     learned = [r for r in exploring["results"] if "learned" in (r["pursuer"], r["evader"])]
     assert learned != [r for r in greedy["results"] if "learned" in (r["pursuer"], r["evader"])]
@@ -84,7 +85,7 @@ def test_a_frozen_side_does_not_learn_and_the_run_says_what_it_was(barely_traine
     assert main(["train", *flags, "--evader-policy", "random", "--out", str(random_evader)]) == 0
     assert sorted(load_qtables(random_evader)["tables"]) == ["pursuer_0"]
     assert main(["eval", str(random_evader), "--episodes", "8", "--envs", "8"]) == 0
-    rows = json.loads((random_evader / "eval.json").read_text())["results"]
+    rows = json.loads((random_evader / "evals" / "episodes-8_envs-8.json").read_text())["results"]
     assert {r["evader"] for r in rows} == {"random", "flee"} and "learned" in {r["pursuer"] for r in rows}
     # render's default "learned" evader is what the run's evader played: random
     videos = tmp_path / "videos"

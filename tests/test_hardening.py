@@ -71,6 +71,7 @@ def test_every_subcommand_has_working_help(capsys):
         assert "usage:" in out and "Traceback" not in out
 
 
+@pytest.mark.slow
 def test_help_and_map_check_do_not_wait_for_the_kernels():
     """The top-level help and ``map check`` build only their own part of the parser: they import
     neither the learners nor numba (their import alone takes most of a second)."""
@@ -266,7 +267,7 @@ def test_eval_validates_the_tables_field_by_field(run_copy, capsys, changes, nee
     _rewrite_npz(run_copy / "qtables.npz", **changes)
     assert main(["eval", str(run_copy), "--episodes", "2"]) == 2
     _one_line_error(capsys, needle)
-    assert not (run_copy / "eval.json").exists()
+    assert not (run_copy / "eval.json").exists() and not (run_copy / "evals").exists()
 
 
 def test_metrics_epsilon_is_the_one_each_episode_was_played_with(tmp_path, monkeypatch):
@@ -350,3 +351,37 @@ def test_every_job_setting_has_its_help_text_and_a_class_without_source_is_an_er
     generated = dataclasses.make_dataclass("Generated", [("x", int, dataclasses.field(default=1))])
     with pytest.raises(RuntimeError, match="the field docs of Generated need its source"):
         field_docs(generated)
+
+
+def test_the_readme_starts_with_its_two_commands_and_stays_short():
+    lines = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= 150
+    blocks = [i for i, line in enumerate(lines) if line.startswith("```")]
+    first, second = lines[blocks[0] + 1], lines[blocks[2] + 1]
+    assert all(not line.strip() or line.startswith("#") for line in lines[: blocks[0]])  # nothing before them
+    assert first.startswith("pip install . && pursuit-physics train ") and "--map small" in first
+    assert second == 'pip install ".[test]" && python -m pytest -q'
+
+
+def test_train_and_sweep_help_group_their_flags(capsys):
+    from pursuit_physics.config import flat_fields
+    from pursuit_physics.learning.config import TRAIN_GROUPS, TrainConfig
+    from pursuit_physics.learning.sweep import NOT_GRIDDED
+
+    names = [f.name for f in flat_fields(TrainConfig)]
+    grouped = [name for group in TRAIN_GROUPS.values() for name in group]
+    assert sorted(grouped) == sorted(names)  # every setting in exactly one group
+    for command in ("train", "sweep"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = capsys.readouterr().out
+        sections = {}
+        for block in text.split("\n\n"):
+            head, _, body = block.partition("\n")
+            sections[head.rstrip(":")] = body
+        for group, members in TRAIN_GROUPS.items():
+            body = sections[f"{group} settings"]
+            for name in members:
+                if command == "sweep" and name in NOT_GRIDDED:
+                    continue
+                assert f"--{name.replace('_', '-')} " in body, (command, group, name)

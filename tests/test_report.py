@@ -36,8 +36,22 @@ def test_the_report_of_a_run_is_one_self_contained_page(tmp_path, capsys):
     assert main(["train", *TINY, "--evader-policy", "random", "--episodes", "120", "--out", str(run)]) == 0
     assert f"report: pursuit-physics report {run}" in capsys.readouterr().out  # the job says how
     assert main(["eval", str(run), "--episodes", "16"]) == 0
+    printed = capsys.readouterr().out
+    assert main(["eval", str(run), "--episodes", "12", "--epsilon", "0.2"]) == 0
     assert main(["report", str(run), "--quiet"]) == 0
     page = (run / "report.html").read_text(encoding="utf-8")
+    # the settings by group, only those a Q-learning run reads (none of PPO's, no frozen_epsilon)
+    for group in ("map and game", "learner", "run"):
+        assert f"<h3>{group}</h3>" in page
+    text = re.sub(r"data:[a-z/]+;base64,[A-Za-z0-9+/=]+", "", page)  # the pictures' bytes spell anything
+    assert "PPO" not in text and "ppo_lr" not in text and "frozen_epsilon" not in text and "lidar_rays" not in text
+    assert "<td class='name'>lr</td><td class='name'>0.1</td>" in page
+    # both evaluations, labelled, with the numbers as eval printed them
+    assert "<h3>episodes 16</h3>" in page and "<h3>episodes 12, epsilon 0.2</h3>" in page
+    row = next(line for line in printed.splitlines() if line.startswith("| random | random |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    names = "".join(f"<td class='name'>{c}</td>" for c in cells[:2])
+    assert names + "".join(f"<td>{c}</td>" for c in cells[2:]) in page
     _self_contained(page)
     images = _embedded(page)
     assert [i.format for i in images].count("PNG") == 3 and [i.format for i in images].count("GIF") == 1

@@ -19,6 +19,8 @@ from pursuit_physics.learning.runs import read_metrics
 GRID = ["--map", "small", "--episodes", "240", "--envs", "8", "--max-steps", "120", "--checkpoint-every", "60"]
 GRID += ["--lr", "0.05,0.2", "--seeds", "0-1", "--eval-episodes", "10"]
 TRIALS = [f"lr-{lr}/seed-{seed}" for lr in ("0.05", "0.2") for seed in (0, 1)]
+EVALS = {0: "evals/episodes-10.json", 1: "evals/episodes-10_seed-1.json"}
+"""each trial's evaluation, kept under what sets its settings apart from the default evaluation's"""
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +48,8 @@ def test_summary_equals_statistics_recomputed_from_the_trials(reference):
     assert [s["setting"] for s in summary["settings"]] == [{"lr": 0.05}, {"lr": 0.2}]
     for s, lr in zip(summary["settings"], ("0.05", "0.2"), strict=True):
         assert s["seeds"] == [0, 1]
-        evals = [json.loads((reference / f"lr-{lr}/seed-{seed}/eval.json").read_text())["results"] for seed in (0, 1)]
+        folders = [reference / f"lr-{lr}/seed-{seed}" for seed in (0, 1)]
+        evals = [json.loads((folder / EVALS[seed]).read_text())["results"] for seed, folder in enumerate(folders)]
         assert len(s["metrics"]) == 4 * len(evals[0])
         for m in s["metrics"]:
             rows = [next(r for r in e if (r["pursuer"], r["evader"]) == (m["pursuer"], m["evader"])) for e in evals]
@@ -100,22 +103,23 @@ def test_a_sigkilled_sweep_leaves_no_trial_running_and_resumes_to_the_same_files
 
 
 @pytest.mark.slow
-def test_an_eval_with_other_settings_does_not_leak_into_the_summary(reference, tmp_path, capfd):
+def test_an_eval_with_other_settings_is_kept_apart_and_does_not_leak_into_the_summary(reference, tmp_path, capfd):
     out = tmp_path / "copy"
     shutil.copytree(reference, out)
     trial = out / TRIALS[0]
-    sweep_eval = json.loads((trial / "eval.json").read_text())
+    sweep_eval = (trial / EVALS[0]).read_bytes()
     assert main(["eval", str(trial), "--epsilon", "0.5", "--episodes", "6", "--envs", "2"]) == 0
-    assert json.loads((trial / "eval.json").read_text())["results"] != sweep_eval["results"]
+    assert main(["eval", str(trial), "--episodes", "6"]) == 0
+    assert (trial / EVALS[0]).read_bytes() == sweep_eval  # kept, beside the two new ones
+    other = json.loads((trial / "evals" / "episodes-6_envs-2_epsilon-0.5.json").read_text())
+    assert other["settings"]["epsilon"] == 0.5 and other["results"] != json.loads(sweep_eval)["results"]
+    assert json.loads((trial / "evals" / "episodes-6.json").read_text())["settings"]["episodes"] == 6
+    before = {p: p.stat().st_mtime_ns for p in (trial / "evals").iterdir()}
     capfd.readouterr()
     assert main(["sweep", "--out", str(out), *GRID, "--parallel", "1", "--quiet"]) == 0
-    err = capfd.readouterr().err  # the trial's own process says it
-    assert f"{trial}: eval.json was written with other settings" in err
-    assert json.loads((trial / "eval.json").read_text())["results"] == sweep_eval["results"]
+    assert {p: p.stat().st_mtime_ns for p in (trial / "evals").iterdir()} == before  # nothing evaluated again
     summary = json.loads((out / "summary.json").read_text())
     assert summary == json.loads((reference / "summary.json").read_text())
-    assert main(["sweep", "--out", str(out), *GRID, "--parallel", "1", "--quiet"]) == 0
-    assert "other settings" not in capfd.readouterr().err  # evaluated with the sweep's settings: nothing to redo
 
 
 @pytest.mark.slow
@@ -200,6 +204,7 @@ def test_the_paper_table_and_late_phase_scripts_read_a_sweep(reference, tmp_path
     assert f"block medians {' '.join(blocks)};" in late[0]
 
 
+@pytest.mark.slow
 def test_a_trial_stopped_by_a_broken_plugin_says_so_in_one_line(tmp_path, monkeypatch):
     plugin = Path(__file__).parent / "data" / "broken_sensor_plugin.py"
     monkeypatch.setenv("PURSUIT_PHYSICS_PLUGINS", "")

@@ -220,7 +220,7 @@ def test_cli_trains_evaluates_and_renders_teams(tmp_path, capsys):
     flags = ["--map", "open", "--pursuers", "2", "--evaders", "2", "--episodes", "12", "--envs", "4"]
     assert main(["train", *flags, "--max-steps", "40", "--out", str(run), "--quiet"]) == 0
     assert main(["eval", str(run), "--episodes", "8", "--envs", "4", "--pursuers", "3"]) == 0
-    rows = json.loads((run / "eval.json").read_text())["results"]
+    rows = json.loads((run / "evals" / "pursuers-3_episodes-8_envs-4.json").read_text())["results"]
     assert {(r["pursuers"], r["evaders"]) for r in rows} == {(3, 2)}
     videos = tmp_path / "videos"
     assert main(["render", str(run), "--episodes", "1", "--format", "png", "--out", str(videos), "--quiet"]) == 0

@@ -15,8 +15,8 @@ import pytest
 from pursuit_physics.cli import main
 from pursuit_physics.learning import EvalConfig, RunError, TrainConfig, load_qtables, train
 from pursuit_physics.learning.evaluate import evaluate, evaluate_run
+from pursuit_physics.learning.lifecycle import config_hash
 from pursuit_physics.learning.runs import read_checkpoint, read_metrics
-from pursuit_physics.learning.trainer import config_hash
 from pursuit_physics.maps import load_map
 
 SMALL_MAPS = {
@@ -120,9 +120,14 @@ def _rows(run) -> int:
 
 
 def _wait_for(condition, proc, timeout=120.0) -> None:
-    """Poll until ``condition()`` holds or ``proc`` exits."""
+    """Poll until ``condition()`` holds; fail the test if ``proc`` exits first or ``timeout`` passes
+    (a test that went on would check a state it never reached)."""
     deadline = time.monotonic() + timeout
-    while not condition() and proc.poll() is None and time.monotonic() < deadline:
+    while not condition():
+        if proc.poll() is not None:
+            pytest.fail(f"the process exited (status {proc.returncode}) before the awaited state")
+        if time.monotonic() > deadline:
+            pytest.fail(f"the awaited state did not come within {timeout:g} s")
         time.sleep(0.005)
 
 
@@ -138,8 +143,7 @@ def test_sigkill_at_random_moments_then_resume_is_identical(tmp_path):
     targets = sorted(rng.sample(range(1, episodes - 180), 4))
     proc = subprocess.Popen(_train_cmd(run, episodes=episodes), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for target in targets:
-        _wait_for(lambda target=target: _rows(run) >= target, proc)
-        assert proc.poll() is None, f"the run finished before {target} episodes were written"
+        _wait_for(lambda target=target: _rows(run) >= target, proc)  # fails if the run finished first
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         if (run / "checkpoint.npz").exists():  # never half-written: it always loads
@@ -226,7 +230,7 @@ def test_cli_train_eval_plot(tmp_path, capsys):
     assert main(["eval", str(run), "--episodes", "10", "--seed", "2"]) == 0
     out = capsys.readouterr().out
     assert "| learned | random |" in out and "| chase | flee |" in out
-    data = json.loads((run / "eval.json").read_text())
+    data = json.loads((run / "evals" / "episodes-10_seed-2.json").read_text())
     assert len(data["results"]) == 9
     first = data["results"][0]
     assert set(first) == {
@@ -243,7 +247,8 @@ def test_cli_train_eval_plot(tmp_path, capsys):
         "evaders_captured_mean",
     }
     assert first["median_steps_ci"][0] <= first["median_steps"] <= first["median_steps_ci"][1]
-    assert (run / "eval.csv").read_text().count("\n") == 10
+    assert (run / "evals" / "episodes-10_seed-2.csv").read_text().count("\n") == 10
+    assert not (run / "eval.json").exists()  # the default evaluation's place, not made
     assert main(["plot", str(run)]) == 0
     for name in ("returns.png", "steps.png", "capture_rate.png"):
         assert (run / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -351,18 +356,19 @@ def test_idle_spaces_are_skipped_without_changing_results(monkeypatch):
 
 
 def _children(pid, n, timeout=30.0):
-    """The child processes of ``pid`` (its physics workers), once there are ``n``."""
+    """The child processes of ``pid`` (its physics workers), once there are ``n``; fails the test if
+    ``pid`` ends first or they do not all start within ``timeout``."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
             with open(f"/proc/{pid}/task/{pid}/children") as f:
                 found = [int(c) for c in f.read().split()]
         except FileNotFoundError:
-            return []
+            pytest.fail(f"process {pid} ended before it started {n} physics worker(s)")
         if len(found) >= n:
             return found
         time.sleep(0.02)
-    return []
+    pytest.fail(f"process {pid} started {len(found)} of {n} physics worker(s) within {timeout:g} s")
 
 
 def _gone(pid, timeout=10.0):
@@ -406,6 +412,7 @@ def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_p
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_physics_workers_exit_when_training_is_killed(tmp_path):
     proc = subprocess.Popen(
@@ -447,6 +454,7 @@ def test_a_long_run_of_one_game_at_a_time_says_how_to_go_faster(tmp_path, monkey
     assert len(hints) == 1  # the run of one game at a time only
 
 
+@pytest.mark.slow
 def test_a_run_another_process_is_training_is_refused_until_it_ends(tmp_path):
     """A second `train --resume` (or `--force`) of a run still being trained would append the same
     episodes again and race for its checkpoint: refused while the first holds the run's lock, which

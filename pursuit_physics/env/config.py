@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError
+from ..config import ConfigError, finite_number, whole_number
 from ..constants import (
     CAPTURE_DISTANCE,
     DEFAULT_MAP,
@@ -80,25 +80,6 @@ class Rewards:
             if len(pair) != 2 or not all(math.isfinite(v) and abs(v) <= 1e9 for v in pair):
                 raise ConfigError(f"rewards.{name}", f"expected two finite numbers, got {value!r}")
             object.__setattr__(self, name, pair)
-
-
-def _check_number(name: str, value: Any, low: float, high: float, low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ConfigError(name, f"expected a finite number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(name, f"expected a finite number, got {value!r}")
-    if not (low < value if low_open else low <= value) or value > high:
-        raise ConfigError(name, f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {value:g}")
-    return value
-
-
-def _check_whole(name: str, value: Any, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ConfigError(name, f"expected a whole number, got {value!r}")
-    if not low <= int(value) <= high:
-        raise ConfigError(name, f"must be in [{low}, {high}], got {value}")
-    return int(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,7 +204,7 @@ class GameConfig(GameSettings):
                 hint = difflib.get_close_matches(key, GAME_SETTINGS, n=1)
                 more = f"; did you mean {hint[0]!r}?" if hint else f" (known: {', '.join(GAME_SETTINGS)})"
                 raise ConfigError(key, f"unknown game setting{more}")
-        radius = _check_number("robot_radius", settings.get("robot_radius", ROBOT_RADIUS), 0.05, 0.5 - 1e-9)
+        radius = finite_number("robot_radius", settings.get("robot_radius", ROBOT_RADIUS), 0.05, 0.5 - 1e-9)
         rewards = settings.get("rewards")
         if isinstance(rewards, dict):
             settings["rewards"] = Rewards(**rewards)
@@ -331,11 +312,11 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
     first bad one. The job configs check their game settings with this, before any map is loaded."""
     out = dict(settings)
     checks = {
-        "pursuers": lambda v: _check_whole("pursuers", v, 1, MAX_TEAM),
-        "evaders": lambda v: _check_whole("evaders", v, 1, MAX_TEAM),
-        "robot_radius": lambda v: _check_number("robot_radius", v, 0.05, 0.5 - 1e-9),
-        "substeps": lambda v: _check_whole("substeps", v, 2, 1000),
-        "max_steps": lambda v: _check_whole("max_steps", v, 1, 1_000_000),
+        "pursuers": lambda v: whole_number("pursuers", v, 1, MAX_TEAM),
+        "evaders": lambda v: whole_number("evaders", v, 1, MAX_TEAM),
+        "robot_radius": lambda v: finite_number("robot_radius", v, 0.05, 0.5 - 1e-9),
+        "substeps": lambda v: whole_number("substeps", v, 2, 1000),
+        "max_steps": lambda v: whole_number("max_steps", v, 1, 1_000_000),
     }
     for name, check in checks.items():
         if name in out:
@@ -343,7 +324,7 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
     if "capture_distance" in out:
         # more than the robots' diameter, else they would touch before capture
         low = 2 * out.get("robot_radius", ROBOT_RADIUS)
-        out["capture_distance"] = _check_number(
+        out["capture_distance"] = finite_number(
             "capture_distance", out["capture_distance"], low, MAX_CELLS * math.sqrt(2), low_open=True
         )
     if "sensor" in out and not is_sensor(out["sensor"]):
@@ -353,9 +334,9 @@ def check_game_settings(settings: dict[str, Any]) -> dict[str, Any]:
     if "observation" in out and out["observation"] not in OBSERVATIONS:
         raise ConfigError("observation", f"must be one of {', '.join(OBSERVATIONS)}, got {out['observation']!r}")
     if "lidar_rays" in out:
-        out["lidar_rays"] = _check_whole("lidar_rays", out["lidar_rays"], 1, 4096)
+        out["lidar_rays"] = whole_number("lidar_rays", out["lidar_rays"], 1, 4096)
     if "lidar_range" in out:
-        out["lidar_range"] = _check_number("lidar_range", out["lidar_range"], 0.0, MAX_CELLS * 2.0, low_open=True)
+        out["lidar_range"] = finite_number("lidar_range", out["lidar_range"], 0.0, MAX_CELLS * 2.0, low_open=True)
     if "continuous_actions" in out:
         if not isinstance(out["continuous_actions"], bool | np.bool_):
             raise ConfigError("continuous_actions", f"must be true or false, got {out['continuous_actions']!r}")

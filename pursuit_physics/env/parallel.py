@@ -9,14 +9,12 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..constants import ACTION_COMPONENTS, DEFAULT_MAP, N_ACTIONS
+from ..constants import ACTION_COMPONENTS, DEFAULT_MAP, N_ACTIONS, RENDER_FPS
 from ..maps import Map
 from .config import GameConfig
 from .core import Game
 
 __all__ = ["PursuitEvasionEnv", "RENDER_FPS", "agent_spaces"]
-
-RENDER_FPS = 10
 
 
 def agent_spaces(config: GameConfig) -> tuple[spaces.Space, spaces.Space]:

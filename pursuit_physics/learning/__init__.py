@@ -7,7 +7,8 @@ from .ppo import PPOPolicy
 from .qlearning import EpsilonSchedule, QLearner, SarsaLearner, greedy_actions, state_strides
 from .registry import learner_names, register_learner
 from .runs import RunError, load_qtables
-from .trainer import Trainer, train
+from .trainer import Trainer
+from .training import train
 
 __all__ = [
     "DeepSettings",

@@ -12,9 +12,12 @@ from ..constants import (
     EPISODES,
     LEARNING_RATE,
     MAX_TEAM,
+    RENDER_FPS,
+    TEAMS,
 )
 from ..env.config import GameConfig, GameSettings, check_game_settings
 from ..maps import Map
+from .qlearning import EpsilonSchedule
 from .registry import is_deep, is_learner, unknown_learner
 
 __all__ = [
@@ -24,9 +27,16 @@ __all__ = [
     "MAX_EPISODES",
     "MAX_EPISODE_STEPS",
     "MAX_SEED",
+    "TRAIN_GROUPS",
+    "applicable_settings",
     "DeepSettings",
     "EvalConfig",
+    "ExploitConfig",
+    "PICKS",
+    "RenderConfig",
+    "SweepConfig",
     "TrainConfig",
+    "parse_seeds",
 ]
 
 MAX_EPISODES = 1_000_000_000
@@ -220,6 +230,10 @@ class TrainConfig:
         """Every setting flat, the game's among the job's: what ``config.json`` stores."""
         return to_flat(self)
 
+    def epsilon_schedule(self) -> EpsilonSchedule:
+        """The exploration rate by episode that training follows (and the capture-rate plot draws)."""
+        return EpsilonSchedule(self.epsilon_start, self.epsilon_end, int(round(self.epsilon_decay * self.episodes)))
+
     def policy_of(self, team: str) -> str:
         """How a team plays in this run (``learn`` or a frozen policy)."""
         return getattr(self, f"{team}_policy")
@@ -227,6 +241,50 @@ class TrainConfig:
     def game_config(self, game_map: Map | None = None) -> GameConfig:
         """The game these settings play, on ``game_map`` when given (else the map they name)."""
         return self.game.config(game_map)
+
+
+TRAIN_GROUPS: dict[str, tuple[str, ...]] = {
+    "map and game": tuple(f.name for f in dataclasses.fields(GameSettings)),
+    "learner": (
+        "learner",
+        "pursuer_policy",
+        "evader_policy",
+        "frozen_epsilon",
+        "share_tables",
+        "lr",
+        "gamma",
+        "epsilon_start",
+        "epsilon_end",
+        "epsilon_decay",
+    ),
+    "PPO (--learner ppo)": tuple(f.name for f in dataclasses.fields(DeepSettings)),
+    "run": ("episodes", "seed", "envs", "workers", "checkpoint_every"),
+}
+"""The train settings by what they are about, in the order ``train --help`` and the report show them
+(every flat setting of :class:`TrainConfig` in one group; a test holds them to it)."""
+TABULAR_ONLY = ("share_tables", "lr", "gamma", "epsilon_start", "epsilon_end", "epsilon_decay", "episodes")
+"""Settings a deep learner does not read (it trains for ``steps``, with its own rates)."""
+
+
+def applicable_settings(config: TrainConfig) -> dict[str, dict[str, Any]]:
+    """The run's settings by group (:data:`TRAIN_GROUPS`), only those that apply to it: a tabular
+    run leaves out PPO's, a deep run the tabular learners', the lidar's count only with the lidar
+    observation, and ``frozen_epsilon`` only with a side frozen as learned:RUN."""
+    flat = config.flat()
+    deep = is_deep(config.learner)
+    unused = set(TABULAR_ONLY) if deep else set()
+    if config.game.observation != "lidar":
+        unused |= {"lidar_rays", "lidar_range"}
+    if not any(config.policy_of(team).startswith("learned:") for team in ("pursuer", "evader")):
+        unused.add("frozen_epsilon")
+    out: dict[str, dict[str, Any]] = {}
+    for group, names in TRAIN_GROUPS.items():
+        if group.startswith("PPO") and not deep:
+            continue
+        kept = {name: flat[name] for name in names if name not in unused}
+        if kept:
+            out[group] = kept
+    return out
 
 
 @dataclass
@@ -295,3 +353,147 @@ def teams_of(cfg: object, game: GameConfig) -> GameConfig:
             )
         changes["tracker"] = tracker
     return game.replace(**changes) if changes else game
+
+
+# --------------------------------------------------------------------------- the jobs on runs
+
+
+BACKENDS = ("local", "ray")
+
+
+@dataclass
+class SweepConfig:
+    """Settings of ``pursuit-physics sweep`` besides the grid of train settings."""
+
+    seeds: str = "0-4"
+    """seeds of every setting: a range 0-4, a list 0,3,7 or both 0-2,9"""
+    eval_episodes: int = 200
+    """episodes per eval pairing of each trial"""
+    parallel: int = 2
+    """trials run at once"""
+    backend: str = "local"
+    """local (a pool of processes here) or ray (Ray Tune; pip install 'pursuit_physics[ray]')"""
+    ray_address: str = ""
+    """address of a running Ray cluster (ray backend; default: a local Ray instance)"""
+
+    def validate(self) -> None:
+        parse_seeds(self.seeds)
+        check_int(self, "eval_episodes", 1, 10_000_000)
+        check_int(self, "parallel", 1, 1024)
+        if self.backend not in BACKENDS:
+            raise ConfigError("backend", f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.ray_address and self.backend != "ray":
+            raise ConfigError("ray_address", "only the ray backend takes a cluster address")
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"0,3,7"``; ``"0-2,9"``. Distinct, in the order given."""
+    seeds: list[int] = []
+    try:
+        for part in str(text).split(","):
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if hi else int(lo)
+            if last < first or last - first > 10_000:
+                raise ValueError
+            seeds += [s for s in range(first, last + 1) if s not in seeds]
+    except ValueError:
+        raise ConfigError("seeds", f"expected a range like 0-4 or a list like 0,3,7, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or max(seeds) > MAX_SEED:
+        raise ConfigError("seeds", f"seeds must be in [0, {MAX_SEED}], got {text!r}")
+    return seeds
+
+
+@dataclass
+class ExploitConfig:
+    """Settings of ``pursuit-physics exploit``; its result is written to ``RUN/exploit_<against>.json``."""
+
+    against: str = "evader"
+    """the side to freeze and exploit: pursuer or evader"""
+    episodes: int = 20_000
+    """episodes to train the best response (the run's other settings)"""
+    steps: int = 0
+    """env-steps to train the best response of a deep learner's run (0: the run's --steps)"""
+    eval_episodes: int = 500
+    """episodes to evaluate the best response and the run's own agents against the frozen side"""
+    seed: int = 0
+    """seed of the best response's training and of the evaluation's start states"""
+    epsilon: float = 0.0
+    """the frozen side explores with this probability (0: greedy)"""
+    envs: int = 32
+    """games played at once while evaluating"""
+    workers: int | str = field(default="auto", metadata={"parse": parse_workers})
+    """processes that step the physics, or auto (results do not depend on it)"""
+    bootstrap: int = 2000
+    """bootstrap resamples for the 95% interval of the median steps"""
+    tracker: str = ""
+    """tracker of the best response's training and of the evaluation (empty: the run's), one that reads as many
+    values as the run's"""
+
+    def validate(self) -> None:
+        if self.tracker:
+            check_game_settings({"tracker": self.tracker})
+        if self.against not in TEAMS:
+            raise ConfigError("against", f"must be pursuer or evader, got {self.against!r}")
+        check_int(self, "episodes", 1, MAX_EPISODES)
+        check_int(self, "steps", 0, MAX_STEPS_BUDGET)
+        check_int(self, "eval_episodes", 2, 10_000_000)
+        check_int(self, "seed", 0, MAX_SEED)
+        check_float(self, "epsilon", 0.0, 1.0)
+        check_int(self, "envs", 1, 4096)
+        check_workers(self)
+        check_int(self, "bootstrap", 100, 1_000_000)
+
+
+PICKS = ("typical", "capture", "any")
+
+
+@dataclass
+class RenderConfig(TeamOverrides):
+    """Settings of ``pursuit-physics render``."""
+
+    episodes: int = 5
+    """episodes to write, one file each"""
+    format: str = "mp4"
+    """mp4 (OpenCV mp4v), webm (VP9 or VP8), gif, or png (a folder of frames)"""
+    seed: int = 0
+    """seed of the episodes' start states and policies"""
+    pursuer: str = "learned"
+    """pursuer policy: learned (the run's greedy policy), random or chase"""
+    evader: str = "learned"
+    """evader policy: learned, random or flee"""
+    pick: str = "typical"
+    """which episodes to write: typical (captures within a factor 2 of the median capture length of the first 50
+    episodes played), capture (any capture) or any; falls back to any capture, then to any episode, with a note"""
+    until_capture: bool = False
+    """the same as --pick capture"""
+    min_steps: int = 0
+    """skip episodes shorter than this many steps"""
+    fps: float = float(RENDER_FPS)
+    """frames per second of the videos"""
+    size: int = 640
+    """pixels along the longer side of the map"""
+    sheet_every: int = 0
+    """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
+    belief: bool = True
+    """with a tracker, draw pursuer_0's belief of its first opponent as a heat map (and a Kalman tracker's ellipse)"""
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first bad field."""
+        from ..render import FORMATS, MAX_IMAGE_SIDE  # the renderer (OpenCV) only when a render is checked
+        from .baselines import EVADER_POLICIES, PURSUER_POLICIES
+
+        check_teams(self)
+        check_int(self, "episodes", 1, 10_000)
+        check_int(self, "seed", 0, MAX_SEED)
+        if self.format not in FORMATS:
+            raise ConfigError("format", f"must be one of {', '.join(FORMATS)}, got {self.format!r}")
+        if self.pursuer not in PURSUER_POLICIES:
+            raise ConfigError("pursuer", f"must be one of {', '.join(PURSUER_POLICIES)}, got {self.pursuer!r}")
+        if self.evader not in EVADER_POLICIES:
+            raise ConfigError("evader", f"must be one of {', '.join(EVADER_POLICIES)}, got {self.evader!r}")
+        check_float(self, "fps", 0.0, 1000.0, low_open=True)
+        check_int(self, "size", 64, MAX_IMAGE_SIDE)
+        check_int(self, "sheet_every", 0, 100_000)
+        if self.pick not in PICKS:
+            raise ConfigError("pick", f"must be one of {', '.join(PICKS)}, got {self.pick!r}")
+        check_int(self, "min_steps", 0, 1_000_000)

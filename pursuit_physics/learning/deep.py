@@ -45,17 +45,17 @@ from . import runs
 from .baselines import Policy
 from .config import TrainConfig
 from .evaluate import frozen_team
-from .ppo import PPOPolicy
-from .trainer import (
+from .lifecycle import (
+    GracefulStop,
     RecentEpisodes,
     RunClaim,
     TrainResult,
-    _GracefulStop,
-    _progress,
-    _start_run,
     config_hash,
+    progress_bar,
+    start_run,
     write_final,
 )
+from .ppo import PPOPolicy
 
 __all__ = ["POLICY_FILE", "DeepTrainer", "actor_state", "require_deep", "sampling_policy", "train_deep"]
 
@@ -318,7 +318,7 @@ class DeepTrainer:
         return [(self.sides[i % 2], round(total * (i + 1) / n)) for i in range(n)]
 
 
-def _callback(trainer: DeepTrainer, save: Any, stop: _GracefulStop, bar: Any) -> Any:
+def _callback(trainer: DeepTrainer, save: Any, stop: GracefulStop, bar: Any) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpointing(BaseCallback):
@@ -373,7 +373,7 @@ def train_deep(
                     "%s with --envs 1 collects every rollout from one game: --envs 8 trains about 4 times faster",
                     config.learner,
                 )
-            _start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force, claim)
+            start_run(run_dir, config, trainer.game_config, trainer.metrics_fields, force, claim)
             log.info(
                 "training %s on %s with %s (%s): %d env-steps, %d game(s) at once",
                 run_dir,
@@ -384,7 +384,7 @@ def train_deep(
                 config.envs,
             )
         done = min(trainer.steps_done, config.deep.steps)
-        bar = _progress(config.deep.steps, done, progress, "step", f"train {config.learner}")
+        bar = progress_bar(config.deep.steps, done, progress, "step", f"train {config.learner}")
         trainer.on_rows = RecentEpisodes(bar, count=False, window=200).add
 
         last_saved = {"steps": trainer.steps_done}
@@ -402,7 +402,7 @@ def train_deep(
                 ) from None
 
         start, start_steps = time.perf_counter(), trainer.steps_done
-        stop = _GracefulStop("update")
+        stop = GracefulStop("update")
         try:
             with stop:
                 for side, end in trainer.phases():

@@ -7,6 +7,7 @@ import dataclasses
 import io
 import json
 import logging
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from ..config import ConfigError
 from ..constants import EVADER, N_ACTIONS, PURSUER, TEAMS
 from ..env.config import GameConfig
 from ..env.core import Game, Rollout, RolloutStep
+from ..files import safe_name
 from ..world import resolve_workers
 from . import runs
 from .baselines import (
@@ -277,8 +279,17 @@ def _load_learners(run_dir: Path, game: GameConfig, config: TrainConfig) -> tupl
     return learners, loaded
 
 
+EVAL_FILE = "eval.json"
+"""The run's evaluation with the default settings; ``eval.csv`` beside it holds its table."""
+EVALS_FOLDER = "evals"
+"""Evaluations with other settings, each ``evals/<settings>.json`` (and ``.csv``), named by what differs."""
+
+
 def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]:
-    """Evaluate a run folder's tables against the baselines; write ``eval.csv`` and ``eval.json`` into it."""
+    """Evaluate a run folder's tables against the baselines and write the results beside the run's
+    other evaluations: ``eval.json`` and ``eval.csv`` for the default settings, ``evals/<settings>.json``
+    and ``.csv`` for others (:func:`evaluation_path`). An evaluation replaces only one made with the
+    same settings, never another."""
     saved = runs.read_config(run_dir)
     config: TrainConfig = saved["config"]
     game = runs.run_game(run_dir, saved)
@@ -292,8 +303,12 @@ def evaluate_run(run_dir: Path, eval_config: EvalConfig) -> list[dict[str, Any]]
         "settings": eval_settings(eval_config),
         "results": results,
     }
-    runs.atomic_write(run_dir / "eval.json", (json.dumps(payload, indent=2) + "\n").encode())
-    runs.atomic_write(run_dir / "eval.csv", results_csv(results).encode())
+    path = evaluation_path(run_dir, eval_config)
+    if path.name == EVAL_FILE:
+        _keep_other_default_file(run_dir)
+    path.parent.mkdir(exist_ok=True)
+    runs.atomic_write(path, (json.dumps(payload, indent=2) + "\n").encode())
+    runs.atomic_write(path.with_suffix(".csv"), results_csv(results).encode())
     return results
 
 
@@ -302,18 +317,52 @@ def eval_settings(eval_config: EvalConfig) -> dict[str, Any]:
     return {k: v for k, v in dataclasses.asdict(eval_config).items() if k != "workers"}
 
 
-def made_with(run_dir: Path, eval_config: EvalConfig) -> bool:
-    """Whether ``run_dir``'s ``eval.json`` exists and holds an evaluation with ``eval_config``'s settings.
+def settings_label(settings: dict[str, Any]) -> str:
+    """What sets ``settings`` apart from the default evaluation's, as a name: ``episodes-20_epsilon-0.2``
+    (``default`` for the default settings)."""
+    default = eval_settings(EvalConfig())
+    parts = [f"{name}-{value}" for name, value in settings.items() if default.get(name) != value]
+    return safe_name("_".join(parts)) if parts else "default"
 
-    A later ``eval`` with other settings (an epsilon, more episodes) overwrites the file, so a sweep
-    checks this before it reads a trial's evaluation. Files from before the settings were recorded
-    are judged by their seed, epsilon and episodes."""
+
+def evaluation_path(run_dir: Path, eval_config: EvalConfig) -> Path:
+    """Where the evaluation with ``eval_config``'s settings is kept: ``eval.json`` for the default
+    settings, else ``evals/<settings_label>.json``."""
+    label = settings_label(eval_settings(eval_config))
+    return run_dir / EVAL_FILE if label == "default" else run_dir / EVALS_FOLDER / f"{label}.json"
+
+
+def _keep_other_default_file(run_dir: Path) -> None:
+    """Before a default evaluation is written to ``eval.json``: a file there made with other settings
+    (written before evaluations were kept apart) moves to its own place under ``evals/``."""
+    current = run_dir / EVAL_FILE
+    data = _read_evaluation(current)
+    if data is None:
+        return
+    settings = data.get("settings")
+    label = settings_label(settings) if isinstance(settings, dict) else "unrecorded-settings"
+    if label == "default":
+        return
+    target = run_dir / EVALS_FOLDER / f"{label}.json"
+    if target.exists():
+        return  # the same settings were evaluated again since: that one is kept
+    target.parent.mkdir(exist_ok=True)
+    os.replace(current, target)
+    if current.with_suffix(".csv").is_file():
+        os.replace(current.with_suffix(".csv"), target.with_suffix(".csv"))
+
+
+def _read_evaluation(path: Path) -> dict[str, Any] | None:
     try:
-        data = json.loads((run_dir / "eval.json").read_text())
-    except (OSError, ValueError):
-        return False
-    if not isinstance(data, dict):
-        return False
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _holds(data: dict[str, Any], eval_config: EvalConfig) -> bool:
+    """Whether an evaluation file's contents were made with ``eval_config``'s settings. Files from
+    before the settings were recorded are judged by their seed, epsilon and episodes."""
     if "settings" in data:
         return data["settings"] == eval_settings(eval_config)
     rows = data.get("results") or [{}]
@@ -322,6 +371,29 @@ def made_with(run_dir: Path, eval_config: EvalConfig) -> bool:
         and data.get("epsilon", 0.0) == eval_config.epsilon
         and all(isinstance(r, dict) and r.get("episodes") == eval_config.episodes for r in rows)
     )
+
+
+def find_evaluation(run_dir: Path, eval_config: EvalConfig) -> Path | None:
+    """The file of ``run_dir``'s evaluation made with ``eval_config``'s settings, or None: its own
+    place (:func:`evaluation_path`), or ``eval.json`` where a run evaluated before evaluations were
+    kept apart holds it. A sweep reads its trials' evaluations through this."""
+    for path in dict.fromkeys((evaluation_path(run_dir, eval_config), run_dir / EVAL_FILE)):
+        data = _read_evaluation(path)
+        if data is not None and _holds(data, eval_config):
+            return path
+    return None
+
+
+def evaluations(run_dir: Path) -> list[tuple[str, dict[str, Any]]]:
+    """Every evaluation kept in ``run_dir`` as ``(label, contents)``: the default one first, then
+    the others by name (unreadable files are left out)."""
+    found = []
+    for path in [run_dir / EVAL_FILE, *sorted((run_dir / EVALS_FOLDER).glob("*.json"))]:
+        data = _read_evaluation(path)
+        if data is not None:
+            settings = data.get("settings")
+            found.append((settings_label(settings) if isinstance(settings, dict) else path.stem, data))
+    return found
 
 
 def results_csv(results: list[dict[str, Any]]) -> str:
@@ -363,17 +435,27 @@ def results_csv(results: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
+RESULT_COLUMNS = ("pursuer", "evader", "episodes", "capture rate", "median steps (95% CI)", "pursuer return",
+                  "evader return")  # fmt: skip
+"""The columns of an evaluation's table, as ``eval`` prints it and the report shows it."""
+
+
+def result_cells(result: dict[str, Any]) -> tuple[str, ...]:
+    """One eval result as the cells of :data:`RESULT_COLUMNS`: the CLI's and the report's formats."""
+    lo, hi = result["median_steps_ci"]
+    return (
+        str(result["pursuer"]),
+        str(result["evader"]),
+        str(result["episodes"]),
+        f"{result['capture_rate']:.0%}",
+        f"{result['median_steps']:.0f} ({lo:.0f}-{hi:.0f})",
+        f"{result['pursuer_return_mean']:.1f}",
+        f"{result['evader_return_mean']:.1f}",
+    )
+
+
 def results_table(results: list[dict[str, Any]]) -> str:
     """A plain-text (Markdown) table of eval results."""
-    lines = [
-        "| pursuer | evader | episodes | capture rate | median steps (95% CI) | pursuer return | evader return |",
-        "|---|---|---:|---:|---:|---:|---:|",
-    ]
-    for r in results:
-        lo, hi = r["median_steps_ci"]
-        lines.append(
-            f"| {r['pursuer']} | {r['evader']} | {r['episodes']} | {r['capture_rate']:.0%} | "
-            f"{r['median_steps']:.0f} ({lo:.0f}-{hi:.0f}) | {r['pursuer_return_mean']:.1f} | "
-            f"{r['evader_return_mean']:.1f} |"
-        )
+    lines = ["| " + " | ".join(RESULT_COLUMNS) + " |", "|---|---|---:|---:|---:|---:|---:|"]
+    lines += ["| " + " | ".join(result_cells(r)) + " |" for r in results]
     return "\n".join(lines)

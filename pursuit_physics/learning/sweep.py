@@ -28,65 +28,22 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError, check_int
+from ..config import ConfigError
 from ..files import atomic_write, safe_name
 from ..plugins import PluginError
 from ..stats import t_interval
 from . import runs
-from .config import MAX_SEED, EvalConfig, TrainConfig
+from .config import BACKENDS, EvalConfig, SweepConfig, TrainConfig, parse_seeds
 
 __all__ = ["BACKENDS", "SweepConfig", "Trial", "parse_seeds", "run_sweep", "summarize_sweep", "t_interval"]
 
 log = logging.getLogger(__name__)
 
-BACKENDS = ("local", "ray")
 SWEEP_FILE = "sweep.json"
 _KIND = "pursuit_physics sweep"
 NOT_GRIDDED = ("seed", "workers")
 """Train settings a sweep does not take from the grid: the seed comes from ``--seeds``, and each
 trial steps its physics in its own process (results never depend on it)."""
-
-
-@dataclass
-class SweepConfig:
-    """Settings of ``pursuit-physics sweep`` besides the grid of train settings."""
-
-    seeds: str = "0-4"
-    """seeds of every setting: a range 0-4, a list 0,3,7 or both 0-2,9"""
-    eval_episodes: int = 200
-    """episodes per eval pairing of each trial"""
-    parallel: int = 2
-    """trials run at once"""
-    backend: str = "local"
-    """local (a pool of processes here) or ray (Ray Tune; pip install 'pursuit_physics[ray]')"""
-    ray_address: str = ""
-    """address of a running Ray cluster (ray backend; default: a local Ray instance)"""
-
-    def validate(self) -> None:
-        parse_seeds(self.seeds)
-        check_int(self, "eval_episodes", 1, 10_000_000)
-        check_int(self, "parallel", 1, 1024)
-        if self.backend not in BACKENDS:
-            raise ConfigError("backend", f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
-        if self.ray_address and self.backend != "ray":
-            raise ConfigError("ray_address", "only the ray backend takes a cluster address")
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"0,3,7"``; ``"0-2,9"``. Distinct, in the order given."""
-    seeds: list[int] = []
-    try:
-        for part in str(text).split(","):
-            lo, _, hi = part.strip().partition("-")
-            first, last = int(lo), int(hi) if hi else int(lo)
-            if last < first or last - first > 10_000:
-                raise ValueError
-            seeds += [s for s in range(first, last + 1) if s not in seeds]
-    except ValueError:
-        raise ConfigError("seeds", f"expected a range like 0-4 or a list like 0,3,7, got {text!r}") from None
-    if not seeds or min(seeds) < 0 or max(seeds) > MAX_SEED:
-        raise ConfigError("seeds", f"seeds must be in [0, {MAX_SEED}], got {text!r}")
-    return seeds
 
 
 def grid_settings(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
@@ -174,9 +131,9 @@ def _claim(out: Path, description: dict[str, Any]) -> None:
 
 def _finished(trial: Trial, eval_episodes: int) -> bool:
     """Trained, and evaluated with the sweep's own settings (a later ``eval`` may have overwritten them)."""
-    from .evaluate import made_with
+    from .evaluate import find_evaluation
 
-    return (trial.folder / runs.QTABLES).is_file() and made_with(trial.folder, trial.eval_config(eval_episodes))
+    return (trial.folder / runs.QTABLES).is_file() and find_evaluation(trial.folder, trial.eval_config(eval_episodes))
 
 
 # --------------------------------------------------------------------------- running trials
@@ -217,8 +174,8 @@ def run_trial_process(spec: dict[str, Any]) -> int:
 
 def run_trial(spec: dict[str, Any]) -> None:
     """Train (or resume, or skip) and evaluate one trial, in this process."""
-    from .evaluate import evaluate_run, made_with
-    from .trainer import train
+    from .evaluate import evaluate_run, find_evaluation
+    from .training import train
 
     folder = Path(spec["folder"])
     config = TrainConfig.make(**spec["train"])
@@ -226,9 +183,7 @@ def run_trial(spec: dict[str, Any]) -> None:
         resume = (folder / runs.CONFIG).is_file()
         train(config, folder, resume=resume, force=not resume and folder.exists(), progress=False)
     eval_config = EvalConfig(**spec["eval"])
-    if not made_with(folder, eval_config):
-        if (folder / "eval.json").is_file():
-            log.warning("%s: eval.json was written with other settings; evaluating with the sweep's", folder)
+    if find_evaluation(folder, eval_config) is None:
         evaluate_run(folder, eval_config)
 
 
@@ -261,11 +216,21 @@ def _run_local(todo: list[dict[str, Any]], parallel: int, progress: Any) -> list
     return failed
 
 
+RAY_TRIAL_RETRIES = 3
+"""Times Ray Tune starts a trial again after its worker died (with its node, say); each start resumes
+the run folder from its last checkpoint, so the trial's files are those of an uninterrupted run."""
+
+
 def _ray_trial(config: dict[str, Any]) -> dict[str, Any]:
     """The Ray Tune trainable: one trial, in a child process of the Ray worker (the same process a
-    local sweep starts, so its files are the same)."""
-    code = run_trial_process(config["spec"])
-    return {"exit_code": code}
+    local sweep starts, so its files are the same). Its result names the node it ran on and whether
+    it resumed a run folder an earlier attempt had checkpointed (Tune keeps both in its records)."""
+    import ray
+
+    folder = Path(config["spec"]["folder"])
+    resumed = (folder / runs.CHECKPOINT).is_file() and not (folder / runs.QTABLES).is_file()
+    code = run_trial_process(config["spec"])  # a failing trial returns its status: retried it would fail again
+    return {"exit_code": code, "node_id": ray.get_runtime_context().get_node_id(), "resumed": resumed}
 
 
 def _run_ray(todo: list[dict[str, Any]], parallel: int, address: str, storage: Path) -> list[str]:
@@ -289,7 +254,12 @@ def _run_ray(todo: list[dict[str, Any]], parallel: int, address: str, storage: P
             tune.with_resources(_ray_trial, {"cpu": 1}),
             param_space={"spec": tune.grid_search(todo)},
             tune_config=tune.TuneConfig(max_concurrent_trials=parallel),
-            run_config=tune.RunConfig(name="ray", storage_path=str(storage.resolve()), verbose=0),
+            run_config=tune.RunConfig(
+                name="ray",
+                storage_path=str(storage.resolve()),
+                verbose=0,
+                failure_config=tune.FailureConfig(max_failures=RAY_TRIAL_RETRIES),
+            ),
         )
         results = tuner.fit()
         failed = []
@@ -339,7 +309,7 @@ def run_sweep(
             raise runs.RunError(
                 f"{len(failed)} trial(s) failed, first {failed[0]} (its error is above); run the sweep again to retry"
             )
-    summary = summarize_sweep(out, trials)
+    summary = summarize_sweep(out, trials, config.eval_episodes)
     atomic_write(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write(out / "summary.csv", summary_csv(summary).encode())
     return summary
@@ -366,15 +336,25 @@ def training_figures(metrics: dict[str, np.ndarray]) -> dict[str, float]:
     return out
 
 
-def summarize_sweep(out: Path, trials: list[Trial]) -> dict[str, Any]:
-    """Per setting, every eval row's metrics and the training figures as means over seeds with 95%
-    Student-t intervals."""
+def _evaluation_results(trial: Trial, eval_episodes: int) -> list[dict[str, Any]]:
+    """The rows of the trial's evaluation made with the sweep's settings (not one a later ``eval`` added)."""
+    from .evaluate import find_evaluation
+
+    path = find_evaluation(trial.folder, trial.eval_config(eval_episodes))
+    if path is None:
+        raise runs.RunError(f"{trial.folder}: holds no evaluation with the sweep's settings; run the sweep again")
+    return json.loads(path.read_text(encoding="utf-8"))["results"]
+
+
+def summarize_sweep(out: Path, trials: list[Trial], eval_episodes: int) -> dict[str, Any]:
+    """Per setting, every eval row's metrics (of each trial's evaluation with the sweep's settings) and
+    the training figures as means over seeds with 95% Student-t intervals."""
     settings: list[dict[str, Any]] = []
     by_setting: dict[str, list[Trial]] = {}
     for trial in trials:
         by_setting.setdefault(json.dumps(trial.setting, sort_keys=True), []).append(trial)
     for group in by_setting.values():
-        evals = [json.loads((t.folder / "eval.json").read_text())["results"] for t in group]
+        evals = [_evaluation_results(t, eval_episodes) for t in group]
         metrics = []
         for i, row in enumerate(evals[0]):
             for name in EVAL_METRICS:

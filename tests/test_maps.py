@@ -96,6 +96,7 @@ def test_map_check_exits_1_with_one_line(name, capsys):
     assert "Traceback" not in out.err
 
 
+@pytest.mark.slow
 def test_map_check_subprocess_no_traceback():
     proc = subprocess.run(
         [sys.executable, "-m", "pursuit_physics.cli", "map", "check", str(BAD / "ros_corrupt_image.yaml")],
@@ -461,6 +462,7 @@ def test_formats_sharing_a_suffix_are_told_apart_by_content(tmp_path):
         load_map(tmp_path / "list.yaml")
 
 
+@pytest.mark.slow
 def test_custom_map_format_example_runs():
     proc = subprocess.run([sys.executable, str(EXAMPLE_FORMAT)], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr

@@ -348,6 +348,7 @@ def test_spaces_out_of_play_are_frozen_and_the_rest_unaffected():
     assert part.steps.tolist() == [40, 40, 0, 0, 40, 40]
 
 
+@pytest.mark.slow
 def test_a_physics_worker_imports_the_world_not_the_rules_or_the_learners():
     # a worker process starts with this import; the env, learners and numba would cost it ~70 MB
     code = (

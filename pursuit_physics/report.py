@@ -237,6 +237,10 @@ def _summary(folder: Path, max_steps: int) -> str:
             ("training", "", t["metric"], *_mean_and_interval(t, max_steps), t["n"])
             for t in setting.get("training", [])
         ]
+        rows += [
+            (f"exploit, against the {e['against']}s", "", e["metric"], *_mean_and_interval(e, max_steps), e["n"])
+            for e in setting.get("exploit", [])
+        ]
         head = ["pursuer", "evader", "metric", "mean", "95% CI", "seeds"]
         text += f"<h3>{html.escape(name)}</h3>" + _table(head, rows, left=3)
     return text

@@ -224,3 +224,26 @@ def test_a_trial_stopped_by_a_broken_plugin_says_so_in_one_line(tmp_path, monkey
         f"pursuit-physics: error: 1 trial(s) failed, first {out}/default/seed-0 (its error is above); "
         "run the sweep again to retry",
     ]
+
+
+@pytest.mark.slow
+def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
+    out = tmp_path / "exploit"
+    flags = ["--map", "small", "--episodes", "60", "--envs", "8", "--max-steps", "60", "--lr", "0.1"]
+    flags += ["--seeds", "0-1", "--eval-episodes", "10", "--exploit-episodes", "40", "--parallel", "2", "--quiet"]
+    assert main(["sweep", "--out", str(out), *flags]) == 0
+    summary = json.loads((out / "summary.json").read_text())["settings"][0]
+    gains = {}
+    for seed in (0, 1):
+        for side in ("pursuer", "evader"):
+            result = json.loads((out / f"default/seed-{seed}/exploit_{side}.json").read_text())
+            assert (result["episodes"], result["eval_episodes"], result["seed"]) == (40, 10, seed)
+            gains.setdefault(side, []).append(result["gain"]["return_mean"])
+    for side in ("pursuer", "evader"):
+        figure = next(f for f in summary["exploit"] if f["against"] == side and f["metric"] == "gain")
+        mean, ci = _t_interval(gains[side])
+        assert figure["mean"] == pytest.approx(mean) and figure["n"] == 2
+    # run again: every trial is finished, its best responses included; nothing is trained again
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("default/seed-*/exploit_*.json")}
+    assert main(["sweep", "--out", str(out), *flags]) == 0
+    assert {p: p.stat().st_mtime_ns for p in out.glob("default/seed-*/exploit_*.json")} == stamps

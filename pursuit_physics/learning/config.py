@@ -375,10 +375,16 @@ class SweepConfig:
     """local (a pool of processes here) or ray (Ray Tune; pip install 'pursuit_physics[ray]')"""
     ray_address: str = ""
     """address of a running Ray cluster (ray backend; default: a local Ray instance)"""
+    exploit_episodes: int = 0
+    """episodes of the best response each trial trains against each of its learning sides, as exploit does
+    (0: no exploitability); evaluated over --eval-episodes"""
 
     def validate(self) -> None:
         parse_seeds(self.seeds)
         check_int(self, "eval_episodes", 1, 10_000_000)
+        check_int(self, "exploit_episodes", 0, MAX_EPISODES)
+        if self.exploit_episodes and self.eval_episodes < 2:
+            raise ConfigError("eval_episodes", "exploitability is evaluated over at least 2 episodes")
         check_int(self, "parallel", 1, 1024)
         if self.backend not in BACKENDS:
             raise ConfigError("backend", f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}")

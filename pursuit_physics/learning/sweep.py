@@ -29,11 +29,12 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
+from ..constants import TEAMS
 from ..files import atomic_write, safe_name
 from ..plugins import PluginError
 from ..stats import t_interval
 from . import runs
-from .config import BACKENDS, EvalConfig, SweepConfig, TrainConfig, parse_seeds
+from .config import BACKENDS, EvalConfig, ExploitConfig, SweepConfig, TrainConfig, parse_seeds
 
 __all__ = ["BACKENDS", "SweepConfig", "Trial", "parse_seeds", "run_sweep", "summarize_sweep", "t_interval"]
 
@@ -72,12 +73,24 @@ class Trial:
     def eval_config(self, eval_episodes: int) -> EvalConfig:
         return EvalConfig(episodes=eval_episodes, seed=self.seed, workers=1)
 
-    def spec(self, base: dict[str, Any], eval_episodes: int) -> dict[str, Any]:
+    def exploit_configs(self, base: dict[str, Any], eval_episodes: int, episodes: int) -> list[ExploitConfig]:
+        """The trial's best responses: one against each side that learns (none with ``episodes`` 0)."""
+        if not episodes:
+            return []
+        train = self.train_config(base)
+        return [
+            ExploitConfig(against=team, episodes=episodes, eval_episodes=eval_episodes, seed=self.seed, workers=1)
+            for team in TEAMS
+            if train.policy_of(team) == "learn"
+        ]
+
+    def spec(self, base: dict[str, Any], eval_episodes: int, exploit_episodes: int = 0) -> dict[str, Any]:
         """What a trial process needs, as JSON."""
         return {
             "folder": str(self.folder),
             "train": self.train_config(base).flat(),
             "eval": dataclasses.asdict(self.eval_config(eval_episodes)),
+            "exploit": [dataclasses.asdict(c) for c in self.exploit_configs(base, eval_episodes, exploit_episodes)],
         }
 
 
@@ -99,13 +112,16 @@ def plan(out: Path, grid: dict[str, list[Any]], base: dict[str, Any], config: Sw
 
 def _describe(grid: dict[str, list[Any]], base: dict[str, Any], config: SweepConfig) -> dict[str, Any]:
     """What makes a sweep the same sweep (resuming it must not change it)."""
-    return {
+    description = {
         "kind": _KIND,
         "grid": grid,
         "base": base,
         "seeds": parse_seeds(config.seeds),
         "eval_episodes": config.eval_episodes,
     }
+    if config.exploit_episodes:  # absent at 0, as in sweeps made before exploitability was part of them
+        description["exploit_episodes"] = config.exploit_episodes
+    return description
 
 
 def _claim(out: Path, description: dict[str, Any]) -> None:
@@ -129,11 +145,26 @@ def _claim(out: Path, description: dict[str, Any]) -> None:
     atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
 
 
-def _finished(trial: Trial, eval_episodes: int) -> bool:
-    """Trained, and evaluated with the sweep's own settings (a later ``eval`` may have overwritten them)."""
+def _finished(trial: Trial, spec: dict[str, Any]) -> bool:
+    """Trained, evaluated with the sweep's own settings (not those of a later ``eval``) and, if the
+    sweep measures it, exploited with them."""
     from .evaluate import find_evaluation
 
-    return (trial.folder / runs.QTABLES).is_file() and find_evaluation(trial.folder, trial.eval_config(eval_episodes))
+    return (
+        (trial.folder / runs.QTABLES).is_file()
+        and find_evaluation(trial.folder, EvalConfig(**spec["eval"])) is not None
+        and all(_exploited(trial.folder, ExploitConfig(**c)) for c in spec["exploit"])
+    )
+
+
+def _exploited(folder: Path, config: ExploitConfig) -> bool:
+    """Whether ``folder``'s ``exploit_<against>.json`` holds a best response with ``config``'s settings."""
+    try:
+        data = json.loads((folder / f"exploit_{config.against}.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    made = (data.get("episodes"), data.get("eval_episodes"), data.get("seed"), data.get("epsilon"))
+    return isinstance(data, dict) and made == (config.episodes, config.eval_episodes, config.seed, config.epsilon)
 
 
 # --------------------------------------------------------------------------- running trials
@@ -185,6 +216,11 @@ def run_trial(spec: dict[str, Any]) -> None:
     eval_config = EvalConfig(**spec["eval"])
     if find_evaluation(folder, eval_config) is None:
         evaluate_run(folder, eval_config)
+    for exploit in map(lambda c: ExploitConfig(**c), spec.get("exploit", [])):
+        if not _exploited(folder, exploit):
+            from .exploit import exploit_run
+
+            exploit_run(folder, exploit, progress=False)
 
 
 def _run_local(todo: list[dict[str, Any]], parallel: int, progress: Any) -> list[str]:
@@ -280,7 +316,8 @@ def run_sweep(
     config.validate()
     trials = plan(out, grid, base, config)
     _claim(out, _describe(grid, base, config))
-    todo = [t.spec(base, config.eval_episodes) for t in trials if not _finished(t, config.eval_episodes)]
+    specs = [t.spec(base, config.eval_episodes, config.exploit_episodes) for t in trials]
+    todo = [spec for trial, spec in zip(trials, specs, strict=True) if not _finished(trial, spec)]
     log.info(
         "sweep %s: %d settings x %d seeds, %d trials to run (%d done), %d at once on %s",
         out,
@@ -309,7 +346,7 @@ def run_sweep(
             raise runs.RunError(
                 f"{len(failed)} trial(s) failed, first {failed[0]} (its error is above); run the sweep again to retry"
             )
-    summary = summarize_sweep(out, trials, config.eval_episodes)
+    summary = summarize_sweep(out, trials, config.eval_episodes, config.exploit_episodes, base)
     atomic_write(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write(out / "summary.csv", summary_csv(summary).encode())
     return summary
@@ -346,9 +383,33 @@ def _evaluation_results(trial: Trial, eval_episodes: int) -> list[dict[str, Any]
     return json.loads(path.read_text(encoding="utf-8"))["results"]
 
 
-def summarize_sweep(out: Path, trials: list[Trial], eval_episodes: int) -> dict[str, Any]:
-    """Per setting, every eval row's metrics (of each trial's evaluation with the sweep's settings) and
-    the training figures as means over seeds with 95% Student-t intervals."""
+EXPLOIT_METRICS = {
+    "gain": lambda r: r["gain"]["return_mean"],
+    "learned_capture_rate": lambda r: r["learned"]["capture_rate"],
+    "best_response_capture_rate": lambda r: r["best_response"]["capture_rate"],
+    "learned_median_steps": lambda r: r["learned"]["median_steps"],
+    "best_response_median_steps": lambda r: r["best_response"]["median_steps"],
+}
+"""What the summary keeps of each trial's best response against a side: the return it gains over the
+run's own agent of the other side, and the capture rates and median steps of both against the frozen side."""
+
+
+def _exploit_figures(group: list[Trial], configs: list[list[ExploitConfig]]) -> list[dict[str, Any]]:
+    figures = []
+    for config in configs[0] if configs else []:
+        results = [json.loads((t.folder / f"exploit_{config.against}.json").read_text()) for t in group]
+        for name, read in EXPLOIT_METRICS.items():
+            mean, ci, n = t_interval([read(r) for r in results])
+            figures.append({"against": config.against, "metric": name, "mean": mean, "ci": ci, "n": n})
+    return figures
+
+
+def summarize_sweep(
+    out: Path, trials: list[Trial], eval_episodes: int, exploit_episodes: int = 0, base: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Per setting, every eval row's metrics (of each trial's evaluation with the sweep's settings),
+    the training figures and, with ``exploit_episodes``, each side's exploitability, as means over
+    seeds with 95% Student-t intervals."""
     settings: list[dict[str, Any]] = []
     by_setting: dict[str, list[Trial]] = {}
     for trial in trials:
@@ -367,15 +428,17 @@ def summarize_sweep(out: Path, trials: list[Trial], eval_episodes: int) -> dict[
         for name in figures[0]:
             mean, ci, n = t_interval([f[name] for f in figures])
             training.append({"metric": name, "mean": mean, "ci": ci, "n": n})
-        settings.append(
-            {
-                "setting": group[0].setting,
-                "folder": str(group[0].folder.parent.relative_to(out)),
-                "seeds": [t.seed for t in group],
-                "metrics": metrics,
-                "training": training,
-            }
-        )
+        entry = {
+            "setting": group[0].setting,
+            "folder": str(group[0].folder.parent.relative_to(out)),
+            "seeds": [t.seed for t in group],
+            "metrics": metrics,
+            "training": training,
+        }
+        if exploit_episodes:
+            configs = [t.exploit_configs(base or {}, eval_episodes, exploit_episodes) for t in group]
+            entry["exploit"] = _exploit_figures(group, configs)
+        settings.append(entry)
     return {"interval": "95% Student t over seeds", "settings": settings}
 
 
@@ -391,6 +454,10 @@ def summary_csv(summary: dict[str, Any]) -> str:
                              f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
         for m in s["training"]:
             writer.writerow([name, seeds, "", "", m["metric"], f"{m['mean']:.6g}",
+                             f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
+        for m in s.get("exploit", []):  # the frozen side in its column, the best response's in the other
+            sides = ("frozen", "best response") if m["against"] == "pursuer" else ("best response", "frozen")
+            writer.writerow([name, seeds, *sides, f"exploit_{m['metric']}", f"{m['mean']:.6g}",
                              f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
     return buffer.getvalue()
 

@@ -230,8 +230,13 @@ def test_a_trial_stopped_by_a_broken_plugin_says_so_in_one_line(tmp_path, monkey
 def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
     out = tmp_path / "exploit"
     flags = ["--map", "small", "--episodes", "60", "--envs", "8", "--max-steps", "60", "--lr", "0.1"]
-    flags += ["--seeds", "0-1", "--eval-episodes", "10", "--exploit-episodes", "40", "--parallel", "2", "--quiet"]
+    flags += ["--seeds", "0-1", "--eval-episodes", "10", "--parallel", "2", "--quiet"]
     assert main(["sweep", "--out", str(out), *flags]) == 0
+    metrics = (out / "default/seed-0/metrics.csv").read_bytes()
+    flags += ["--exploit-episodes", "40"]  # added to the finished sweep: its trials are not trained again
+    assert main(["sweep", "--out", str(out), *flags]) == 0
+    assert (out / "default/seed-0/metrics.csv").read_bytes() == metrics
+    assert json.loads((out / "sweep.json").read_text())["exploit_episodes"] == 40
     summary = json.loads((out / "summary.json").read_text())["settings"][0]
     gains = {}
     for seed in (0, 1):
@@ -247,3 +252,4 @@ def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("default/seed-*/exploit_*.json")}
     assert main(["sweep", "--out", str(out), *flags]) == 0
     assert {p: p.stat().st_mtime_ns for p in out.glob("default/seed-*/exploit_*.json")} == stamps
+    assert main(["sweep", "--out", str(out), *flags[:-1], "30"]) == 2  # another budget is another sweep

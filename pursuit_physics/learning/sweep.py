@@ -132,7 +132,16 @@ def _claim(out: Path, description: dict[str, Any]) -> None:
             found = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise runs.RunError(f"{path}: unreadable sweep file: {exc}") from None
-        if found != json.loads(json.dumps(description)):
+        wanted = json.loads(json.dumps(description))
+        if "exploit_episodes" not in found and {**found, "exploit_episodes": wanted.get("exploit_episodes")} == {
+            **wanted,
+            "exploit_episodes": wanted.get("exploit_episodes"),
+        }:
+            if "exploit_episodes" in wanted:  # exploitability added to a sweep: its trials' training is unchanged
+                log.info("%s: adding each trial's exploitability (%d episodes)", out, wanted["exploit_episodes"])
+                atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
+            return
+        if found != wanted:
             changed = sorted(k for k in description if found.get(k) != json.loads(json.dumps(description[k])))
             raise runs.RunError(
                 f"{out}: holds another sweep (its {', '.join(changed)} differ); resume it with the same "

@@ -109,3 +109,12 @@ DEFAULT_MAP = "paper"
 
 RENDER_FPS = 10
 """Frames per second of the envs' render metadata and of capture videos by default."""
+
+PAPER_LOGGED_RUN = {
+    "median_steps_early": 295.0,
+    "median_steps_late": 85.0,
+    "capture_rate_early": 0.81,
+    "capture_rate_late": 0.96,
+}
+"""The paper's logged run, its training figures over episodes 0-40,000 (early) and 40,000-100,000 (late):
+all the paper's logs give of it (``shared/PAPER.md``); the reproduction's tables and figures set ours beside them."""

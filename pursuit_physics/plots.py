@@ -110,6 +110,26 @@ def _epsilon_schedule(run_dir: Path):  # noqa: ANN202
     return None if is_deep(config.learner) else config.epsilon_schedule()
 
 
+def _paper_game_episodes(trials: list) -> int:
+    """The episodes of a sweep whose every trial plays the paper's game (its map and episode limit,
+    one pursuer against one evader, both learning), or 0."""
+    from .constants import MAX_STEPS
+
+    episodes = set()
+    for trial in trials:
+        if not (trial.folder / runs.CONFIG).is_file():
+            return 0
+        config = runs.read_config(trial.folder)["config"]
+        game = config.game
+        paper = (
+            Path(str(game.map)).stem == "paper" and game.max_steps == MAX_STEPS and game.pursuers == game.evaders == 1
+        )
+        if not paper or config.pursuer_policy != "learn" or config.evader_policy != "learn":
+            return 0
+        episodes.add(config.episodes)
+    return episodes.pop() if len(episodes) == 1 else 0
+
+
 def team_return(metrics: dict[str, np.ndarray], team: str) -> tuple[np.ndarray, int]:
     """A team's return per episode (its members' mean; one member: the agent's own) and its size."""
     members = [v for k, v in metrics.items() if k.startswith(f"{team}_") and k.endswith("_return")]
@@ -119,10 +139,12 @@ def team_return(metrics: dict[str, np.ndarray], team: str) -> tuple[np.ndarray, 
 def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
     """Figures 4 and 5 of a sweep, into ``SWEEP/plots/``: per setting (one colour each), the mean over
     seeds of each seed's ``width``-episode running median, with a band of its 95% Student-t interval."""
+    from .constants import MAX_STEPS
     from .learning.sweep import read_sweep, setting_name
     from .stats import t_interval
 
     description, trials = read_sweep(sweep_dir)
+    max_steps = float(description.get("base", {}).get("max_steps", MAX_STEPS))
     groups: dict[str, list] = {}
     for trial in trials:
         groups.setdefault(setting_name(trial.setting), []).append(trial)
@@ -144,12 +166,14 @@ def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     out_dir = sweep_dir / "plots"
 
-    def band(ax, series: list[np.ndarray], colour: str, label: str, ls: str = "-") -> None:  # noqa: ANN001
+    def band(ax, series: list[np.ndarray], colour: str, label: str, ls: str = "-", clip=None) -> None:  # noqa: ANN001
         n = min(len(s) for s in series)  # seeds resumed to different points: their common part
         stack = np.stack([s[:n] for s in series])
         mean = stack.mean(axis=0)
         if len(series) > 1:
             lo, hi = np.array([t_interval(stack[:, i])[1] for i in range(0, n, max(1, n // 400))]).T
+            if clip is not None:  # what the figure can be: steps lie in [0, the episode limit]
+                lo, hi = np.clip(lo, *clip), np.clip(hi, *clip)
             x = np.arange(0, n, max(1, n // 400))
             ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
         ax.plot(np.arange(n), mean, color=colour, lw=1.6, ls=ls, label=f"{label} ({len(series)} seeds)")
@@ -166,7 +190,17 @@ def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(9, 4.8))
     for i, (name, per) in enumerate(curves.items()):
-        band(ax, per["steps"], colours[i % len(colours)], name)
+        band(ax, per["steps"], colours[i % len(colours)], name, clip=(0, max_steps))
+    episodes = _paper_game_episodes(trials)
+    if episodes:  # the paper's game: its logged run's medians over the same windows, drawn over the bands
+        from .constants import PAPER_LOGGED_RUN
+        from .learning.sweep import TRAINING_SPLIT
+
+        cut = TRAINING_SPLIT * episodes
+        early, late = PAPER_LOGGED_RUN["median_steps_early"], PAPER_LOGGED_RUN["median_steps_late"]
+        ax.hlines([early, late], [0, cut], [cut, episodes], colors="black", lw=2.2,
+                  label=f"the paper's logged run: median of episodes 0-{cut:,.0f} ({early:.0f}) "
+                  f"and {cut:,.0f}-{episodes:,.0f} ({late:.0f})")  # fmt: skip
     ax.set(xlabel="episode", ylabel=f"steps ({width}-episode median)", title="Steps, mean over seeds (paper Fig. 5)")
     _legend_below(ax)
     written.append(_save(fig, out_dir / "steps.png"))

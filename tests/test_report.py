@@ -81,3 +81,23 @@ def test_a_bad_folder_is_a_one_line_error(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "no such run or sweep folder" in err[0] and "neither a run folder" in err[1]
+
+
+def test_the_paper_game_is_recognized_for_the_logged_runs_line(tmp_path):
+    """A sweep's steps figure draws the paper's logged run only over trials that play the paper's game."""
+    from types import SimpleNamespace
+
+    from pursuit_physics.learning import TrainConfig, train
+    from pursuit_physics.plots import _paper_game_episodes
+
+    def trial(name, **settings):
+        folder = tmp_path / name
+        train(TrainConfig.make(episodes=2, envs=2, **settings), folder, progress=False)
+        return SimpleNamespace(folder=folder)
+
+    paper = [trial("a", map="paper", seed=0), trial("b", map="paper", seed=1)]
+    assert _paper_game_episodes(paper) == 2
+    assert _paper_game_episodes([*paper, trial("c", map="small")]) == 0
+    assert _paper_game_episodes([trial("d", map="paper", max_steps=500)]) == 0
+    assert _paper_game_episodes([trial("e", map="paper", evader_policy="random")]) == 0
+    assert _paper_game_episodes([SimpleNamespace(folder=tmp_path / "not-yet")]) == 0

@@ -18,15 +18,13 @@ import json
 import sys
 from pathlib import Path
 
-from pursuit_physics.constants import MAX_STEPS  # the paper's episode limit: a median's interval is clipped to it
+from pursuit_physics.constants import (
+    MAX_STEPS,
+    PAPER_LOGGED_RUN,
+)  # the paper's episode limit: a median's interval is clipped to it
 from pursuit_physics.stats import t_interval
 
-PAPER = {  # the paper's logged run (../shared/PAPER.md)
-    "median_steps_early": 295.0,
-    "median_steps_late": 85.0,
-    "capture_rate_early": 0.81,
-    "capture_rate_late": 0.96,
-}
+PAPER = PAPER_LOGGED_RUN
 TRAINING_ROWS = [
     ("median_steps_early", "median steps, episodes 0-40k"),
     ("median_steps_late", "median steps, episodes 40k-100k"),

@@ -111,20 +111,14 @@ def _epsilon_schedule(run_dir: Path):  # noqa: ANN202
 
 
 def _paper_game_episodes(trials: list) -> int:
-    """The episodes of a sweep whose every trial plays the paper's game (its map and episode limit,
-    one pursuer against one evader, both learning), or 0."""
-    from .constants import MAX_STEPS
-
+    """The episodes of a sweep whose every trial plays the paper's game (``TrainConfig.is_the_papers_game``)
+    for as many episodes, or 0."""
     episodes = set()
     for trial in trials:
         if not (trial.folder / runs.CONFIG).is_file():
             return 0
         config = runs.read_config(trial.folder)["config"]
-        game = config.game
-        paper = (
-            Path(str(game.map)).stem == "paper" and game.max_steps == MAX_STEPS and game.pursuers == game.evaders == 1
-        )
-        if not paper or config.pursuer_policy != "learn" or config.evader_policy != "learn":
+        if not config.is_the_papers_game():
             return 0
         episodes.add(config.episodes)
     return episodes.pop() if len(episodes) == 1 else 0

@@ -253,3 +253,22 @@ def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
     assert main(["sweep", "--out", str(out), *flags]) == 0
     assert {p: p.stat().st_mtime_ns for p in out.glob("default/seed-*/exploit_*.json")} == stamps
     assert main(["sweep", "--out", str(out), *flags[:-1], "30"]) == 2  # another budget is another sweep
+    # the arms table reads the same figures, seed by seed
+    from pursuit_physics.analysis.arms_table import arms, table
+
+    by_arm, limit, papers = arms(out)
+    assert limit == 60 and not papers and len(by_arm["default"]) == 2
+    assert [f["exploit_pursuer_gain"] for f in by_arm["default"]] == gains["pursuer"]
+    text = table(by_arm, limit, paper=papers)
+    assert "paper's logged run" not in text and "best-response evader's return gain" in text
+
+
+def test_late_stretches_count_runs_of_windows_at_the_limit():
+    from pursuit_physics.analysis.arms_table import late_stretches
+
+    steps = np.full(1000, 50.0)
+    assert late_stretches(steps, 0, 999.0) == 0
+    steps[200:400] = 999.0  # one stretch of windows whose median is the limit
+    steps[600:700] = 999.0  # another: the windows centred in these 100 have a majority at the limit
+    assert late_stretches(steps, 0, 999.0) == 2
+    assert late_stretches(steps, 500, 999.0) == 1  # only what lies after the floor counts

@@ -234,6 +234,18 @@ class TrainConfig:
         """The exploration rate by episode that training follows (and the capture-rate plot draws)."""
         return EpsilonSchedule(self.epsilon_start, self.epsilon_end, int(round(self.epsilon_decay * self.episodes)))
 
+    def is_the_papers_game(self) -> bool:
+        """Whether the run plays the paper's game: its map and episode limit, one pursuer against one
+        evader, both learning (the paper's logged run is then the figure to compare with)."""
+        from pathlib import Path
+
+        from ..constants import MAX_STEPS
+
+        game = self.game
+        both_learn = self.pursuer_policy == self.evader_policy == "learn"
+        one_on_one = game.pursuers == game.evaders == 1
+        return Path(str(game.map)).stem == "paper" and game.max_steps == MAX_STEPS and one_on_one and both_learn
+
     def policy_of(self, team: str) -> str:
         """How a team plays in this run (``learn`` or a frozen policy)."""
         return getattr(self, f"{team}_policy")

@@ -1,0 +1,193 @@
+"""The paper's game by arm (a sweep's settings, such as ``--tracker none,histogram``), over seeds:
+one Markdown table of the training windows, the greedy learned pair, what each side's learned
+policy is worth and how exploitable it is, beside the paper's logged run.
+
+Each cell is the mean over seeds with its 95% Student-t interval (a rate's clipped to
+[0, 100%], a median's to [0, the episode limit]). Per trial:
+
+* training: median steps and capture rate over the first 40% and the last 60% of the episodes
+  (the paper's 0-40k and 40k-100k), and the late stretches: runs of consecutive 101-episode
+  windows after the exploration floor whose median is the episode limit (the arms race);
+* the greedy learned pair (the trial's evaluation): its capture rate, and its deadlocks, the
+  share of its episodes that reach the limit uncaught;
+* each learned side's worth against the other side's frozen learned policy: the return the
+  learned evader gains over a random evader (and the learned pursuer over a random pursuer);
+* exploitability (a sweep run with ``--exploit-episodes``): the return a best response gains
+  over the run's own agent of that side, and its capture rate.
+
+    python -m pursuit_physics.analysis.arms_table SWEEP [--grid ARM=FILE ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from pursuit_physics.constants import PAPER_LOGGED_RUN
+from pursuit_physics.learning import runs
+from pursuit_physics.learning.config import EvalConfig
+from pursuit_physics.learning.evaluate import find_evaluation
+from pursuit_physics.learning.sweep import TRAINING_SPLIT, read_sweep, setting_name, training_figures
+from pursuit_physics.stats import t_interval
+
+from .late_training import WINDOW
+
+ROWS = [
+    ("median_steps_early", "median steps, training episodes 0-40%", "steps"),
+    ("median_steps_late", "median steps, training episodes 40-100%", "steps"),
+    ("capture_rate_early", "captured, training episodes 0-40%", "rate"),
+    ("capture_rate_late", "captured, training episodes 40-100%", "rate"),
+    ("late_stretches", "late stretches at the step limit (after the exploration floor)", "count"),
+    ("pair_capture_rate", "greedy learned pair: captured", "rate"),
+    ("pair_deadlocks", "greedy learned pair: deadlocked (the step limit, uncaught)", "rate"),
+    ("pursuer_vs_random", "learned pursuer vs random evader: captured", "rate"),
+    (
+        "evader_gain_over_random",
+        "learned evader's return over a random evader's, against the learned pursuer",
+        "return",
+    ),
+    (
+        "pursuer_gain_over_random",
+        "learned pursuer's return over a random pursuer's, against the learned evader",
+        "return",
+    ),
+    ("exploit_evader_gain", "best-response pursuer's return gain against the frozen evader", "return"),
+    ("exploit_evader_capture", "best-response pursuer against the frozen evader: captured", "rate"),
+    ("exploit_pursuer_gain", "best-response evader's return gain against the frozen pursuer", "return"),
+    ("exploit_pursuer_capture", "the frozen pursuer against a best-response evader: captured", "rate"),
+]
+GRID_KEYS = {"capture_early": "capture_rate_early", "capture_late": "capture_rate_late"}
+"""grid_paper_run.py's names for the training figures that differ from a sweep's"""
+
+
+def late_stretches(steps: np.ndarray, start: int, limit: float) -> int:
+    """Runs of consecutive ``WINDOW``-episode windows from episode ``start`` whose median is ``limit``."""
+    late = steps[start:]
+    if len(late) < WINDOW:
+        return 0
+    at_limit = np.median(np.lib.stride_tricks.sliding_window_view(late, WINDOW), axis=1) >= limit
+    return int(np.count_nonzero(np.diff(np.r_[0, at_limit.astype(np.int8)]) == 1))
+
+
+def _row(results: list[dict], pursuer: str, evader: str) -> dict:
+    return next(r for r in results if (r["pursuer"], r["evader"]) == (pursuer, evader))
+
+
+def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
+    """One trial's figures (those its folder has: a trial without exploit files has no exploit rows)."""
+    saved = runs.read_config(folder)
+    config = saved["config"]
+    metrics = runs.read_metrics(folder)
+    figures = training_figures(metrics)
+    floor = int(round(config.epsilon_decay * config.episodes))
+    figures["late_stretches"] = late_stretches(metrics["steps"], floor, float(config.game.max_steps))
+    found = find_evaluation(folder, eval_config)
+    if found is not None:
+        results = json.loads(found.read_text())["results"]
+        pair = _row(results, "learned", "learned")
+        figures["pair_capture_rate"] = pair["capture_rate"]
+        figures["pair_deadlocks"] = 1.0 - pair["capture_rate"]
+        figures["pursuer_vs_random"] = _row(results, "learned", "random")["capture_rate"]
+        figures["evader_gain_over_random"] = (
+            pair["evader_return_mean"] - _row(results, "learned", "random")["evader_return_mean"]
+        )
+        figures["pursuer_gain_over_random"] = (
+            pair["pursuer_return_mean"] - _row(results, "random", "learned")["pursuer_return_mean"]
+        )
+    for side in ("evader", "pursuer"):
+        path = folder / f"exploit_{side}.json"
+        if path.is_file():
+            result = json.loads(path.read_text())
+            figures[f"exploit_{side}_gain"] = result["gain"]["return_mean"]
+            figures[f"exploit_{side}_capture"] = result["best_response"]["capture_rate"]
+    return figures
+
+
+def cell(kind: str, values: list[float], limit: float) -> str:
+    if not values:
+        return ""
+    mean, (lo, hi), n = t_interval(values)
+    if kind == "rate":
+        lo, hi = max(lo, 0.0), min(hi, 1.0)
+        return f"{100 * mean:.1f}% ({100 * lo:.1f} to {100 * hi:.1f})"
+    if kind == "steps":
+        return f"{mean:.1f} ({max(lo, 0.0):.1f} to {min(hi, limit):.1f})"
+    if kind == "count":
+        return f"{mean:.1f} ({max(lo, 0.0):.1f} to {hi:.1f}); seeds {', '.join(f'{v:g}' for v in values)}"
+    return f"{mean:+.1f} ({lo:+.1f} to {hi:+.1f})"
+
+
+def arms(sweep: Path) -> tuple[dict[str, list[dict[str, float]]], float, bool]:
+    """Every arm's trial figures, by the arm's folder name, the episode limit, and whether every
+    trial plays the paper's game."""
+    description, trials = read_sweep(sweep)
+    papers = True
+    by_arm: dict[str, list[dict[str, float]]] = {}
+    limit = 999.0
+    for trial in trials:
+        if not (trial.folder / runs.QTABLES).is_file():
+            continue  # not finished yet
+        eval_config = EvalConfig(episodes=description["eval_episodes"], seed=trial.seed, workers=1)
+        by_arm.setdefault(setting_name(trial.setting), []).append(trial_figures(trial.folder, eval_config))
+        config = runs.read_config(trial.folder)["config"]
+        limit, papers = float(config.game.max_steps), papers and config.is_the_papers_game()
+    return by_arm, limit, papers
+
+
+def table(
+    by_arm: dict[str, list[dict[str, float]]], limit: float, grid: dict[str, list[dict]] | None = None, paper=True
+) -> str:  # noqa: ANN001
+    """The Markdown table; ``paper``: with the paper's logged run's column (for the paper's game)."""
+    names = list(by_arm)
+    grid = grid or {}
+    head = ["", *(["paper's logged run"] if paper else []), *(f"{n} ({len(by_arm[n])} seeds)" for n in names)]
+    head += [f"plain grid, {n} ({len(v)} seeds)" for n, v in grid.items()]
+    lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 1)]
+    for key, label, kind in ROWS:
+        logged = PAPER_LOGGED_RUN.get(key)
+        paper_cell = (
+            []
+            if not paper
+            else [""]
+            if logged is None
+            else [f"{100 * logged:.0f}%" if kind == "rate" else f"{logged:.0f}"]
+        )
+        cells = [cell(kind, [f[key] for f in by_arm[n] if key in f], limit) for n in names]
+        cells += [cell(kind, [g[key] for g in runs_ if key in g], limit) for runs_ in grid.values()]
+        if any(cells):
+            lines.append("| " + " | ".join([label, *paper_cell, *cells]) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", type=Path, help="a sweep folder of the paper's game, one setting per arm")
+    parser.add_argument(
+        "--grid", action="append", default=[], metavar="ARM=FILE", help="a plain-grid control's output "
+        "(benchmarks.grid_paper_run), one per seed; repeatable"
+    )  # fmt: skip
+    args = parser.parse_args()
+    try:
+        by_arm, limit, papers = arms(args.sweep)
+    except runs.RunError as exc:
+        sys.exit(str(exc))
+    if not by_arm:
+        sys.exit(f"{args.sweep}: no trial has finished yet")
+    grid: dict[str, list[dict]] = {}
+    for item in args.grid:
+        arm, _, path = item.partition("=")
+        try:
+            figures = json.loads(Path(path).read_text().strip().splitlines()[-1])
+        except (OSError, ValueError, IndexError) as exc:
+            sys.exit(f"{path}: not an output of grid_paper_run.py ({exc})")
+        grid.setdefault(arm, []).append({GRID_KEYS.get(k, k): v for k, v in figures.items()})
+    print(table(by_arm, limit, grid, paper=papers))
+    print(f"\n(training windows split at {TRAINING_SPLIT:.0%} of the episodes; 95% Student-t intervals over seeds)")
+
+
+if __name__ == "__main__":
+    main()

@@ -385,3 +385,27 @@ def test_train_and_sweep_help_group_their_flags(capsys):
                 if command == "sweep" and name in NOT_GRIDDED:
                     continue
                 assert f"--{name.replace('_', '-')} " in body, (command, group, name)
+
+
+def test_the_jobs_and_the_game_check_numbers_alike():
+    """One set of validators: numpy numbers count everywhere (they did for the game, not for the jobs),
+    and a bad value reads the same whichever setting holds it."""
+    import numpy as np
+
+    import pursuit_physics as pp
+    from pursuit_physics.config import ConfigError
+    from pursuit_physics.learning.config import EvalConfig, TrainConfig
+
+    config = TrainConfig.make(map="small", episodes=np.int64(5), lr=np.float32(0.5))
+    config.validate()
+    assert type(config.episodes) is int and type(config.lr) is float  # stored plain: config.json is JSON
+    evaluation = EvalConfig(episodes=np.int32(8))
+    evaluation.validate()
+    assert type(evaluation.episodes) is int
+    assert pp.GameConfig.make("small", max_steps=np.int64(50)).max_steps == 50
+    messages = []
+    for make in (lambda: TrainConfig.make(episodes=2.5).validate(), lambda: pp.GameConfig.make("small", max_steps=2.5)):
+        with pytest.raises(ConfigError) as info:
+            make()
+        messages.append(info.value.message)
+    assert messages == ["expected a whole number, got 2.5"] * 2

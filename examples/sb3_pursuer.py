@@ -28,6 +28,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--steps", type=int, default=60_000)
     parser.add_argument("--map", default="small")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--eval-episodes", type=int, default=20)
     args = parser.parse_args(argv)
     settings = {"map": args.map, "observation": "lidar", "continuous_actions": True}
     # the opponent is a random evader by default (SingleAgentEnv's opponent=...)
@@ -35,10 +36,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     model = PPO("MlpPolicy", env, batch_size=256, seed=args.seed, device="cpu", verbose=0)
     model.learn(args.steps)
     test = Monitor(gym.make("pursuit_physics/Pursuer-v0", **settings))
-    rewards, lengths = evaluate_policy(model, test, n_eval_episodes=20, return_episode_rewards=True)
+    test.reset(seed=args.seed)  # seeds the evaluation's start states and evader
+    rewards, lengths = evaluate_policy(model, test, n_eval_episodes=args.eval_episodes, return_episode_rewards=True)
     result = {"mean_return": float(np.mean(rewards)), "median_steps": float(np.median(lengths))}
     print(f"after {args.steps} env-steps: mean return {result['mean_return']:.1f}, "
-          f"median episode length {result['median_steps']:.0f} steps over 20 episodes")  # fmt: skip
+          f"median episode length {result['median_steps']:.0f} steps over {args.eval_episodes} episodes")  # fmt: skip
     return result
 
 

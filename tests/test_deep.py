@@ -334,17 +334,18 @@ def test_the_stable_baselines3_example_trains_and_evaluates(capsys, monkeypatch,
     spec = importlib.util.spec_from_file_location("sb3_pursuer", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    result = module.main(["--steps", "2048"])
+    result = module.main(["--steps", "2048", "--eval-episodes", "60"])
     assert "after 2048 env-steps" in capsys.readouterr().out
     # the baseline: a random pursuer on the example's env, over as many episodes. 2,048 env-steps
-    # teach PPO little, but its pursuer must not play worse than at random, and the random one must
+    # teach PPO little (its policy starts near random), but its pursuer must not play much worse than
+    # at random (standing still needs a median of about 400 steps, 2.5x), and the random one must
     # catch its evader (a median of 999 would say capture is broken, and hold any policy equal)
     import gymnasium as gym
 
     env = gym.make("pursuit_physics/Pursuer-v0", map="small", observation="lidar", continuous_actions=True)
     env.action_space.seed(0)
     lengths = []
-    for episode in range(20):
+    for episode in range(60):
         env.reset(seed=episode)
         steps, done = 0, False
         while not done:

@@ -27,8 +27,14 @@ def _spawning_tests(path: Path) -> list[str]:
                     return True
         return False
 
+    module_slow = any(
+        isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "pytestmark" for t in n.targets)
+        and "slow" in ast.unparse(n.value)
+        for n in tree.body
+    )  # fmt: skip
+
     def marked_slow(node: ast.FunctionDef) -> bool:
-        return any("slow" in ast.unparse(d) for d in node.decorator_list)
+        return module_slow or any("slow" in ast.unparse(d) for d in node.decorator_list)
 
     fixtures = {
         name

@@ -449,7 +449,7 @@ def test_a_long_run_of_one_game_at_a_time_says_how_to_go_faster(tmp_path, monkey
     caplog.set_level("INFO", logger="pursuit_physics")
     for envs, out in ((1, "alone"), (2, "batched")):
         config = TrainConfig.make(map="small", episodes=4, envs=envs, max_steps=20)
-        trainer_module.train(config, tmp_path / out, progress=False)
+        trainer_module.train_tabular(config, tmp_path / out, progress=False)
     hints = [r for r in caplog.records if "--envs 64 plays about ten times" in r.getMessage()]
     assert len(hints) == 1  # the run of one game at a time only
 

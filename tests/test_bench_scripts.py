@@ -122,3 +122,29 @@ def test_the_memory_benchmark_counts_the_trainer_not_the_process_that_started_it
     peak = training_peak_rss_mb("small", 4, 8)
     del ballast
     assert 50 < peak < starter_mb - 128, (peak, starter_mb)  # a small trainer: about 170 MB
+
+
+def test_the_grid_controls_filter_never_rules_out_the_opponents_true_cell():
+    """The grid's tracker is an exact Bayes filter: through random play, the cell the opponent is
+    in always keeps some belief, the belief stays a distribution, and the reading is one of 8."""
+    from benchmarks import grid_tracker_run as g
+
+    grid = g.blocks()
+    degrees, views = g._degrees(grid), g._views()
+    rng = np.random.default_rng(0)
+    free = np.argwhere(~grid)
+    belief, scratch = np.zeros((g.W, g.H)), np.zeros((g.W, g.H))
+    (px, py), (ex, ey) = free[rng.integers(len(free))], free[rng.integers(len(free))]
+    po, eo = 0, 2
+    g._reset_belief(belief, grid)
+    for step in range(400):
+        if step:
+            g._predict(belief, scratch, grid, degrees)
+        seen = bool(views[px, py, po, ex, ey])
+        reading = g._measure(belief, views[px, py, po], px, py, po, seen, grid)
+        assert 0 <= reading < 8 and belief[ex, ey] > 0
+        assert abs(belief.sum() - 1) < 1e-9 and belief[grid].max() == 0
+        px, py, po = g._move(px, py, po, int(rng.integers(6)), grid)
+        ex, ey, eo = g._move(ex, ey, eo, int(rng.integers(6)), grid)
+    steps, captured = g.train(0, 50, True, grid)
+    assert steps.min() >= 1 and steps.max() <= 999 and (steps[~captured] == 999).all()

@@ -2,6 +2,7 @@
 and renders that pick episodes worth watching."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -142,3 +143,28 @@ def test_render_min_steps_and_typical_captures(tmp_path):
     assert len(names) == 3 and all("_captured_" in n for n in names)
     steps = [int(n.rsplit("_", 1)[1]) for n in names]
     assert max(steps) <= 4 * min(steps)
+
+
+@pytest.mark.slow  # a default evaluation: 200 episodes a pairing
+def test_a_default_evaluation_keeps_an_older_eval_json_made_with_other_settings(tmp_path):
+    """Before evaluations were kept apart, eval.json held the latest one, whatever its settings;
+    the next default evaluation moves that one to its own place instead of replacing it."""
+    from pursuit_physics.learning import EvalConfig, TrainConfig, evaluate_run, train
+    from pursuit_physics.learning.evaluate import evaluation_path, find_evaluation
+
+    run = tmp_path / "run"
+    train(TrainConfig.make(map="small", episodes=8, envs=4, max_steps=30), run, progress=False)
+    other = EvalConfig(episodes=4, epsilon=0.5, envs=4)
+    evaluate_run(run, other)
+    kept = evaluation_path(run, other)
+    assert kept == run / "evals" / "episodes-4_envs-4_epsilon-0.5.json"
+    os.replace(kept, run / "eval.json")  # where the earlier code wrote it
+    os.replace(kept.with_suffix(".csv"), run / "eval.csv")
+    old = (run / "eval.json").read_bytes()
+    assert find_evaluation(run, other) == run / "eval.json"  # a sweep still finds it there
+    evaluate_run(run, EvalConfig(episodes=4, envs=32))  # not the default either: its own file
+    assert (run / "eval.json").read_bytes() == old
+    evaluate_run(run, EvalConfig())
+    assert kept.read_bytes() == old and kept.with_suffix(".csv").is_file()
+    assert json.loads((run / "eval.json").read_text())["settings"]["episodes"] == 200
+    assert find_evaluation(run, other) == kept

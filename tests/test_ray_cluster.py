@@ -158,8 +158,6 @@ def _tune_results(out: Path) -> dict[str, dict]:
 
 
 def test_a_sweep_spreads_over_the_nodes_and_survives_a_dead_worker_node(cluster, tmp_path):
-    local = tmp_path / "local"
-    reference = _sweep(local)
     out = tmp_path / "cluster"
     proc = _sweep(out, "--backend", "ray", "--ray-address", cluster.address, env=cluster.env)
     try:
@@ -181,7 +179,11 @@ def test_a_sweep_spreads_over_the_nodes_and_survives_a_dead_worker_node(cluster,
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert reference.wait(timeout=600) == 0
+    # the same sweep on the local backend, once the cluster is done (run beside it, it would take
+    # CPU from the nodes and leave one of them a single trial)
+    local = tmp_path / "local"
+    reference = _sweep(local)
+    assert reference.wait(timeout=600) == 0, reference.stdout.read()[-2000:]
     # every trial's files are those of the local sweep, byte for byte: nothing lost or written twice
     for trial in TRIALS:
         for name in FILES:

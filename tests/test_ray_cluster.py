@@ -183,7 +183,8 @@ def test_a_sweep_spreads_over_the_nodes_and_survives_a_dead_worker_node(cluster,
     # CPU from the nodes and leave one of them a single trial)
     local = tmp_path / "local"
     reference = _sweep(local)
-    assert reference.wait(timeout=600) == 0, reference.stdout.read()[-2000:]
+    local_text, _ = reference.communicate(timeout=600)
+    assert reference.returncode == 0, local_text[-2000:]
     # every trial's files are those of the local sweep, byte for byte: nothing lost or written twice
     for trial in TRIALS:
         for name in FILES:

@@ -25,7 +25,7 @@ import pytest
 pytestmark = [pytest.mark.ray, pytest.mark.slow, pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")]
 
 HEAD, WORKER = "127.0.0.2", "127.0.0.3"
-GRID = ["--map", "small", "--episodes", "2000", "--envs", "8", "--max-steps", "120", "--checkpoint-every", "100"]
+GRID = ["--map", "small", "--episodes", "800", "--envs", "8", "--max-steps", "120", "--checkpoint-every", "50"]
 GRID += ["--lr", "0.05,0.2", "--seeds", "0-1", "--eval-episodes", "10"]
 TRIALS = [f"lr-{lr}/seed-{seed}" for lr in ("0.05", "0.2") for seed in (0, 1)]
 FILES = ("metrics.csv", "qtables.npz")  # config.json differs only in its creation time

@@ -13,17 +13,18 @@ from benchmarks import probe_drive
 from benchmarks.measures import trainer_native_share
 from pursuit_physics.cli import main
 from pursuit_physics.learning import TrainConfig
-from pursuit_physics.world import _pymunk, testing
+from pursuit_physics.world import space as space_module
+from pursuit_physics.world import testing
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
 def test_native_share_times_the_native_steps_of_a_round_and_restores_them(tmp_path):
-    native = _pymunk.native_step
+    step = space_module._Space.step
     speed, share = trainer_native_share(TrainConfig.make(map="small", envs=8, workers=1, max_steps=60), 16)
     assert speed > 0 and 0.0 < share < 1.0
-    assert _pymunk.native_step is native  # the timing wrapper is gone
+    assert space_module._Space.step is step  # the timed step is gone
 
     run = tmp_path / "run"
     args = "train --map small --episodes 20 --envs 4 --max-steps 60 --quiet --out".split()

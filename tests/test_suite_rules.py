@@ -68,14 +68,12 @@ def test_the_scan_finds_an_unmarked_spawning_test(tmp_path):
 
 @pytest.mark.slow
 def test_the_wait_helpers_fail_instead_of_returning_quietly():
-    from tests.test_training import _children, _wait_for
+    from tests.test_training import _wait_for
 
     proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     try:
         with pytest.raises(pytest.fail.Exception, match="did not come within 0.2 s"):
             _wait_for(lambda: False, proc, timeout=0.2)
-        with pytest.raises(pytest.fail.Exception, match="started 0 of 1 physics worker"):
-            _children(proc.pid, 1, timeout=0.2)
     finally:
         proc.kill()
         proc.wait()

@@ -321,8 +321,8 @@ def test_run_with_relative_map_path_works_from_elsewhere(tmp_path, monkeypatch):
     assert main(["eval", "../run", "--episodes", "4"]) == 2
 
 
-def test_physics_workers_change_speed_not_results(tmp_path):
-    # 40 games are two spaces (32 + 8), one per worker: the run is byte for byte the in-process one
+def test_physics_threads_change_speed_not_results(tmp_path):
+    # 40 games are two spaces (32 + 8), one per thread: the run is byte for byte the one-thread one
     reference = train(quick("small", episodes=120, envs=40, checkpoint_every=60), tmp_path / "ref", progress=False)
     split = tmp_path / "split"
     flags = ["--map", "small", "--episodes", "120", "--envs", "40", "--lr", "0.1", "--max-steps", "300"]
@@ -355,41 +355,11 @@ def test_idle_spaces_are_skipped_without_changing_results(monkeypatch):
         assert np.array_equal(stepping_all.learners[agent].table, skipping.learners[agent].table)
 
 
-def _children(pid, n, timeout=30.0):
-    """The child processes of ``pid`` (its physics workers), once there are ``n``; fails the test if
-    ``pid`` ends first or they do not all start within ``timeout``."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            with open(f"/proc/{pid}/task/{pid}/children") as f:
-                found = [int(c) for c in f.read().split()]
-        except FileNotFoundError:
-            pytest.fail(f"process {pid} ended before it started {n} physics worker(s)")
-        if len(found) >= n:
-            return found
-        time.sleep(0.02)
-    pytest.fail(f"process {pid} started {len(found)} of {n} physics worker(s) within {timeout:g} s")
-
-
-def _gone(pid, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                if f.read().split(") ")[-1].startswith("Z"):  # exited, waiting to be reaped
-                    return True
-        except FileNotFoundError:
-            return True
-        time.sleep(0.05)
-    return False
-
-
-WORKER_FLAGS = ("--envs", "40", "--checkpoint-every", "60")  # two spaces: with --workers 2, one per process
+WORKER_FLAGS = ("--envs", "40", "--checkpoint-every", "60")  # two spaces: with --workers 2, one per thread
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_path):
+def test_ctrl_c_with_physics_threads_exits_cleanly_and_resumes_identically(tmp_path):
     reference = tmp_path / "reference"
     command = _train_cmd(reference, *WORKER_FLAGS, episodes=INTERRUPTED_EPISODES)
     assert subprocess.run(command, capture_output=True, check=False).returncode == 0
@@ -401,36 +371,18 @@ def test_ctrl_c_with_physics_workers_exits_cleanly_and_resumes_identically(tmp_p
         text=True,
         start_new_session=True,
     )
-    workers = _children(proc.pid, 1)
     _wait_for(lambda: (run / "checkpoint.npz").exists(), proc)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the whole process group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err
-    assert len(workers) == 1 and all(_gone(pid) for pid in workers)
-    assert main(["train", "--resume", str(run), "--quiet"]) == 0  # with the run's 2 workers
+    assert main(["train", "--resume", str(run), "--quiet"]) == 0  # with the run's 2 threads
     assert (run / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_physics_workers_exit_when_training_is_killed(tmp_path):
-    proc = subprocess.Popen(
-        _train_cmd(tmp_path / "run", *WORKER_FLAGS, "--workers", "2"),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    workers = _children(proc.pid, 1)
-    _wait_for(lambda: _rows(tmp_path / "run") > 0, proc)  # training is under way: its workers step
-    assert proc.poll() is None
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert len(workers) == 1 and all(_gone(pid) for pid in workers)
-
-
-@pytest.mark.slow
 def test_metrics_are_byte_identical_with_workers_1_2_and_auto(tmp_path):
-    # 128 games (four spaces) is where auto may start workers; whatever it picks, nothing changes
+    # 128 games are four spaces: auto picks a thread per idle core; whatever it picks, nothing changes
     flags = ["--map", "small", "--episodes", "256", "--envs", "128", "--lr", "0.1", "--max-steps", "100"]
     flags += ["--checkpoint-every", "128", "--seed", "3", "--quiet"]
     files = {}

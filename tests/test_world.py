@@ -1,6 +1,7 @@
 """Physical invariants of the pymunk world."""
 
 import math
+import os
 import subprocess
 import sys
 
@@ -265,7 +266,7 @@ def _contact_heavy_run(world, start, actions, reset_at=60):
 def test_games_are_spread_over_spaces_of_fixed_size():
     game_map = load_map("small")
     world = World(game_map, 7, games_per_space=3)
-    assert [s.n_games for s in world._local.spaces] == [3, 3, 1]
+    assert [s.n_games for s in world._spaces.spaces] == [3, 3, 1]
     # each space tiles its own games from the origin, so game 3 lies where game 0 does
     assert np.array_equal(world.offsets[3], world.offsets[0]) and np.array_equal(world.offsets[6], [0, 0])
     with pytest.raises(ValueError, match="games_per_space"):
@@ -283,7 +284,7 @@ def test_a_game_depends_only_on_its_own_space():
     assert np.array_equal(together[:, 3:], second)
 
 
-def test_worker_processes_give_the_same_physics_bit_for_bit():
+def test_any_thread_count_gives_the_same_physics_bit_for_bit():
     game_map = load_map("small")
     rng = np.random.default_rng(9)
     k = 7
@@ -292,43 +293,38 @@ def test_worker_processes_give_the_same_physics_bit_for_bit():
     actions = _wall_seeker(rng, k * 120).reshape(120, k, 2)
     here = World(game_map, k, games_per_space=2)
     expected, expected_sight = _contact_heavy_run(here, start, actions)
-    with World(game_map, k, games_per_space=2, workers=2) as remote:
-        got, sight = _contact_heavy_run(remote, start, actions)
-        assert np.array_equal(remote.velocities, here.velocities)
-        assert np.array_equal(remote.steps, here.steps)
-    assert np.array_equal(got, expected) and np.array_equal(sight, expected_sight)
-    with World(game_map, 2, workers=2) as remote:  # the published poses are read-only, bad input is refused
+    for threads in (2, 3, 8):  # 8 threads for 4 spaces: one each
+        with World(game_map, k, games_per_space=2, workers=threads) as threaded:
+            got, sight = _contact_heavy_run(threaded, start, actions)
+            assert np.array_equal(threaded.velocities, here.velocities)
+            assert np.array_equal(threaded.steps, here.steps)
+        assert np.array_equal(got, expected) and np.array_equal(sight, expected_sight)
+    with World(game_map, 2, workers=2) as threaded:  # the published poses are read-only, bad input is refused
         with pytest.raises(ValueError):
-            remote.poses[0, 0, 0] = 1.0
+            threaded.poses[0, 0, 0] = 1.0
         with pytest.raises(ValueError, match="finite"):
-            remote.set_poses(np.full((2, 2, 3), np.nan))
-
-
-def test_a_dead_worker_is_a_clear_error_not_a_hang():
-    from pursuit_physics.world import PhysicsWorkers, WorkerError
-
-    with PhysicsWorkers(3) as workers:  # this process and two workers, a space each
-        assert len(workers._processes) == 2
-        world = World(load_map("small"), 6, games_per_space=2, workers=workers)
-        world.step(np.ones((6, 2), dtype=np.int64))
-        workers._processes[1].kill()
-        workers._processes[1].wait()
-        with pytest.raises(WorkerError, match="physics worker 1 .* exited unexpectedly"):
-            world.step(np.ones((6, 2), dtype=np.int64))
-
-
-def test_workers_host_one_world_at_a_time():
-    from pursuit_physics.world import PhysicsWorkers, WorkerError
-
-    with PhysicsWorkers(2) as workers:
-        old = World(load_map("small"), 2, workers=workers)
-        new = World(load_map("small"), 3, workers=workers)
-        new.step(np.zeros((3, 2), dtype=np.int64))
-        with pytest.raises(WorkerError, match="another world"):
-            old.step(np.zeros((2, 2), dtype=np.int64))
-    for bad in (0, True, 1.5):
+            threaded.set_poses(np.full((2, 2, 3), np.nan))
+    for bad in (0, True, 1.5, "many"):
         with pytest.raises(ValueError, match="workers"):
-            World(load_map("small"), 2, workers=bad)
+            World(game_map, 2, workers=bad)
+
+
+def test_worlds_in_several_threads_step_at_once_with_the_same_results():
+    # Two worlds of two threads each, stepped from two user threads at once, share the physics pool.
+    from concurrent.futures import ThreadPoolExecutor
+
+    game_map = load_map("small")
+    rng = np.random.default_rng(4)
+    start = Game(game_map).spawn_poses(rng, 6)
+    actions = _wall_seeker(rng, 6 * 80).reshape(80, 6, 2)
+    expected, _ = _contact_heavy_run(World(game_map, 6, games_per_space=2), start, actions)
+
+    def run(_: int) -> np.ndarray:
+        return _contact_heavy_run(World(game_map, 6, games_per_space=2, workers=2), start, actions)[0]
+
+    with ThreadPoolExecutor(2) as users:
+        for got in users.map(run, range(4)):
+            assert np.array_equal(got, expected)
 
 
 def test_spaces_out_of_play_are_frozen_and_the_rest_unaffected():
@@ -349,11 +345,11 @@ def test_spaces_out_of_play_are_frozen_and_the_rest_unaffected():
 
 
 @pytest.mark.slow
-def test_a_physics_worker_imports_the_world_not_the_rules_or_the_learners():
-    # a worker process starts with this import; the env, learners and numba would cost it ~70 MB
+def test_the_world_imports_neither_the_rules_nor_the_learners():
+    # the physics layer stands below the env, the learners and the plotting (numba it needs)
     code = (
-        "import sys, pursuit_physics.world.workers; "
-        "print(' '.join(m for m in ('numba', 'pursuit_physics.env', 'pursuit_physics.learning', "
+        "import sys, pursuit_physics.world; "
+        "print(' '.join(m for m in ('pursuit_physics.env', 'pursuit_physics.learning', "
         "'pursuit_physics.sensors', 'cv2', 'matplotlib') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -393,21 +389,70 @@ def test_a_long_lived_env_keeps_only_its_current_robots():
     assert circles() == before
 
 
-def test_pivot_anchors_set_every_value_and_keep_only_a_few_converted():
-    """Continuous commands give a new anchor at almost every step: each is set exactly, and only
-    the first few are kept converted (keeping all grew the memory by 0.5 KB a step)."""
+def test_the_compiled_step_reads_and_writes_what_pymunk_sees():
+    """The compiled kernels reach bodies and joints through pymunk's batch iterators and a joint's
+    memory: what they write is what pymunk's own getters read, and what they read is pymunk's."""
     import pymunk
 
-    from pursuit_physics.world import _pymunk
+    from pursuit_physics.world import _pymunk, _step
 
-    a, b = pymunk.Body(1, 1), pymunk.Body(1, 1)
-    joints = [pymunk.PivotJoint(a, b, (0, 0), (0, 0)) for _ in range(2)]
-    pointers = [_pymunk.constraint_pointer(j) for j in joints]
-    anchors = _pymunk.PivotAnchors()
-    values = np.random.default_rng(0).uniform(-2, 2, (1000, 2))
-    for ys in values:
-        anchors.set(pointers, ys.tolist())
-    assert [tuple(j.anchor_a) for j in joints] == [(0.0, values[-1, 0]), (0.0, values[-1, 1])]
-    assert len(anchors._values) <= _pymunk._CACHED_ANCHORS
-    anchors.set(pointers, [0.0, 0.0])  # a value of the discrete drive, once more
-    assert [tuple(j.anchor_a) for j in joints] == [(0.0, 0.0), (0.0, 0.0)]
+    space = pymunk.Space()
+    control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    robot = pymunk.Body(1.0, math.inf)
+    joints = [pymunk.PivotJoint(control, robot, (0, 0), (0, 0)) for _ in range(3)]
+    space.add(control, robot, pymunk.Circle(robot, 0.3), *joints)
+    robot.position, robot.angle, robot.velocity, robot.angular_velocity = (1.5, -2.25), 0.75, (0.5, -0.125), 2.0
+    bodies = _pymunk.NativeBodies(space)
+    bodies.resize(2)
+    native = (_pymunk.NATIVE_FUNCTIONS, bodies.space, bodies.data, bodies.floats)
+    live, rows = np.array([0]), np.array([int(robot.id == bodies.body_ids()[1])])
+    flat, local = _step.read_poses(*native, bodies.state, rows, live, np.zeros((1, 3)), np.array([[1.0, 1.0, 0.0]]))
+    assert flat.tolist() == [[1.5, -2.25, 0.75]] and local.tolist() == [[0.5, -3.25, 0.75]]
+    assert bodies.state[rows[0]].tolist() == [0.75, 1.5, -2.25, 0.5, -0.125, 2.0]
+    bodies.state[rows[0]] = [-0.5, 3.0, 4.0, -1.0, 1.0, -0.25]
+    _step.write_bodies(*native)
+    assert (robot.angle, tuple(robot.position), tuple(robot.velocity), robot.angular_velocity) == (
+        -0.5, (3.0, 4.0), (-1.0, 1.0), -0.25
+    )  # fmt: skip
+    pivots = np.array([_pymunk.address(_pymunk.constraint_pointer(j)) for j in joints], dtype=np.uintp)
+    radius = np.array([0.0, 0.0, 0.0])
+    values = np.random.default_rng(0).uniform(-2, 2, (50, 3))
+    for value in values:  # only the changed ones are written, each exactly
+        _step.set_anchors(np.arange(3), value, radius, pivots, _pymunk.ANCHOR_A_OFFSET)
+        assert [tuple(j.anchor_a) for j in joints] == [(0.0, -v) for v in value.tolist()]
+    assert radius.tolist() == values[-1].tolist()
+
+
+_WORLD_DIGEST = """
+import hashlib, numpy as np
+from pursuit_physics.maps import load_map
+from pursuit_physics.world import World
+rng = np.random.default_rng(3)
+world = World(load_map("small"), 5, games_per_space=2, workers=2)
+world.set_poses(np.concatenate([rng.uniform(1.5, 6.5, (5, 2, 2)), rng.uniform(-3, 3, (5, 2, 1))], -1))
+digest = hashlib.sha256()
+for t in range(120):
+    actions = rng.uniform(-1, 1, (5, 2, 2)) if t % 3 == 2 else rng.integers(0, 6, (5, 2))
+    digest.update(world.step(actions).tobytes() + world.velocities.tobytes())
+    if t == 40:
+        world.remove(np.array([1, 4]), np.array([0, 1]))
+    if t == 80:
+        world.set_poses(np.concatenate([rng.uniform(1.5, 6.5, (2, 2, 2)), np.zeros((2, 2, 1))], -1), np.array([1, 4]))
+print(digest.hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_the_compiled_step_and_plain_python_give_the_same_bytes():
+    # NUMBA_DISABLE_JIT=1 runs the same kernels as Python, the native calls made through ctypes
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _WORLD_DIGEST],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "NUMBA_DISABLE_JIT": flag},
+        ).stdout.strip()
+        for flag in ("0", "1")
+    ]
+    assert len(runs[0]) == 64 and runs[0] == runs[1]

@@ -22,7 +22,7 @@ from ..maps import Map
 from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import SensorView, make_tracker
 from ..sensors.lidar import lidar_observation
-from ..world import PhysicsWorkers, World
+from ..world import World
 from .config import GameConfig, Rewards
 
 __all__ = ["EpisodeSlots", "Finished", "Game", "Rollout", "RolloutStep", "StepResult", "restart_games"]
@@ -151,8 +151,8 @@ class Game:
             a bundled name or a path) to build one from with ``settings``.
         n_games: K.
         offsets: world-space origin of each game (see :class:`~pursuit_physics.world.World`).
-        workers: processes that step the physics (see :class:`~pursuit_physics.world.World`);
-            the results do not depend on it. Call :meth:`close` when done.
+        workers: threads that step the physics, or ``"auto"`` (see
+            :class:`~pursuit_physics.world.World`); the results do not depend on it.
         settings: game settings (see :data:`~pursuit_physics.env.config.GAME_SETTINGS`), only
             when ``config`` is a map.
     """
@@ -162,7 +162,7 @@ class Game:
         config: GameConfig | Map | str | Path,
         n_games: int = 1,
         offsets: np.ndarray | None = None,
-        workers: int | str | PhysicsWorkers = 1,
+        workers: int | str = 1,
         **settings: Any,
     ) -> None:
         if not isinstance(config, GameConfig):
@@ -536,7 +536,7 @@ class Game:
         self.world.remove(np.repeat(games, r), np.tile(np.arange(r), len(games)))
 
     def close(self) -> None:
-        """Stop the physics worker processes the game started, if any."""
+        """Release the game's world (see :meth:`~pursuit_physics.world.World.close`)."""
         self.world.close()
 
 

@@ -19,7 +19,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from ..env.config import GameConfig
 from ..env.core import Finished, Game, Rollout
 from ..env.parallel import agent_spaces
-from ..world import PhysicsWorkers
 from .baselines import Policy, action_buffer, as_actions, reads_lidar, team_actions
 
 __all__ = ["GameVecEnv"]
@@ -44,7 +43,7 @@ class GameVecEnv(VecEnv):
         others: Sequence[tuple[np.ndarray, Policy, np.random.Generator]],
         rng: np.random.Generator,
         on_episodes: Callable[[Finished], None],
-        workers: int | PhysicsWorkers = 1,
+        workers: int = 1,
     ) -> None:
         self.game = Game(config, n_games, workers=workers)
         self.me = me

@@ -24,7 +24,7 @@ from ..env.config import resolve_map
 from ..env.core import EpisodeSlots, Game, Rollout, RolloutStep
 from ..files import StorageError, storage_error
 from ..maps import Map
-from ..world import PhysicsWorkers, resolve_workers
+from ..world import resolve_workers
 from . import runs
 from .baselines import Policy, action_buffer, as_actions, team_actions
 from .config import TrainConfig
@@ -103,14 +103,10 @@ class Trainer:
         self.episodes_done = 0
         self.env_steps = 0
         self.hash = config_hash(config)
-        self._n_workers = resolve_workers(config.workers, config.envs)
-        self._workers: PhysicsWorkers | None = None  # started by the first round that needs them
+        self._n_workers = resolve_workers(config.workers, config.envs)  # physics threads, chosen once
 
     def close(self) -> None:
-        """Stop the physics worker processes, if any were started."""
-        if self._workers is not None:
-            self._workers.close()
-            self._workers = None
+        """Nothing is left running between rounds (kept for ``with Trainer(...)``)."""
 
     def __enter__(self) -> Trainer:
         return self
@@ -191,9 +187,7 @@ class Trainer:
         ``on_episodes(rows)`` is called with the rows of the episodes that finish at each step.
         """
         k = min(self.config.envs, n_episodes)
-        if self._workers is None and self._n_workers > 1:
-            self._workers = PhysicsWorkers(self._n_workers)
-        game = Game(self.game_config, k, workers=self._workers or 1)
+        game = Game(self.game_config, k, workers=self._n_workers)
         rollout = Rollout(game, self.env_rng, n_episodes, first=self.episodes_done)
         rows = np.zeros((n_episodes, len(self.metrics_fields)))
         actions = action_buffer(self.game_config, k)

@@ -3,8 +3,9 @@
 This package is the physics layer:
 
 * :mod:`.space`: the games tiled in pymunk spaces and the robots' drive (pymunk's ``tank.py``);
-* :mod:`._pymunk`: the one small adapter over pymunk internals (native step, batch buffers);
-* :mod:`.workers`: processes that step a world's spaces in parallel;
+* :mod:`._pymunk`: the one small adapter over pymunk internals (native functions, batch buffers);
+* :mod:`._step`: a space's step as one compiled call that holds no GIL (through :mod:`._ccall`);
+* :mod:`.threads`: the threads that step a world's spaces on every core;
 * this module: :class:`World`, the public face.
 """
 
@@ -17,24 +18,13 @@ import numpy as np
 from ..constants import GAMES_PER_SPACE, N_ACTIONS, ROBOT_RADIUS, SOLVER_ITERATIONS, SUBSTEPS
 from ..maps import Map
 from .space import WALL_QUERY, Drive, SpaceSpec, _Spaces, tile_offsets, wrap_angle
-from .workers import (
-    AUTO_WORKERS_MIN_GAMES,
-    PhysicsWorkers,
-    WorkerError,
-    auto_workers,
-    idle_cores,
-    resolve_workers,
-    usable_cores,
-)
+from .threads import auto_workers, idle_cores, resolve_workers, usable_cores
 
 __all__ = [
-    "AUTO_WORKERS_MIN_GAMES",
     "WALL_QUERY",
     "Drive",
-    "PhysicsWorkers",
     "SpaceSpec",
     "World",
-    "WorkerError",
     "auto_workers",
     "idle_cores",
     "resolve_workers",
@@ -70,11 +60,11 @@ class World:
             depends on the other games of its space (the solver's order), never on the
             other spaces.
         iterations: pymunk solver iterations per substep (see ``SOLVER_ITERATIONS``).
-        workers: ``1`` steps every space in this process; ``n > 1`` shares the spaces out
-            between this process and ``n - 1`` worker processes it starts (stopped by
-            :meth:`close`); ``"auto"`` picks ``n`` with :func:`auto_workers`; a
-            :class:`PhysicsWorkers` shares already started ones. The results are the same
-            either way.
+        workers: the threads that step the spaces: ``1`` steps them in the calling thread;
+            ``n > 1`` shares them out between it and ``n - 1`` threads of the process's physics
+            pool, each step of a space one compiled call that holds no GIL, so they run on
+            ``n`` cores; ``"auto"`` picks ``n`` with :func:`auto_workers` (one per idle core, at
+            most one per space). The results are the same for any count.
     """
 
     def __init__(
@@ -87,7 +77,7 @@ class World:
         drive: Drive | None = None,
         offsets: np.ndarray | None = None,
         games_per_space: int = GAMES_PER_SPACE,
-        workers: int | str | PhysicsWorkers = 1,
+        workers: int | str = 1,
         iterations: int = SOLVER_ITERATIONS,
     ) -> None:
         if n_games < 1:
@@ -126,22 +116,13 @@ class World:
         """``(K,)`` actions applied since each game's last reset."""
         if workers == "auto":
             workers = auto_workers(n_games, games_per_space)
-        if isinstance(workers, PhysicsWorkers):
-            self._workers: PhysicsWorkers | None = workers
-            self._own_workers = False
-        elif isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1:
-            self._workers = PhysicsWorkers(workers) if workers > 1 else None
-            self._own_workers = workers > 1
-        else:
-            raise ValueError(f"workers must be a positive integer or PhysicsWorkers, got {workers!r}")
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer or 'auto', got {workers!r}")
+        self.workers = workers
+        """Threads that step the spaces (at most one per space is used)."""
         # The spaces are built with placeholder poses, apart; Game.reset() places the robots.
-        if self._workers is None:
-            self._local: _Spaces | None = _Spaces(specs)
-            self._publish(self._local.poses)
-        else:
-            self._local = None
-            self._host, poses = self._workers._host(specs)
-            self._publish(poses)
+        self._spaces = _Spaces(specs, workers)
+        self._publish(self._spaces.poses)
 
     @property
     def poses(self) -> np.ndarray:
@@ -151,9 +132,7 @@ class World:
     @property
     def velocities(self) -> np.ndarray:
         """``(K, R, 3)`` robot velocities ``(vx, vy, omega)`` (zero for absent robots)."""
-        if self._local is not None:
-            return self._local.velocities()
-        return np.concatenate(self._host.call_all("velocities", [()] * len(self._host.slots)))
+        return self._spaces.velocities()
 
     def _publish(self, poses: np.ndarray) -> np.ndarray:
         poses.flags.writeable = False  # shared by every reader until the next step
@@ -173,10 +152,7 @@ class World:
             raise ValueError("poses must be finite")
         if len(games) and (games.min() < 0 or games.max() >= self.n_games):
             raise ValueError(f"games must be in [0, {self.n_games}), got {games!r}")
-        if self._local is not None:
-            self._publish(self._local.set_poses(poses, games))
-        else:
-            self._publish(self._host.set_poses(poses, games, self._poses))
+        self._publish(self._spaces.set_poses(poses, games))
         self.steps[games] = 0
         self.present[games] = True
 
@@ -192,10 +168,7 @@ class World:
         games, robots = games[keep], robots[keep]
         if not len(games):
             return
-        if self._local is not None:
-            self._publish(self._local.remove(games, robots))
-        else:
-            self._publish(self._host.remove(games, robots, self._poses))
+        self._publish(self._spaces.remove(games, robots))
         self.present[games, robots] = False
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
@@ -236,7 +209,7 @@ class World:
             moving = np.logical_or.reduceat(active, self._space_starts)
             if np.logical_and.reduce(moving):
                 moving = None  # every space steps: the same as no mask, for less
-        poses = self._local.step(actions, moving) if self._local is not None else self._host.step(actions, moving)
+        poses = self._spaces.step(actions, moving)
         if moving is None:
             self.steps += 1
         else:
@@ -253,22 +226,14 @@ class World:
         other, until its next reset rebuilds them: measured over 40 games x 500 random steps,
         the median gap was 0, the largest 4e-4 cells on the paper map and 0.06 on the maze,
         and every discrete observation was the same."""
-        if self._local is not None:
-            spaces = self._local.snapshot()
-        else:
-            spaces = [s for part in self._host.call_all("snapshot", [()] * len(self._host.slots)) for s in part]
-        return {"spaces": spaces, "steps": self.steps.copy(), "present": self.present.copy()}
+        return {"spaces": self._spaces.snapshot(), "steps": self.steps.copy(), "present": self.present.copy()}
 
     def restore(self, snapshot: dict[str, Any]) -> None:
         """Put back a :meth:`snapshot` of a world with the same map, game count and settings."""
         spaces, steps = snapshot["spaces"], np.asarray(snapshot["steps"], dtype=np.int64)
         if len(spaces) != len(self._space_sizes) or steps.shape != self.steps.shape:
             raise ValueError("the snapshot is of a world with another number of games")
-        if self._local is not None:
-            self._publish(self._local.restore(spaces))
-        else:
-            args = [([spaces[i] for i in block],) for block in self._host.blocks]
-            self._publish(np.concatenate(self._host.call_all("restore", args)))
+        self._publish(self._spaces.restore(spaces))
         self.steps[:] = steps
         self.present[:] = snapshot["present"]
 
@@ -281,14 +246,11 @@ class World:
         games = np.asarray(games, dtype=np.int64)
         observers = np.asarray(observers, dtype=np.int64)
         targets = np.asarray(targets, dtype=np.int64)
-        if self._local is not None:
-            return self._local.line_of_sight(games, observers, targets)
-        return self._host.line_of_sight(games, observers, targets)
+        return self._spaces.line_of_sight(games, observers, targets)
 
     def close(self) -> None:
-        """Stop the worker processes this world started (a no-op otherwise)."""
-        if self._own_workers and self._workers is not None:
-            self._workers.close()
+        """Nothing to release: the physics threads are the process's, shared by every world (kept so
+        that a world can be used as a context manager, as the envs are)."""
 
     def __enter__(self) -> World:
         return self

@@ -1,16 +1,17 @@
-"""The one place that reaches into pymunk's internals: its native step, the batch body buffers,
-the pivot anchor setter and the segment query, with the Python API used everywhere else.
+"""The one place that reaches into pymunk's internals: the addresses of its native functions, the
+call data of its batch body iterators, where a pivot joint keeps its anchor, and the segment query,
+with the Python API used everywhere else.
 
 Why: pymunk's public ``Space.step`` wraps the native step with bookkeeping for callbacks and
-deferred removals that our worlds never use, and ``pymunk.batch.get/set_space_bodies`` build
-their native call data anew at every call; calling the same native functions directly is the
-same physics at a third less cost. Everything here is pymunk 7.x (checked by the suite with
-the oldest supported release, 7.4).
+deferred removals that our worlds never use, and a step made of Python calls holds the GIL. The
+compiled step (:mod:`._step`) calls the same native functions from numba, with no Python in
+between, so threads step spaces on every core. Everything here is pymunk 7.x (checked by the
+suite with the oldest supported release, 7.4).
 """
 
 from __future__ import annotations
 
-from collections import deque
+import struct
 from itertools import repeat
 from typing import Any
 
@@ -21,9 +22,11 @@ from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _lib
 
 __all__ = [
+    "ANCHOR_A_OFFSET",
     "BODY_FLOATS",
-    "BodyBatch",
-    "PivotAnchors",
+    "NATIVE_FUNCTIONS",
+    "NativeBodies",
+    "address",
     "constraint_pointer",
     "native_step",
     "remove",
@@ -40,6 +43,91 @@ BODY_FLOATS = pmb.get_body_layout(_BODY_FIELDS).float_stride
 
 native_step = _lib.cpSpaceStep
 """``native_step(space_pointer, dt)``: one Chipmunk step, without Space.step's Python bookkeeping."""
+
+
+def address(pointer: Any) -> int:
+    """A cffi pointer's address, as compiled code takes it."""
+    return int(_ffi.cast("uintptr_t", pointer))
+
+
+def _function_address(name: str) -> int:
+    return address(_ffi.addressof(_lib, name))
+
+
+NATIVE_FUNCTIONS = np.array(
+    [
+        _function_address(name)
+        for name in (
+            "cpSpaceStep",
+            "cpSpaceEachBody",
+            "pmSpaceBodyGetIteratorFuncBatched",
+            "pmSpaceBodySetIteratorFuncBatched",
+        )
+    ],
+    dtype=np.uintp,
+)
+"""Addresses of the native functions the compiled step calls, in this order: ``cpSpaceStep(space,
+dt)``, ``cpSpaceEachBody(space, iterator, data)`` and pymunk's batch getter and setter iterators."""
+
+
+def _anchor_a_offset() -> int:
+    """Where a pivot joint keeps its first anchor, in bytes from the joint's start.
+
+    ``cpPivotJointSetAnchorA`` takes a ``cpVect`` by value, which compiled code cannot pass through
+    ctypes; writing the two doubles there is what the setter does (it also wakes the joint's bodies,
+    which matters only to spaces that let bodies sleep, and ours never do). The offset is found by
+    setting a pattern through pymunk and looking for it, then checked by reading it back.
+    """
+    joint = pymunk.PivotJoint(pymunk.Body(body_type=pymunk.Body.KINEMATIC), pymunk.Body(1.0, 1.0), (0, 0), (0, 0))
+    pattern = (1.2345678901234567e-7, -3.456789012345678e5)
+    joint.anchor_a = pattern
+    memory = bytes(_ffi.buffer(_ffi.cast("char *", joint._constraint), 160))
+    offset = memory.find(struct.pack("=dd", *pattern))
+    if offset < 0 or memory.count(struct.pack("=dd", *pattern)) != 1:
+        raise RuntimeError("pursuit_physics cannot find where this pymunk keeps a pivot joint's anchor")
+    _ffi.cast("double *", joint._constraint)[offset // 8 : offset // 8 + 2] = [0.25, -0.75]
+    if tuple(joint.anchor_a) != (0.25, -0.75):
+        raise RuntimeError("pursuit_physics cannot set a pivot joint's anchor in this pymunk")
+    return offset
+
+
+ANCHOR_A_OFFSET = _anchor_a_offset()
+"""Bytes from a pivot joint's start to its first anchor's two doubles (see :func:`_anchor_a_offset`)."""
+
+
+class NativeBodies:
+    """A space's bodies as compiled code reads and writes them: one array of :data:`BODY_FLOATS`
+    floats per body in pymunk's iteration order, and the call data of pymunk's batch iterators
+    pointed at it, so that ``cpSpaceEachBody(space, getter or setter, data)`` fills or applies it.
+
+    The call data are numpy arrays laid out as pymunk's ``pmFloatArray`` (``int num, max; double
+    *arr``) and ``pmBatchedData`` (``pmIntArray *, pmFloatArray *, int fields``); the compiled code
+    sets ``num`` to 0 before each call, since the iterators walk the array from ``num`` on. The
+    getter grows the array only when it is nearly full, which ``max`` never lets happen.
+    """
+
+    def __init__(self, space: pymunk.Space) -> None:
+        self.space = address(space._space)
+        self.floats = np.zeros(4, dtype=np.int32)  # pmFloatArray: num, max, arr (as two int32)
+        self.data = np.zeros(3, dtype=np.uintp)  # pmBatchedData: intArray (unused), floatArray, fields
+        self.data[1] = self.floats.ctypes.data
+        self.data.view(np.int32)[4] = _BODY_FIELDS.value
+        self.state = np.zeros((0, BODY_FLOATS))
+        self.resize(0)
+        self._space = space
+        self._ids = pmb.Buffer()  # pymunk.batch.Buffer never frees its native arrays: one, kept
+
+    def body_ids(self) -> np.ndarray:
+        """The ``Body.id`` of every body, in iteration order (the order of :attr:`state`'s rows)."""
+        self._ids.clear()
+        pmb.get_space_bodies(self._space, pmb.BodyFields.BODY_ID, self._ids)
+        return np.frombuffer(self._ids.int_buf(), dtype=np.uintp).copy()
+
+    def resize(self, n_bodies: int) -> None:
+        """Make :attr:`state` hold ``n_bodies`` rows (its values are then zeros until read)."""
+        self.state = np.zeros((n_bodies, BODY_FLOATS))
+        self.floats[1] = n_bodies * BODY_FLOATS + 3  # room that the getter never fills
+        self.floats.view(np.uintp)[1] = self.state.ctypes.data
 
 
 def space_pointer(space: pymunk.Space) -> Any:
@@ -81,87 +169,3 @@ def segments_clear(space: Any, starts: list[list[float]], ends: list[list[float]
 def constraint_pointer(constraint: pymunk.Constraint) -> Any:
     """The native ``cpConstraint*`` of a joint, for :class:`PivotAnchors`."""
     return constraint._constraint
-
-
-_CACHED_ANCHORS = 64
-"""Distinct anchor values a :class:`PivotAnchors` keeps converted: the discrete drive has a few;
-continuous commands give a new one at almost every step, which are passed as they come."""
-
-
-class PivotAnchors:
-    """Sets pivot joints' first anchor to ``(0, y)`` by native calls with prebuilt arguments.
-
-    pymunk has no batch setter for joints, so this is one native call per joint; the anchors
-    of the discrete drive take a few distinct values (one per kind of move), each converted to a
-    ``cpVect`` once. Continuous commands' values, all different, are converted at each call
-    rather than kept (keeping them grew the memory by 0.5 KB a step).
-    """
-
-    def __init__(self) -> None:
-        self._set = _lib.cpPivotJointSetAnchorA
-        self._owners: dict[float, Any] = {}  # keeps each cpVect's memory alive
-        self._values: dict[float, Any] = {}
-
-    def set(self, pointers: list[Any], ys: list[float]) -> None:
-        """Anchor ``(0, ys[i])`` on the joint at ``pointers[i]`` (from :func:`constraint_pointer`)."""
-        values = self._values
-        try:
-            vectors = list(map(values.__getitem__, ys))
-        except KeyError:  # a value not met before: build its cpVect once, while there is room
-            for y in set(ys).difference(values):
-                if len(values) >= _CACHED_ANCHORS:
-                    break
-                self._owners[y] = owner = _ffi.new("cpVect *", (0.0, y))
-                values[y] = owner[0]
-            vectors = [values[y] if y in values else (0.0, y) for y in ys]  # cffi converts a tuple
-        # map() runs the loop without a Python frame per joint; deque(maxlen=0) drains it.
-        deque(map(self._set, pointers, vectors), maxlen=0)
-
-
-class BodyBatch:
-    """Reads and writes every body of a space at once, as rows of :data:`BODY_FLOATS` floats in
-    pymunk's body iteration order (what ``pymunk.batch`` does, with its call data built once).
-
-    pymunk.batch.Buffer never frees its native arrays, so one batch keeps its buffers for the
-    space's lifetime.
-    """
-
-    def __init__(self, space: pymunk.Space) -> None:
-        self.space = space
-        self._pointer = space._space
-        self._read_buffer = pmb.Buffer()
-        self._write_buffer = pmb.Buffer()
-        self._id_buffer = pmb.Buffer()
-        self._read_data = self._call_data(self._read_buffer)
-        self._write_data = self._call_data(self._write_buffer)
-        self._each_body = _lib.cpSpaceEachBody
-        self._get = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
-        self._set = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
-
-    @staticmethod
-    def _call_data(buffer: pmb.Buffer) -> Any:
-        data = _ffi.new("pmBatchedData *")
-        data.fields = _BODY_FIELDS.value
-        data.floatArray = buffer._float_arr
-        data.intArray = buffer._int_arr
-        return data
-
-    def body_ids(self) -> np.ndarray:
-        """The ``Body.id`` of every body, in iteration order."""
-        self._id_buffer.clear()
-        pmb.get_space_bodies(self.space, pmb.BodyFields.BODY_ID, self._id_buffer)
-        return np.frombuffer(self._id_buffer.int_buf(), dtype=np.uintp).copy()
-
-    def read(self, n_bodies: int) -> np.ndarray:
-        """``(n_bodies, BODY_FLOATS)``: a fresh array of every body's state."""
-        self._read_buffer.clear()
-        self._each_body(self._pointer, self._get, self._read_data)
-        return np.frombuffer(self._read_buffer.float_buf(), dtype=np.float64).reshape(n_bodies, BODY_FLOATS).copy()
-
-    def write(self, state: np.ndarray) -> None:
-        """Set every body's state from ``state`` (C-contiguous, as :meth:`read` returns it)."""
-        self._write_buffer.set_float_buf(state.ravel())  # points at the array: nothing is copied
-        floats = self._write_buffer._float_arr
-        count, floats.num = floats.num, 0  # the setter walks the array from its start
-        self._each_body(self._pointer, self._set, self._write_data)
-        floats.num = count

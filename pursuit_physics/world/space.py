@@ -45,8 +45,8 @@ Why a world of many games holds several spaces (``games_per_space``, default
 32): a game's floating-point result depends on everything in its space (the
 order in which the solver meets contacts follows the space's spatial index),
 so games are grouped into spaces of a fixed size, and a game's trajectory
-depends only on its own space. The spaces can then be stepped in this process
-or split between worker processes (``workers``) with the same results, and
+depends only on its own space. The spaces can then be stepped by any number of
+threads (``workers``) with the same results, and
 small spaces keep the broad phase cheap (one space of 1024 games costs 2-3x
 more per game than 32 spaces of 32).
 """
@@ -63,7 +63,8 @@ import pymunk
 
 from ..constants import ACTION_COMPONENTS, QUARTER_TURN, SOLVER_ITERATIONS, WALL_RADIUS
 from ..maps import Map
-from . import _pymunk
+from . import _pymunk, _step
+from .threads import physics_pool
 
 __all__ = ["Drive", "SpaceSpec", "tile_offsets", "wrap_angle"]
 
@@ -74,10 +75,6 @@ WALL_QUERY = pymunk.ShapeFilter(mask=WALL_CATEGORY)
 """Segment queries against walls only (the sensor's occlusion test)."""
 ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
 
-_POSE_COLUMNS = np.array([1, 2, 0])
-_KEEP_POSE = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
-"""Multiplies a body row to its pose alone: a control row starts from the robot's pose at rest."""
-_any = np.logical_or.reduce  # ndarray.any() goes through a Python wrapper first
 _GAP = 4.0  # cells of empty space between tiled games, more than any robot can reach
 
 
@@ -175,7 +172,7 @@ def _control_rows(velocity: np.ndarray, straight_below: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SpaceSpec:
-    """What one pymunk space of games is built from (sent as is to a worker process)."""
+    """What one pymunk space of games is built from."""
 
     map: Map
     offsets: np.ndarray
@@ -210,7 +207,7 @@ class _Space:
         self.space.iterations = spec.iterations
         self.space.collision_slop = 0.005  # the default (0.1) is a third of a robot at our scale
         self._pointer = _pymunk.space_pointer(self.space)
-        self._batch = _pymunk.BodyBatch(self.space)
+        self._bodies = _pymunk.NativeBodies(self.space)
 
         static = self.space.static_body
         for offset in spec.offsets:
@@ -227,8 +224,8 @@ class _Space:
         self.robots: list[pymunk.Body | None] = [None] * (n * r)
         self.controls: list[pymunk.Body | None] = [None] * (n * r)
         self.pivots: list[pymunk.PivotJoint | None] = [None] * (n * r)
-        self._pivot_pointers: list[Any] = [None] * (n * r)
-        self._anchors = _pymunk.PivotAnchors()
+        self._pivots = np.zeros(n * r, dtype=np.uintp)
+        """Each robot's pivot joint, as a native address (0 for none yet)."""
         self._parts: list[list[object]] = [[] for _ in range(n * r)]
         self.present = np.zeros(n * r, dtype=bool)
         """``(n * R,)`` the robot is in the space."""
@@ -239,7 +236,7 @@ class _Space:
         self._robot_offsets = np.zeros((n * r, 3))
         """Each robot's game origin as ``(x, y, 0)``: world minus this is map coordinates."""
         self._robot_offsets[:, :2] = np.repeat(spec.offsets, r, axis=0)
-        self._state = np.zeros((0, _pymunk.BODY_FLOATS))
+        self._every = np.arange(n * r)
         # Placeholder poses, apart; the world's owner places the robots.
         start = np.zeros((n, r, 3))
         start[:, :, 0] = 0.5 + np.arange(r)
@@ -273,7 +270,7 @@ class _Space:
             self._parts[i] = [control, body, shape, pivot]
             parts += self._parts[i]
             self.robots[i], self.controls[i], self.pivots[i] = body, control, pivot
-            self._pivot_pointers[i] = _pymunk.constraint_pointer(pivot)
+            self._pivots[i] = _pymunk.address(_pymunk.constraint_pointer(pivot))
             self._robot_ids[i], self._control_ids[i] = body.id, control.id
         # One add for the whole game, in robot order: the bodies' iteration order, and so the
         # solver's, is then the same whatever the game's history.
@@ -284,35 +281,32 @@ class _Space:
 
     def _index_rows(self) -> None:
         """Rows of the batch state for every present robot and its control body, in iteration order,
-        and the flat indices that read all present robots' poses in one ``take``."""
-        body_ids = self._batch.body_ids()
+        (the bodies' state rows are then read anew)."""
+        body_ids = self._bodies.body_ids()
         order = np.argsort(body_ids)
         sorted_ids = body_ids[order]
         self._live = np.flatnonzero(self.present)
-        self._all_live = len(self._live) == len(self.present)
         self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids[self._live])]
         self._control_rows = order[np.searchsorted(sorted_ids, self._control_ids[self._live])]
-        self._n_bodies = len(body_ids)
-        # x, y, angle of each present robot: columns 1, 2, 0 of its row.
-        self._pose_index = (self._robot_rows[:, None] * _pymunk.BODY_FLOATS + _POSE_COLUMNS).ravel()
-        self._trig = np.zeros((len(self._live), 6))  # scratch of step(): 0, -sin, cos, cos, sin, 1
-        self._trig[:, 5] = 1.0
+        self._bodies.resize(len(body_ids))
+
+    def _native(self) -> tuple[Any, ...]:
+        """The arguments every kernel of :mod:`._step` starts with."""
+        bodies = self._bodies
+        return _pymunk.NATIVE_FUNCTIONS, bodies.space, bodies.data, bodies.floats
 
     def _read(self) -> None:
-        self._state = state = self._batch.read(self._n_bodies)
-        live = state.take(self._pose_index).reshape(-1, 3)  # world coordinates
-        theta = live[:, 2]
-        theta += math.pi  # wrapped into [-pi, pi) in place, as wrap_angle does
-        np.remainder(theta, 2 * math.pi, out=theta)
-        theta -= math.pi
-        if self._all_live:
-            flat = live
-        else:
-            flat = self._flat_poses.copy()  # the absent keep the pose they left with
-            flat[self._live] = live
-        self._flat_poses = flat
-        local = flat - self._robot_offsets  # theta - 0.0 is theta, bit for bit
+        self._publish(_step.read_poses(*self._read_arguments()))
+
+    def _publish(self, poses: tuple[np.ndarray, np.ndarray]) -> None:
+        # World coordinates (the absent keep the pose they left with) and map coordinates.
+        self._flat_poses, local = poses
         self.poses = local.reshape(self.n_games, self.n_robots, 3)
+
+    @property
+    def _state(self) -> np.ndarray:
+        """``(bodies, 6)`` every body's angle, x, y, vx, vy and angular velocity, as last read."""
+        return self._bodies.state
 
     def velocities(self) -> np.ndarray:
         out = np.zeros((self.n_games * self.n_robots, 3))
@@ -356,53 +350,45 @@ class _Space:
         self.remove(absent // self.n_robots, absent % self.n_robots)
         self._state[self._robot_rows] = robots
         self._state[self._control_rows] = controls
-        self._batch.write(self._state)
-        self._set_anchor(radius[self._live])
+        _step.write_bodies(*self._native())
+        _step.set_anchors(self._live, radius[self._live], self._anchor_radius, self._pivots, _pymunk.ANCHOR_A_OFFSET)
         self._read()
-
-    def _set_anchor(self, radius: np.ndarray) -> None:
-        """Put each present pivot's control-side anchor at the robot's offset from its turning centre."""
-        current = self._anchor_radius if self._all_live else self._anchor_radius[self._live]
-        changed = current != radius
-        if _any(changed):
-            changed = np.flatnonzero(changed)
-            values = radius[changed]
-            robots = self._live[changed]
-            self._anchor_radius[robots] = values
-            # One native call per changed anchor: pymunk has no batch setter for joints, and an
-            # anchor changes only when a robot switches between straight moves, turns and arcs.
-            self._anchors.set(list(map(self._pivot_pointers.__getitem__, robots.tolist())), (-values).tolist())
 
     def step(self, actions: np.ndarray) -> None:
         """Apply ``(n, R)`` actions, or ``(n, R, 2)`` continuous commands (see :func:`command_rows`),
         for one time unit (those of absent robots are ignored)."""
-        robot = self._state[self._robot_rows]  # (live, 6): angle, x, y, vx, vy, w
-        theta = robot[:, 0]
+        arguments = self._drive_arguments(actions)
+        self._publish(_step.step_space(*arguments, self.substeps, self.dt, self._flat_poses, self._robot_offsets))
+
+    def _drive_arguments(self, actions: np.ndarray) -> tuple[Any, ...]:
+        """The arguments of :func:`._step.drive` for one step of ``actions`` (see :meth:`step`)."""
         if actions.ndim == 3:
-            flat = actions.reshape(-1, 2)
-            row = command_rows(self.spec_drive, flat if self._all_live else flat[self._live])
+            table, choice = command_rows(self.spec_drive, actions.reshape(-1, 2)), self._every
         else:
-            flat = actions.reshape(-1)
-            row = self._action_table[flat if self._all_live else flat[self._live]]
-        # The turning centre, r to the left of the robot (the robot itself when r = 0); a straight
-        # move slides the control body, a turn or an arc spins it about the turning centre. Each
-        # control row is one product and sum over (angle, x, y, vx, vy, w):
-        #   (angle, x, y, 0, 0, 0) + (0, r, r, lin, lin, w) * (0, -sin, cos, cos, sin, 1).
-        trig = self._trig
-        np.cos(theta, out=trig[:, 2])
-        np.sin(theta, out=trig[:, 4])
-        np.negative(trig[:, 4], out=trig[:, 1])
-        trig[:, 3] = trig[:, 2]
-        control = robot * _KEEP_POSE
-        control += row * trig
-        self._state[self._control_rows] = control
-        self._state[self._robot_rows, 5] = row[:, 5]  # the robot turns at the commanded rate, as its control body
-        self._batch.write(self._state)
-        self._set_anchor(row[:, 1])
-        native, space, dt = _pymunk.native_step, self._pointer, self.dt
-        for _ in range(self.substeps):
-            native(space, dt)
-        self._read()
+            table, choice = self._action_table, actions.reshape(-1)
+        return (
+            *self._native(),
+            self._bodies.state,
+            self._robot_rows,
+            self._control_rows,
+            self._live,
+            table,
+            choice,
+            self._anchor_radius,
+            self._pivots,
+            _pymunk.ANCHOR_A_OFFSET,
+        )
+
+    def _read_arguments(self) -> tuple[Any, ...]:
+        """The arguments of :func:`._step.read_poses`."""
+        return (
+            *self._native(),
+            self._bodies.state,
+            self._robot_rows,
+            self._live,
+            self._flat_poses,
+            self._robot_offsets,
+        )
 
     def line_of_sight(self, games: np.ndarray, observers: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Whether the segment from robot ``observers[i]`` to robot ``targets[i]`` of game ``games[i]``
@@ -415,17 +401,23 @@ class _Space:
 
 
 class _Spaces:
-    """The spaces of a contiguous range of games, stepped one after the other.
+    """The spaces of a contiguous range of games, stepped by ``threads`` threads at once.
 
-    The in-process world holds one of these for all its games; each worker process one for its share.
+    Each thread steps a contiguous block of spaces, one compiled call per space that holds no GIL
+    (:mod:`._step`), so the blocks run on as many cores; this thread steps the first block. A game
+    depends only on its own space, so the results are the same for any number of threads.
     """
 
-    def __init__(self, specs: list[SpaceSpec]) -> None:
+    def __init__(self, specs: list[SpaceSpec], threads: int = 1) -> None:
         self.spaces = [_Space(spec) for spec in specs]
         self.bounds = [0]
         """Where each space's games start, and the end of the last."""
         for space in self.spaces:
             self.bounds.append(self.bounds[-1] + space.n_games)
+        self.threads = max(1, min(int(threads), len(self.spaces)))
+        cuts = np.linspace(0, len(self.spaces), self.threads + 1).round().astype(int)
+        self._blocks = [list(range(a, b)) for a, b in pairwise(cuts.tolist())]
+        self._pool = physics_pool(self.threads - 1) if self.threads > 1 else None
         self._gather()
 
     def _gather(self) -> None:
@@ -435,6 +427,12 @@ class _Spaces:
         else:
             self.poses = np.concatenate([s.poses for s in self.spaces])
 
+    def _step_block(self, block: list[int], actions: np.ndarray, moving: np.ndarray | None) -> None:
+        bounds = self.bounds
+        for i in block:
+            if moving is None or moving[i]:
+                self.spaces[i].step(actions[bounds[i] : bounds[i + 1]])
+
     def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
         """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
         if moving is None and len(self.spaces) == 1:  # one game alone, the envs' case: no bookkeeping
@@ -442,9 +440,13 @@ class _Spaces:
             space.step(actions)
             self.poses = space.poses
             return self.poses
-        for i, (space, (a, b)) in enumerate(zip(self.spaces, pairwise(self.bounds), strict=True)):
-            if moving is None or moving[i]:
-                space.step(actions[a:b])
+        if self._pool is None:
+            self._step_block(self._blocks[0], actions, moving)
+        else:
+            others = [self._pool.submit(self._step_block, block, actions, moving) for block in self._blocks[1:]]
+            self._step_block(self._blocks[0], actions, moving)
+            for future in others:
+                future.result()
         self._gather()
         return self.poses
 

@@ -13,7 +13,7 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-from . import _pymunk
+from . import _pymunk, _step
 from . import space as _space_module
 
 __all__ = ["local_spaces", "native_spaces", "native_step", "native_timer", "patch_spaces"]
@@ -26,31 +26,32 @@ def native_step(space: Any, dt: float) -> None:
 
 @contextlib.contextmanager
 def native_timer() -> Iterator[list[float]]:
-    """Time every native step that any world in this process takes while the block runs; yields a
-    one-item list that holds the seconds spent in them so far."""
-    native, spent = _pymunk.native_step, [0.0]
+    """Time the native steps of every space that any world in this process steps while the block
+    runs; yields a one-item list that holds the seconds spent in them so far.
 
-    def timed(space: Any, dt: float) -> None:
+    Inside the block a space's step is its three compiled parts called one by one (the commands,
+    the substeps, the read), with the same results; only the substeps are timed.
+    """
+    spent = [0.0]
+
+    def timed_step(self: Any, actions: Any) -> None:
+        _step.drive(*self._drive_arguments(actions))
         start = time.perf_counter()
-        native(space, dt)
+        _step.substeps(_pymunk.NATIVE_FUNCTIONS, self._bodies.space, self.substeps, self.dt)
         spent[0] += time.perf_counter() - start
+        self._read()
 
-    _pymunk.native_step = timed  # the steps look it up at every call
-    try:
+    with patch_spaces(step=timed_step):
         yield spent
-    finally:
-        _pymunk.native_step = native
 
 
 def local_spaces(world: Any) -> list[Any]:
-    """The internal space objects of a world stepped in this process (``workers=1``)."""
-    if world._local is None:
-        raise ValueError("the world steps its physics in worker processes: build it with workers=1")
-    return list(world._local.spaces)
+    """The internal space objects of a world."""
+    return list(world._spaces.spaces)
 
 
 def native_spaces(world: Any) -> list[Any]:
-    """The native space pointers of a world stepped in this process, for bare loops of :func:`native_step`."""
+    """The native space pointers of a world, for bare loops of :func:`native_step`."""
     return [space._pointer for space in local_spaces(world)]
 
 

@@ -1,0 +1,160 @@
+"""The compiled step of one pymunk space: commands in, substeps, poses out, in one nogil call.
+
+A space's whole step runs here without the GIL, so threads that each step their own spaces run the
+physics on every core (see :class:`~pursuit_physics.world.space._Spaces`). Chipmunk is called
+through the addresses in :data:`~pursuit_physics.world._pymunk.NATIVE_FUNCTIONS` and the bodies are
+read and written through pymunk's batch iterators (:class:`~pursuit_physics.world._pymunk.NativeBodies`),
+the same native calls, in the same order, as pymunk's Python API would make.
+
+Arguments shared by the kernels:
+
+* ``functions``: :data:`NATIVE_FUNCTIONS`; ``space``: the ``cpSpace *``;
+* ``data``, ``floats``, ``state``: a :class:`NativeBodies`' call data and its ``(bodies, 6)`` rows
+  (angle, x, y, vx, vy, angular velocity);
+* ``robot_rows``, ``control_rows``: for each robot in the space (``live[j]`` in the game-major
+  numbering), the rows of its body and of its control body;
+* ``previous``: every robot's ``(x, y, theta)`` in world coordinates after the last read, which the
+  robots out of the space keep; ``robot_offsets``: each robot's game origin as ``(x, y, 0)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._ccall import call_pd, call_ppp, store_f64
+
+__all__ = ["drive", "read_poses", "set_anchors", "step_space", "substeps", "write_bodies"]
+
+_STEP, _EACH_BODY, _GET, _SET = range(4)
+_TWO_PI = 2 * math.pi
+
+
+@njit(cache=True, nogil=True)
+def _each_body(functions: np.ndarray, space: int, iterator: int, data: np.ndarray, floats: np.ndarray) -> None:
+    floats[0] = 0  # the batch iterators read or write from the array's count on
+    call_ppp(functions[_EACH_BODY], space, iterator, data.ctypes.data)
+
+
+@njit(cache=True, nogil=True)
+def write_bodies(functions: np.ndarray, space: int, data: np.ndarray, floats: np.ndarray) -> None:
+    """Set every body of the space from the rows its ``data`` points at."""
+    _each_body(functions, space, functions[_SET], data, floats)
+
+
+@njit(cache=True, nogil=True)
+def read_poses(
+    functions: np.ndarray,
+    space: int,
+    data: np.ndarray,
+    floats: np.ndarray,
+    state: np.ndarray,
+    robot_rows: np.ndarray,
+    live: np.ndarray,
+    previous: np.ndarray,
+    robot_offsets: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Read every body into ``state``; return new ``(robots, 3)`` poses in world coordinates (theta
+    wrapped into [-pi, pi)) and in map coordinates."""
+    _each_body(functions, space, functions[_GET], data, floats)
+    flat = previous.copy()
+    for j in range(len(live)):
+        row, robot = robot_rows[j], live[j]
+        flat[robot, 0] = state[row, 1]
+        flat[robot, 1] = state[row, 2]
+        theta = state[row, 0] + math.pi
+        flat[robot, 2] = (theta % _TWO_PI) - math.pi
+    return flat, flat - robot_offsets
+
+
+@njit(cache=True, nogil=True)
+def set_anchors(
+    live: np.ndarray, radius: np.ndarray, anchor_radius: np.ndarray, pivots: np.ndarray, anchor_offset: int
+) -> None:
+    """Put the pivot of robot ``live[j]``'s control-side anchor at ``(0, -radius[j])``, where it has changed:
+    the robot's offset from its turning centre."""
+    for j in range(len(live)):
+        robot = live[j]
+        if anchor_radius[robot] != radius[j]:
+            anchor_radius[robot] = radius[j]
+            store_f64(pivots[robot] + anchor_offset, 0.0)
+            store_f64(pivots[robot] + anchor_offset + 8, -radius[j])
+
+
+@njit(cache=True, nogil=True)
+def drive(
+    functions: np.ndarray,
+    space: int,
+    data: np.ndarray,
+    floats: np.ndarray,
+    state: np.ndarray,
+    robot_rows: np.ndarray,
+    control_rows: np.ndarray,
+    live: np.ndarray,
+    table: np.ndarray,
+    choice: np.ndarray,
+    anchor_radius: np.ndarray,
+    pivots: np.ndarray,
+    anchor_offset: int,
+) -> None:
+    """Set the control bodies, robots' turn rates and pivot anchors for the next time unit: robot
+    ``live[j]`` follows the control row ``table[choice[live[j]]]`` (see ``space._action_table``)."""
+    radius = np.empty(len(live))
+    for j in range(len(live)):
+        robot, body, control = live[j], robot_rows[j], control_rows[j]
+        row = table[choice[robot]]
+        theta = state[body, 0]
+        cos, sin = math.cos(theta), math.sin(theta)
+        # The turning centre, r to the left of the robot (the robot itself when r = 0); a straight
+        # move slides the control body, a turn or an arc spins it about the turning centre:
+        #   control = (angle, x, y, 0, 0, 0) + (0, r, r, lin, lin, w) * (0, -sin, cos, cos, sin, 1),
+        # every product and sum written out as the numpy expression it replaced computed them.
+        state[control, 0] = state[body, 0] * 1.0 + row[0] * 0.0
+        state[control, 1] = state[body, 1] * 1.0 + row[1] * -sin
+        state[control, 2] = state[body, 2] * 1.0 + row[2] * cos
+        state[control, 3] = state[body, 3] * 0.0 + row[3] * cos
+        state[control, 4] = state[body, 4] * 0.0 + row[4] * sin
+        state[control, 5] = state[body, 5] * 0.0 + row[5] * 1.0
+        state[body, 5] = row[5]  # the robot turns at the commanded rate, as its control body
+        radius[j] = row[1]
+    write_bodies(functions, space, data, floats)
+    set_anchors(live, radius, anchor_radius, pivots, anchor_offset)
+
+
+@njit(cache=True, nogil=True)
+def substeps(functions: np.ndarray, space: int, count: int, dt: float) -> None:
+    """``count`` native steps of ``dt``."""
+    for _ in range(count):
+        call_pd(functions[_STEP], space, dt)
+
+
+@njit(cache=True, nogil=True)
+def step_space(
+    functions: np.ndarray,
+    space: int,
+    data: np.ndarray,
+    floats: np.ndarray,
+    state: np.ndarray,
+    robot_rows: np.ndarray,
+    control_rows: np.ndarray,
+    live: np.ndarray,
+    table: np.ndarray,
+    choice: np.ndarray,
+    anchor_radius: np.ndarray,
+    pivots: np.ndarray,
+    anchor_offset: int,
+    count: int,
+    dt: float,
+    previous: np.ndarray,
+    robot_offsets: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One time unit of the space: :func:`drive`, ``count`` substeps of ``dt``, then the new poses as
+    :func:`read_poses` returns them."""
+    drive(
+        functions, space, data, floats, state, robot_rows, control_rows, live, table, choice,
+        anchor_radius, pivots, anchor_offset,
+    )  # fmt: skip
+    substeps(functions, space, count, dt)
+    return read_poses(functions, space, data, floats, state, robot_rows, live, previous, robot_offsets)

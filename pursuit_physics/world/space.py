@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 from itertools import pairwise
 from typing import Any
 
@@ -357,8 +358,12 @@ class _Space:
     def step(self, actions: np.ndarray) -> None:
         """Apply ``(n, R)`` actions, or ``(n, R, 2)`` continuous commands (see :func:`command_rows`),
         for one time unit (those of absent robots are ignored)."""
-        arguments = self._drive_arguments(actions)
-        self._publish(_step.step_space(*arguments, self.substeps, self.dt, self._flat_poses, self._robot_offsets))
+        self._publish(_step.step_space(*self.step_arguments(actions)))
+
+    def step_arguments(self, actions: np.ndarray) -> tuple[Any, ...]:
+        """The arguments of :func:`._step.step_space` for one :meth:`step` of ``actions``: a thread
+        can make the call without touching this object, and :meth:`_publish` its result."""
+        return (*self._drive_arguments(actions), self.substeps, self.dt, self._flat_poses, self._robot_offsets)
 
     def _drive_arguments(self, actions: np.ndarray) -> tuple[Any, ...]:
         """The arguments of :func:`._step.drive` for one step of ``actions`` (see :meth:`step`)."""
@@ -417,7 +422,7 @@ class _Spaces:
         self.threads = max(1, min(int(threads), len(self.spaces)))
         cuts = np.linspace(0, len(self.spaces), self.threads + 1).round().astype(int)
         self._blocks = [list(range(a, b)) for a, b in pairwise(cuts.tolist())]
-        self._pool = physics_pool(self.threads - 1) if self.threads > 1 else None
+        self._pool = physics_pool(self.threads) if self.threads > 1 else None
         self._gather()
 
     def _gather(self) -> None:
@@ -433,6 +438,10 @@ class _Spaces:
             if moving is None or moving[i]:
                 self.spaces[i].step(actions[bounds[i] : bounds[i + 1]])
 
+    @staticmethod
+    def _call_block(calls: list[tuple[Any, ...]], results: list[Any]) -> None:
+        results.extend(_step.step_space(*arguments) for arguments in calls)
+
     def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
         """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
         if moving is None and len(self.spaces) == 1:  # one game alone, the envs' case: no bookkeeping
@@ -443,10 +452,16 @@ class _Spaces:
         if self._pool is None:
             self._step_block(self._blocks[0], actions, moving)
         else:
-            others = [self._pool.submit(self._step_block, block, actions, moving) for block in self._blocks[1:]]
-            self._step_block(self._blocks[0], actions, moving)
-            for future in others:
-                future.result()
+            # Every call is prepared here first: a thread handed its block then needs the GIL only
+            # to enter each compiled call, not for the Python that builds its arguments.
+            bounds, spaces = self.bounds, self.spaces
+            blocks = [[i for i in block if moving is None or moving[i]] for block in self._blocks]
+            calls = [[spaces[i].step_arguments(actions[bounds[i] : bounds[i + 1]]) for i in b] for b in blocks]
+            results: list[list[Any]] = [[] for _ in blocks]
+            self._pool.run([partial(self._call_block, c, r) for c, r in zip(calls, results, strict=True)])
+            for block, block_results in zip(blocks, results, strict=True):
+                for i, result in zip(block, block_results, strict=True):
+                    spaces[i]._publish(result)
         self._gather()
         return self.poses
 

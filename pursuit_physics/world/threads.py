@@ -2,8 +2,12 @@
 
 A space's step is one compiled call that holds no GIL (:mod:`._step`), so threads in this process
 run the physics on as many cores: no pickling, no sockets and no worker processes. Every world
-shares one pool per process; a step hands each of its threads a block of spaces and steps the first
-block itself, so the pool never waits on itself and several worlds can step at once.
+shares one pool per process; a step hands each helper thread a block of spaces and steps the first
+block itself.
+
+Why the helpers sleep between steps rather than poll for the next block: on the 2-vCPU machines
+measured, a polling helper slowed the stepping thread's own work as much as it saved (the vCPUs
+share a core's resources), so a step with two threads was no faster than with one.
 """
 
 from __future__ import annotations
@@ -12,11 +16,12 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 from ..constants import GAMES_PER_SPACE
 
-__all__ = ["auto_workers", "idle_cores", "physics_pool", "resolve_workers", "usable_cores"]
+__all__ = ["PhysicsThreads", "auto_workers", "idle_cores", "physics_pool", "resolve_workers", "usable_cores"]
 
 
 def usable_cores() -> int:
@@ -61,15 +66,55 @@ def resolve_workers(setting: int | str, n_games: int) -> int:
     return auto_workers(n_games) if setting == "auto" else int(setting)
 
 
-_pool: ThreadPoolExecutor | None = None
+class PhysicsThreads:
+    """Threads that run one step's blocks of spaces at once with the calling thread."""
+
+    def __init__(self, helpers: int) -> None:
+        self._executor = ThreadPoolExecutor(helpers, "pursuit-physics") if helpers else None
+        self._helpers = helpers
+        self._lock = threading.Lock()
+
+    @property
+    def size(self) -> int:
+        """Threads a step can use: the helpers and the calling thread."""
+        return self._helpers + 1
+
+    def run(self, tasks: list[Callable[[], None]]) -> None:
+        """Run ``tasks[0]`` in this thread and the others in the helpers, all at once; raise the first
+        error once all are done. While another thread's step holds the helpers, this one runs its
+        tasks itself, one after the other: the same results, and no thread waits for another."""
+        if len(tasks) == 1 or len(tasks) > self.size or not self._lock.acquire(blocking=False):
+            for task in tasks:
+                task()
+            return
+        try:
+            assert self._executor is not None
+            others = [self._executor.submit(task) for task in tasks[1:]]
+            error: BaseException | None = None
+            try:
+                tasks[0]()
+            except BaseException as exc:  # noqa: BLE001 - raised once the helpers are done
+                error = exc
+            for future in others:
+                try:
+                    future.result()
+                except BaseException as exc:  # noqa: BLE001
+                    error = error or exc
+            if error is not None:
+                raise error
+        finally:
+            self._lock.release()
+
+
+_pool: PhysicsThreads | None = None
 _pool_lock = threading.Lock()
 
 
-def physics_pool(threads: int) -> ThreadPoolExecutor:
-    """The process's pool of physics threads, with at least ``threads`` threads. A larger request
-    makes a larger pool for the worlds built from then on; a pool goes away with its last world."""
+def physics_pool(threads: int) -> PhysicsThreads:
+    """The process's physics threads, at least ``threads`` of them with the calling thread. A larger
+    request makes a larger pool for the worlds built from then on."""
     global _pool
     with _pool_lock:
-        if _pool is None or _pool._max_workers < threads:
-            _pool = ThreadPoolExecutor(threads, "pursuit-physics")
+        if _pool is None or _pool.size < threads:
+            _pool = PhysicsThreads(threads - 1)
         return _pool

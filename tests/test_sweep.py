@@ -272,3 +272,16 @@ def test_late_stretches_count_runs_of_windows_at_the_limit():
     steps[600:700] = 999.0  # another: the windows centred in these 100 have a majority at the limit
     assert late_stretches(steps, 0, 999.0) == 2
     assert late_stretches(steps, 500, 999.0) == 1  # only what lies after the floor counts
+
+
+def test_a_best_response_file_that_is_not_an_object_is_made_anew(tmp_path):
+    from pursuit_physics.learning.config import ExploitConfig
+    from pursuit_physics.learning.sweep import _exploited
+
+    config = ExploitConfig(against="evader", episodes=10, eval_episodes=4, seed=3)
+    path = tmp_path / "exploit_evader.json"
+    for text in ("[1, 2]", '"text"', "3", "{not json"):
+        path.write_text(text, encoding="utf-8")
+        assert _exploited(tmp_path, config) is False
+    path.write_text(json.dumps({"episodes": 10, "eval_episodes": 4, "seed": 3, "epsilon": 0.0}), encoding="utf-8")
+    assert _exploited(tmp_path, config) is True

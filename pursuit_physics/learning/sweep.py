@@ -172,8 +172,10 @@ def _exploited(folder: Path, config: ExploitConfig) -> bool:
         data = json.loads((folder / f"exploit_{config.against}.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return False
+    if not isinstance(data, dict):  # another JSON value where a best response should be: made anew
+        return False
     made = (data.get("episodes"), data.get("eval_episodes"), data.get("seed"), data.get("epsilon"))
-    return isinstance(data, dict) and made == (config.episodes, config.eval_episodes, config.seed, config.epsilon)
+    return made == (config.episodes, config.eval_episodes, config.seed, config.epsilon)
 
 
 # --------------------------------------------------------------------------- running trials

@@ -1,13 +1,13 @@
 """Benchmark of the simulator and the trainer against the physical floor and a plain grid reference.
 
-Everything is measured in this one process (and its workers), one after the other,
+Everything is measured in this one process (and its physics threads), one after the other,
 so the ratios hold on a shared, noisy machine:
 
 (a) the bare pymunk loop of the same world and substeps: the native steps alone;
 (a') the same world driven the way a pymunk program does it, body by body: set each
      control body's pose and velocity, ``Space.step`` per substep, read each robot's pose;
 (b) one env through the PettingZoo API (random actions);
-(c) the batched trainer at K in {1, 64, 256, 1024} games with ``workers`` 1, auto and 2,
+(c) the batched trainer at K in {1, 64, 256, 1024} games with 1, auto and 2 physics threads,
     on an otherwise idle machine and again with a competing CPU load (one busy process);
 (d) a plain Python grid implementation of the paper's game, with no physics;
 (e) the fixed references, run in this command: ``benchmarks/grid_reference.py``
@@ -19,7 +19,8 @@ so the ratios hold on a shared, noisy machine:
 plus the trainer's time over the native physics alone (the bare loop (a), and the native
 steps timed inside a 1000-episode training round at K = 64 and 256: the same work, with the
 trained games' wall contacts and the round's idle tail), and the peak memory (RSS) of a
-training process at K = 256.
+training process at K = 256 with 1 and 2 threads. The first table holds the targets: each
+with its figure for 1 and 2 threads and whether it is met.
 
     python -m benchmarks.bench [--map paper] [--seconds 4] [--shared FOLDER] [--json]
 """
@@ -146,40 +147,53 @@ def grid_reference(seconds: float) -> float:
 
 
 def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1) -> float:
-    """Peak resident memory of a separate process that trains ``episodes`` episodes at K games, plus the
-    sum of its physics workers' peaks: each process's own VmHWM from /proc (a worker's read while it
-    runs). ``ru_maxrss`` would not do: Linux carries it over a fork's exec, so a process reports at
-    least the size of the process that started it (the trainer for a worker, this benchmark for
-    the trainer)."""
+    """Peak resident memory (VmHWM from /proc) of a separate process that trains ``episodes`` episodes
+    at K games with ``workers`` physics threads. ``ru_maxrss`` would not do: Linux carries it over a
+    fork's exec, so a process reports at least the size of the process that started it."""
     code = (
-        "import glob, os, tempfile, pathlib, threading, time\n"
+        "import tempfile, pathlib\n"
         "from pursuit_physics.learning import TrainConfig, train\n"
-        "peaks = {}\n"
-        "def hwm_kb(pid):\n"
-        "    return next((int(l.split()[1]) for l in open(f'/proc/{pid}/status') if l.startswith('VmHWM')), 0)\n"
-        "def watch():\n"
-        "    while True:\n"
-        "        for f in glob.glob(f'/proc/{os.getpid()}/task/*/children'):\n"
-        "            for pid in open(f).read().split():\n"
-        "                try:\n"
-        "                    kb = hwm_kb(pid)\n"
-        "                except OSError:\n"
-        "                    continue\n"
-        "                if kb:  # a zombie has no VmHWM\n"
-        "                    peaks[pid] = max(peaks.get(pid, 0), kb)\n"
-        "        time.sleep(0.05)\n"
-        "threading.Thread(target=watch, daemon=True).start()\n"
         f"c = TrainConfig.make(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
         f"workers={workers})\n"
         "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
-        "print(hwm_kb('self'))\n"
-        "print(sum(peaks.values()), len(peaks))\n"
+        "print(next(int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    main_kb, worker_kb, seen = (int(v) for v in out.split()[-3:])
-    if seen < workers - 1:
-        raise RuntimeError(f"saw {seen} of {workers - 1} physics workers while training; their memory is not counted")
-    return (main_kb + worker_kb) / 1024.0
+    return int(out.split()[-1]) / 1024.0
+
+
+def goal_rows(figures: dict) -> list[dict]:
+    """The speed and memory targets, each with its figure for 1 and 2 physics threads (where threads
+    apply) and whether it is met."""
+    speeds = {
+        (r["envs"], r["workers"]): r["over_grid_reference"] for r in figures["trainer"] if not r["competing_load"]
+    }
+    floor = figures["pettingzoo_over_shared_floor"] or figures["pettingzoo_over_body_by_body"]
+    rows = []
+
+    def add(what: str, threads: int | str, value: float | None, goal: float, unit: str, at_least: bool) -> None:
+        if value is None:
+            return
+        met = value >= goal if at_least else value <= goal
+        sign = ">=" if at_least else "<="
+        rows.append({"what": what, "threads": threads, "now": value, "goal": f"{sign} {goal:g}{unit}", "met": met})
+
+    for threads in (1, 2, "auto"):
+        add("trainer, K=64, over the grid reference", threads, speeds.get((64, threads)), 1.5, "x", True)
+    for threads in (1, 2, "auto"):
+        add("trainer, K=256, over the grid reference", threads, speeds.get((256, threads)), 2.0, "x", True)
+    add("`train` at its default --envs 1, over the grid reference", 1, speeds.get((1, 1)), 0.5, "x", True)
+    add("one PettingZoo step, over the body-by-body pymunk floor", 1, floor, 1.5, "x", False)
+    add("peak memory, one process training at K=256", 1, figures["training_peak_rss_mb_k256"], 200, " MB", False)
+    add(
+        "peak memory, one process training at K=256",
+        2,
+        figures["training_peak_rss_mb_k256_2_threads"],
+        200,
+        " MB",
+        False,
+    )
+    return rows
 
 
 def shared_reference(folder: Path, script: str, seconds: float) -> dict | None:
@@ -209,7 +223,7 @@ def main() -> None:
     parser.add_argument("--map", default="paper")
     parser.add_argument("--seconds", type=float, default=4.0, help="measuring time per figure")
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024])
-    parser.add_argument("--workers", default="1,auto,2", help="workers settings of the (c) rows, comma-separated")
+    parser.add_argument("--workers", default="1,auto,2", help="physics threads of the (c) rows, comma-separated")
     parser.add_argument("--no-load", action="store_true", help="skip the rows with a competing CPU load")
     parser.add_argument(
         "--shared",
@@ -247,10 +261,10 @@ def main() -> None:
     rss = training_peak_rss_mb(args.map, 256, 512)
     rss_split = training_peak_rss_mb(args.map, 256, 512, 2)
     reference = shared_grid["env_steps_per_s"] if shared_grid else grid
-    one_process = {(r["envs"], r["competing_load"]): r["steps_per_s"] for r in rows if r["workers"] == 1}
+    one_thread = {(r["envs"], r["competing_load"]): r["steps_per_s"] for r in rows if r["workers"] == 1}
     for r in rows:
         r["over_grid_reference"] = round(r["steps_per_s"] / reference, 2)
-        r["over_one_process"] = round(r["steps_per_s"] / one_process[(r["envs"], r["competing_load"])], 2)
+        r["over_one_thread"] = round(r["steps_per_s"] / one_thread[(r["envs"], r["competing_load"])], 2)
     k256 = next(r for r in rows if r["envs"] == 256 and r["workers"] == 1 and not r["competing_load"])
     trainer_over_native = 1e6 / k256["steps_per_s"] / floor_256
     figures = {
@@ -271,13 +285,19 @@ def main() -> None:
             for k, (speed, share) in shares.items()
         },
         "training_peak_rss_mb_k256": round(rss, 1),
-        "training_peak_rss_mb_k256_2_workers": round(rss_split, 1),
+        "training_peak_rss_mb_k256_2_threads": round(rss_split, 1),
         "tracking": tracking,
     }
+    figures["goals"] = goal_rows(figures)
     if args.json:
         print(json.dumps(figures, indent=2))
         return
     print(f"map {args.map}, {args.seconds:g} s per figure, all in one command\n")
+    print("| target | threads | now | goal | met |\n|---|---:|---:|---:|:---:|")
+    for g in figures["goals"]:
+        now = f"{g['now']:.0f} MB" if "MB" in g["goal"] else f"{g['now']:.2f}x"
+        print(f"| {g['what']} | {g['threads']} | {now} | {g['goal']} | {'yes' if g['met'] else 'no'} |")
+    print()
     print("| what | figure | ratio |\n|---|---:|---:|")
     print(f"| (a) bare pymunk loop, K=1 | {floor_1:.1f} us/action | 1.00 |")
     print(f"| (a) bare pymunk loop, K=256 | {floor_256:.1f} us/game-action | {floor_256 / floor_1:.2f} |")
@@ -296,8 +316,8 @@ def main() -> None:
     for r in rows:
         load = ", competing load" if r["competing_load"] else ""
         print(
-            f"| (c) trainer, K={r['envs']}, workers {r['workers']}{load} | {r['steps_per_s']:,} steps/s | "
-            f"{r['over_grid_reference']:.2f} x {ref}, {r['over_one_process']:.2f} x workers 1 |"
+            f"| (c) trainer, K={r['envs']}, threads {r['workers']}{load} | {r['steps_per_s']:,} steps/s | "
+            f"{r['over_grid_reference']:.2f} x {ref}, {r['over_one_thread']:.2f} x 1 thread |"
         )
     print(f"| trainer time over native physics, K=256 | | {trainer_over_native:.2f} |")
     for k, (speed, share) in shares.items():
@@ -306,7 +326,7 @@ def main() -> None:
             f"{share:.0%} native | {1 / share:.2f} x its native |"
         )
     print(f"| peak memory, training at K=256 | {rss:.0f} MB | |")
-    print(f"| peak memory, training at K=256, 2 workers (all processes) | {rss_split:.0f} MB | |")
+    print(f"| peak memory, training at K=256, 2 threads | {rss_split:.0f} MB | |")
     print_rows(tracking)
 
 

@@ -149,3 +149,37 @@ def test_the_grid_controls_filter_never_rules_out_the_opponents_true_cell():
         ex, ey, eo = g._move(ex, ey, eo, int(rng.integers(6)), grid)
     steps, captured = g.train(0, 50, True, grid)
     assert steps.min() >= 1 and steps.max() <= 999 and (steps[~captured] == 999).all()
+
+
+def test_the_goal_table_judges_each_target_for_each_thread_count():
+    from benchmarks.bench import goal_rows
+
+    trainer = [
+        {"envs": k, "workers": w, "competing_load": load, "over_grid_reference": value}
+        for (k, w, value) in [(1, 1, 0.6), (64, 1, 1.2), (64, 2, 1.6), (256, 1, 2.5), (256, 2, 1.9)]
+        for load in (False, True)
+    ]
+    figures = {
+        "trainer": trainer,
+        "pettingzoo_over_shared_floor": None,
+        "pettingzoo_over_body_by_body": 1.7,
+        "training_peak_rss_mb_k256": 150.0,
+        "training_peak_rss_mb_k256_2_threads": 210.0,
+    }
+    got = {(g["what"].split(",")[0] + g["what"].split(",")[1], g["threads"]): g["met"] for g in goal_rows(figures)}
+    assert got[("trainer K=64", 1)] is False and got[("trainer K=64", 2)] is True
+    assert got[("trainer K=256", 1)] is True and got[("trainer K=256", 2)] is False
+    assert ("trainer K=64", "auto") not in got  # not measured: no row
+    assert [g["met"] for g in goal_rows(figures) if "PettingZoo" in g["what"]] == [False]
+    assert [g["met"] for g in goal_rows(figures) if "memory" in g["what"]] == [True, False]
+    assert [g["met"] for g in goal_rows(figures) if "--envs 1" in g["what"]] == [True]
+
+
+def test_the_paper_run_benchmark_times_the_readme_command_against_its_native_floor(tmp_path):
+    from benchmarks.paper_run import paper_run
+
+    figures = paper_run(6, "2", tmp_path / "run")
+    assert figures["command"].startswith("pursuit-physics train --map paper --episodes 6 --envs 64")
+    assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 7  # the header and every episode
+    assert 0 < figures["native_cpu_s"] and figures["wall_over_floor"] > 1.0
+    assert figures["env_steps"] > 0 and figures["threads"] == 2

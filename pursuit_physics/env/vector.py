@@ -38,7 +38,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
 
     The batched form of :class:`~pursuit_physics.env.single.SingleAgentEnv`: the K
     games live in pymunk spaces of 32 games each, and one ``step`` advances them all
-    with one batched physics update per space (in ``workers`` processes if asked).
+    with one compiled physics update per space (in ``workers`` threads if asked).
     The learner controls ``role`` in every game (``"pursuer"`` or ``"evader"``: the first
     robot of that team, or an agent name); a batched ``opponent`` policy drives the other
     robots (uniformly random by default).
@@ -80,8 +80,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
     * ``opponent``: batched policy of the other robots (see ``BatchedOpponent``).
     * ``map``, ``config`` and every game setting (``pursuers``, ``evaders``, ``sensor``, ...):
       as :class:`~pursuit_physics.env.parallel.PursuitEvasionEnv`.
-    * ``workers``: processes that step the physics (the results do not depend on it);
-      ``close()`` stops them.
+    * ``workers``: threads that step the physics, or ``"auto"`` (the results do not depend on it).
     * ``render_mode``: ``None``, ``"rgb_array"`` (``render()`` returns one frame per game) or
       ``"human"`` (a matplotlib window shows game 0 at every step; refused without a display).
 

@@ -142,8 +142,8 @@ class TrainConfig:
     """games played at once in one physics world; 1 keeps the paper's sequential updates, and is the
     slowest (64 plays about ten times the env-steps per second)"""
     workers: int | str = field(default="auto", metadata={"parse": parse_workers})
-    """processes that step the physics, this one included, or auto: one per idle core from 128 games on (results
-    do not depend on it)"""
+    """threads that step the physics, or auto: one per idle core, at most one per 32 games (results do not depend
+    on it)"""
     epsilon_start: float = 1.0
     """exploration rate of the first episode"""
     epsilon_end: float = 0.05
@@ -324,7 +324,7 @@ class EvalConfig(TeamOverrides):
     envs: int = 32
     """games played at once"""
     workers: int | str = field(default="auto", metadata={"parse": parse_workers})
-    """processes that step the physics, or auto (results do not depend on it)"""
+    """threads that step the physics, or auto (results do not depend on it)"""
     bootstrap: int = 2000
     """bootstrap resamples for the 95% interval of the median steps"""
     epsilon: float = 0.0
@@ -440,7 +440,7 @@ class ExploitConfig:
     envs: int = 32
     """games played at once while evaluating"""
     workers: int | str = field(default="auto", metadata={"parse": parse_workers})
-    """processes that step the physics, or auto (results do not depend on it)"""
+    """threads that step the physics, or auto (results do not depend on it)"""
     bootstrap: int = 2000
     """bootstrap resamples for the 95% interval of the median steps"""
     tracker: str = ""

@@ -358,7 +358,11 @@ class _Space:
     def step(self, actions: np.ndarray) -> None:
         """Apply ``(n, R)`` actions, or ``(n, R, 2)`` continuous commands (see :func:`command_rows`),
         for one time unit (those of absent robots are ignored)."""
-        self._publish(_step.step_space(*self.step_arguments(actions)))
+        self._publish(self.run(self.step_arguments(actions)))
+
+    def run(self, arguments: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`._step.step_space` of :meth:`step_arguments` (any thread may call it), for :meth:`_publish`."""
+        return _step.step_space(*arguments)
 
     def step_arguments(self, actions: np.ndarray) -> tuple[Any, ...]:
         """The arguments of :func:`._step.step_space` for one :meth:`step` of ``actions``: a thread
@@ -438,9 +442,9 @@ class _Spaces:
             if moving is None or moving[i]:
                 self.spaces[i].step(actions[bounds[i] : bounds[i + 1]])
 
-    @staticmethod
-    def _call_block(calls: list[tuple[Any, ...]], results: list[Any]) -> None:
-        results.extend(_step.step_space(*arguments) for arguments in calls)
+    def _call_block(self, block: list[int], calls: list[tuple[Any, ...]], results: list[Any]) -> None:
+        spaces = self.spaces
+        results.extend(spaces[i].run(arguments) for i, arguments in zip(block, calls, strict=True))
 
     def step(self, actions: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
         """Step every space, or those where ``moving[i]``; the others keep their games as they are."""
@@ -458,7 +462,7 @@ class _Spaces:
             blocks = [[i for i in block if moving is None or moving[i]] for block in self._blocks]
             calls = [[spaces[i].step_arguments(actions[bounds[i] : bounds[i + 1]]) for i in b] for b in blocks]
             results: list[list[Any]] = [[] for _ in blocks]
-            self._pool.run([partial(self._call_block, c, r) for c, r in zip(calls, results, strict=True)])
+            self._pool.run([partial(self._call_block, *job) for job in zip(blocks, calls, results, strict=True)])
             for block, block_results in zip(blocks, results, strict=True):
                 for i, result in zip(block, block_results, strict=True):
                     spaces[i]._publish(result)

@@ -9,6 +9,7 @@ Every patch is undone when its ``with`` block ends.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -30,18 +31,24 @@ def native_timer() -> Iterator[list[float]]:
     runs; yields a one-item list that holds the seconds spent in them so far.
 
     Inside the block a space's step is its three compiled parts called one by one (the commands,
-    the substeps, the read), with the same results; only the substeps are timed.
+    the substeps, the read), with the same results; only the substeps are timed. The seconds of
+    spaces stepped in several threads at once add up, as CPU-seconds do.
     """
     spent = [0.0]
+    lock = threading.Lock()  # the spaces of a world step in several threads
 
-    def timed_step(self: Any, actions: Any) -> None:
-        _step.drive(*self._drive_arguments(actions))
+    def timed_run(self: Any, arguments: tuple[Any, ...]) -> Any:
+        *drive, count, dt, previous, offsets = arguments  # as _Space.step_arguments makes them
+        _step.drive(*drive)
         start = time.perf_counter()
-        _step.substeps(_pymunk.NATIVE_FUNCTIONS, self._bodies.space, self.substeps, self.dt)
-        spent[0] += time.perf_counter() - start
-        self._read()
+        _step.substeps(_pymunk.NATIVE_FUNCTIONS, self._bodies.space, count, dt)
+        took = time.perf_counter() - start
+        with lock:
+            spent[0] += took
+        functions, space, data, floats, state, robot_rows, _, live = drive[:8]
+        return _step.read_poses(functions, space, data, floats, state, robot_rows, live, previous, offsets)
 
-    with patch_spaces(step=timed_step):
+    with patch_spaces(run=timed_run):
         yield spent
 
 

@@ -1,0 +1,73 @@
+"""Benchmark: the paper-scale run, the README's command, timed against its own native floor.
+
+Runs ``pursuit-physics train --map paper --episodes 100000 --envs 64`` (the README's command, in
+this process, through the same entry point), with every native physics step timed: the wall
+time, the native CPU-seconds (spaces stepped in several threads at once add up), and the wall time
+over the native floor on the machine's cores (native CPU-seconds / cores): what the run would take
+if nothing but the physics ran, on every core.
+
+    python -m benchmarks.paper_run [--episodes 100000] [--workers auto] [--out FOLDER] [--json]
+
+The targets: at most 5 minutes on an idle 2-core machine, and at most 1.5 x the floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from pursuit_physics.cli import main as cli
+from pursuit_physics.learning import runs
+from pursuit_physics.world import resolve_workers, testing, usable_cores
+
+
+def paper_run(episodes: int, workers: str, out: Path) -> dict:
+    """Train the README's paper-scale run into ``out``; its wall time, native seconds and ratios."""
+    command = ["train", "--map", "paper", "--episodes", str(episodes), "--envs", "64", "--workers", workers]
+    with testing.native_timer() as spent:
+        start = time.perf_counter()
+        code = cli([*command, "--out", str(out), "--quiet"])
+        wall = time.perf_counter() - start
+    if code != 0:
+        raise SystemExit(f"the run failed (exit {code})")
+    cores = usable_cores()
+    floor = spent[0] / cores
+    rows = runs.read_metrics(out)
+    return {
+        "command": "pursuit-physics " + " ".join(command),
+        "episodes": episodes,
+        "threads": resolve_workers(workers, 64) if workers != "auto" else "auto",
+        "cores": cores,
+        "env_steps": int(rows["steps"].sum()),
+        "wall_s": round(wall, 1),
+        "native_cpu_s": round(spent[0], 1),
+        "native_floor_s": round(floor, 1),
+        "wall_over_floor": round(wall / floor, 2),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100_000)
+    parser.add_argument("--workers", default="auto", help="physics threads (default auto, as the README's command)")
+    parser.add_argument("--out", type=Path, help="the run folder (default: a temporary one, removed)")
+    parser.add_argument("--json", action="store_true", help="print machine-readable figures")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as scratch:
+        figures = paper_run(args.episodes, args.workers, args.out or Path(scratch) / "run")
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    minutes, seconds = divmod(figures["wall_s"], 60)
+    print(
+        f"{figures['command']}: {int(minutes)} min {seconds:.0f} s for {figures['env_steps']:,} env-steps; "
+        f"native physics {figures['native_cpu_s']:.0f} CPU-s, a floor of {figures['native_floor_s']:.0f} s "
+        f"on {figures['cores']} cores: {figures['wall_over_floor']:.2f} x the floor"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -2,6 +2,7 @@
 
 import math
 import os
+import signal
 import subprocess
 import sys
 
@@ -456,3 +457,22 @@ def test_the_compiled_step_and_plain_python_give_the_same_bytes():
         for flag in ("0", "1")
     ]
     assert len(runs[0]) == 64 and runs[0] == runs[1]
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_world_stepped_in_a_forked_child_does_not_wait_for_threads_it_does_not_have():
+    world = World(load_map("small"), 4, games_per_space=2, workers=2)
+    actions = np.ones((4, 2), dtype=np.int64)
+    world.step(actions)  # the pool's threads exist in this process
+    expected = World(load_map("small"), 4, games_per_space=2)
+    expected.step(actions)
+    expected.step(actions)
+    pid = os.fork()
+    if pid == 0:  # the child: the same step, in this thread alone
+        signal.alarm(30)  # a step waiting for threads that are not there fails the test, not hangs it
+        try:
+            os._exit(0 if np.array_equal(world.step(actions), expected.poses) else 1)
+        except BaseException:  # noqa: BLE001
+            os._exit(2)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0

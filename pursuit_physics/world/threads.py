@@ -73,6 +73,7 @@ class PhysicsThreads:
         self._executor = ThreadPoolExecutor(helpers, "pursuit-physics") if helpers else None
         self._helpers = helpers
         self._lock = threading.Lock()
+        self._pid = os.getpid()  # a forked child has none of these threads
 
     @property
     def size(self) -> int:
@@ -81,9 +82,15 @@ class PhysicsThreads:
 
     def run(self, tasks: list[Callable[[], None]]) -> None:
         """Run ``tasks[0]`` in this thread and the others in the helpers, all at once; raise the first
-        error once all are done. While another thread's step holds the helpers, this one runs its
-        tasks itself, one after the other: the same results, and no thread waits for another."""
-        if len(tasks) == 1 or len(tasks) > self.size or not self._lock.acquire(blocking=False):
+        error once all are done. While another thread's step holds the helpers (or in a forked child,
+        which has none of them), this one runs its tasks itself, one after the other: the same
+        results, and no thread waits for another."""
+        if (
+            len(tasks) == 1
+            or len(tasks) > self.size
+            or os.getpid() != self._pid
+            or not self._lock.acquire(blocking=False)
+        ):
             for task in tasks:
                 task()
             return
@@ -115,6 +122,6 @@ def physics_pool(threads: int) -> PhysicsThreads:
     request makes a larger pool for the worlds built from then on."""
     global _pool
     with _pool_lock:
-        if _pool is None or _pool.size < threads:
+        if _pool is None or _pool.size < threads or _pool._pid != os.getpid():
             _pool = PhysicsThreads(threads - 1)
         return _pool

@@ -11,10 +11,10 @@ ratio of a change.
                                        [--trainer 64 256 --episodes 256 --workers 1 --run RUN --at 70000]
 
 ``--trainer`` adds the time per env-step of a training round at each K, interleaved too: CPU
-time in one process, wall time with ``--workers`` 2 or more; ``--run`` and ``--at`` continue a
-run's tables from a late episode. The worker processes import ``pursuit_physics`` (this
-checkout) for both checkouts, so with workers the other checkout differs in its main process
-only, which does all the Python work and is the bound.
+time with one physics thread, wall time with ``--workers`` 2 or more (CPU time would add the
+threads up); ``--run`` and ``--at`` continue a run's tables from a late episode. A checkout
+from before the physics threads reads ``--workers`` as worker processes, which import
+``pursuit_physics`` (this checkout).
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def env_step(package: str, seconds: float) -> float:
 def trainer_step(package: str, k: int, episodes: int, workers: int = 1, run: Path | None = None, at: int = 0) -> float:
     """Microseconds per env-step of one training round of ``episodes`` episodes at K = ``k`` from
     seed 0 (the same games in every checkout whose results are the same): CPU time of this
-    process with one process, wall time with workers (after a first round that starts them).
+    process with one physics thread, wall time with more (after a first round that starts them).
     With ``run``, the round continues that run's tables from episode ``at`` (the late phase)."""
     learning = importlib.import_module(f"{package}.learning")
     # checkouts before the game's settings were grouped take them flat in the constructor
@@ -131,7 +131,7 @@ def main() -> None:
     )
     parser.add_argument("--episodes", type=int, default=256, help="episodes of each --trainer round")
     parser.add_argument(
-        "--workers", type=int, default=1, help="physics processes of the --trainer rounds (wall time when > 1)"
+        "--workers", type=int, default=1, help="physics threads of the --trainer rounds (wall time when > 1)"
     )
     parser.add_argument("--run", type=Path, help="--trainer rounds continue this paper-map run's checkpoint ...")
     parser.add_argument("--at", type=int, default=0, help="... from this episode (its exploration rate)")
@@ -168,7 +168,7 @@ def main() -> None:
         print(f"| PettingZoo step, {args.against} | {against:.1f} | {against / floor:.2f} |")
         print(f"\nthis checkout / {args.against}: {ours / against:.2f} of the time")
     if args.trainer:
-        how = "one process) | CPU" if args.workers == 1 else f"{args.workers} processes) | wall"
+        how = "one thread) | CPU" if args.workers == 1 else f"{args.workers} threads) | wall"
         print(f"\n| training round ({args.episodes} episodes, {how} us per env-step |", end="")
         print(" against / this |" if args.against else "")
         print("|---|---:|" + ("---:|" if args.against else ""))

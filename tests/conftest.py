@@ -12,6 +12,13 @@ def rng() -> np.random.Generator:
 BUNDLED = bundled_maps()
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # Every Ray test in one xdist group: they run one after another in the same test process.
+    for item in items:
+        if item.get_closest_marker("ray") is not None:
+            item.add_marker(pytest.mark.xdist_group("ray"))
+
+
 def twin_games(game_map, start: np.ndarray):
     """A batch of K games and K lone games, each at its twin's world origin, all placed at ``start``."""
     from pursuit_physics.env.core import Game

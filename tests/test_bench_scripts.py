@@ -79,7 +79,7 @@ def test_the_tracking_benchmark_measures_every_tracker():
     for name in TRACKERS:
         assert tracker_us_per_game_step("small", name, 2, 0.01) > 0
     out = subprocess.run(
-        [sys.executable, "-m", "benchmarks.bench_tracking", "--map", "small", "--seconds", "0.05"],
+        [sys.executable, "-m", "benchmarks.bench_tracking", "--map", "small", "--seconds", "0.05", "--rounds", "1"],
         capture_output=True,
         text=True,
         check=True,

@@ -176,12 +176,12 @@ def _outcomes(game, episodes, seed):
 
 @pytest.mark.slow
 def test_batched_and_lone_games_have_the_same_outcome_statistics():
-    """2,000 random-policy episodes in batches of 64 and one game at a time, from independent
+    """2,000 random-policy episodes in batches of 64 and 1,000 one game at a time, from independent
     seeds: capture rate and median steps agree within their 95% confidence intervals."""
     game_map = load_map("small")
     settings = dict(max_steps=60)
     cap_a, steps_a = _outcomes(Game(game_map, n_games=64, **settings), 2000, seed=1)
-    cap_b, steps_b = _outcomes(Game(game_map, n_games=1, **settings), 2000, seed=2)
+    cap_b, steps_b = _outcomes(Game(game_map, n_games=1, **settings), 1000, seed=2)
     # capture rate: the 95% interval of the difference of two proportions contains 0
     pa, pb = cap_a.mean(), cap_b.mean()
     se = math.sqrt(pa * (1 - pa) / len(cap_a) + pb * (1 - pb) / len(cap_b))

@@ -4,7 +4,9 @@ Runs ``pursuit-physics train --map paper --episodes 100000 --envs 64`` (the READ
 this process, through the same entry point), with every native physics step timed: the wall
 time, the native CPU-seconds (spaces stepped in several threads at once add up), and the wall time
 over the native floor on the machine's cores (native CPU-seconds / cores): what the run would take
-if nothing but the physics ran, on every core.
+if nothing but the physics ran, on every core. It also says how many physics threads the run used
+(``auto`` picks them from the idle cores when the run starts) and how much of the machine's CPU
+time the host stole while it ran.
 
     python -m benchmarks.paper_run [--episodes 100000] [--workers auto] [--out FOLDER] [--json]
 
@@ -24,13 +26,27 @@ from pursuit_physics.learning import runs
 from pursuit_physics.world import resolve_workers, testing, usable_cores
 
 
+def cpu_ticks() -> tuple[int, int]:
+    """The machine's stolen and total CPU ticks so far (from ``/proc/stat``; zeros elsewhere)."""
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            fields = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return fields[7], sum(fields[:8])
+
+
 def paper_run(episodes: int, workers: str, out: Path) -> dict:
-    """Train the README's paper-scale run into ``out``; its wall time, native seconds and ratios."""
+    """Train the README's paper-scale run into ``out``; its wall time, native seconds and ratios,
+    the physics threads it used and the share of the machine's CPU time the host stole meanwhile
+    (a virtual machine's cores may be busy elsewhere)."""
     command = ["train", "--map", "paper", "--episodes", str(episodes), "--envs", "64", "--workers", workers]
+    steal0, total0 = cpu_ticks()
     with testing.native_timer() as spent:
         start = time.perf_counter()
         code = cli([*command, "--out", str(out), "--quiet"])
         wall = time.perf_counter() - start
+    steal1, total1 = cpu_ticks()
     if code != 0:
         raise SystemExit(f"the run failed (exit {code})")
     cores = usable_cores()
@@ -39,7 +55,8 @@ def paper_run(episodes: int, workers: str, out: Path) -> dict:
     return {
         "command": "pursuit-physics " + " ".join(command),
         "episodes": episodes,
-        "threads": resolve_workers(workers, 64) if workers != "auto" else "auto",
+        "threads": testing.physics_threads() if workers == "auto" else resolve_workers(workers, 64),
+        "stolen": round((steal1 - steal0) / max(1, total1 - total0), 3),
         "cores": cores,
         "env_steps": int(rows["steps"].sum()),
         "wall_s": round(wall, 1),
@@ -65,7 +82,8 @@ def main(argv: list[str] | None = None) -> None:
     print(
         f"{figures['command']}: {int(minutes)} min {seconds:.0f} s for {figures['env_steps']:,} env-steps; "
         f"native physics {figures['native_cpu_s']:.0f} CPU-s, a floor of {figures['native_floor_s']:.0f} s "
-        f"on {figures['cores']} cores: {figures['wall_over_floor']:.2f} x the floor"
+        f"on {figures['cores']} cores: {figures['wall_over_floor']:.2f} x the floor; {figures['threads']} physics "
+        f"thread(s); the host stole {figures['stolen']:.0%} of the machine's CPU time meanwhile"
     )
 
 

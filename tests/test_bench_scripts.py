@@ -182,4 +182,4 @@ def test_the_paper_run_benchmark_times_the_readme_command_against_its_native_flo
     assert figures["command"].startswith("pursuit-physics train --map paper --episodes 6 --envs 64")
     assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 7  # the header and every episode
     assert 0 < figures["native_cpu_s"] and figures["wall_over_floor"] > 1.0
-    assert figures["env_steps"] > 0 and figures["threads"] == 2
+    assert figures["env_steps"] > 0 and figures["threads"] == 2 and 0.0 <= figures["stolen"] <= 1.0

@@ -16,8 +16,9 @@ from typing import Any
 
 from . import _pymunk, _step
 from . import space as _space_module
+from . import threads as _threads
 
-__all__ = ["local_spaces", "native_spaces", "native_step", "native_timer", "patch_spaces"]
+__all__ = ["local_spaces", "native_spaces", "native_step", "native_timer", "patch_spaces", "physics_threads"]
 
 
 def native_step(space: Any, dt: float) -> None:
@@ -50,6 +51,12 @@ def native_timer() -> Iterator[list[float]]:
 
     with patch_spaces(run=timed_run):
         yield spent
+
+
+def physics_threads() -> int:
+    """Threads of the process's physics pool, the calling thread included (1 while no world has
+    asked for more)."""
+    return _threads._pool.size if _threads._pool is not None else 1
 
 
 def local_spaces(world: Any) -> list[Any]:

@@ -66,7 +66,11 @@ def read_poses(
         flat[robot, 1] = state[row, 2]
         theta = state[row, 0] + math.pi
         flat[robot, 2] = (theta % _TWO_PI) - math.pi
-    return flat, flat - robot_offsets
+    local = np.empty_like(flat)
+    for robot in range(flat.shape[0]):  # a loop, not an array expression: numba compiles it in a fraction
+        for column in range(3):
+            local[robot, column] = flat[robot, column] - robot_offsets[robot, column]
+    return flat, local
 
 
 @njit(cache=True, nogil=True)

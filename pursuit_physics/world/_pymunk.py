@@ -39,7 +39,7 @@ _BODY_FIELDS = (
     pmb.BodyFields.ANGLE | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
 )
 BODY_FLOATS = pmb.get_body_layout(_BODY_FIELDS).float_stride
-"""Floats per body in a :class:`BodyBatch` row: angle, x, y, vx, vy, angular velocity."""
+"""Floats per body in a :class:`NativeBodies` row: angle, x, y, vx, vy, angular velocity."""
 
 native_step = _lib.cpSpaceStep
 """``native_step(space_pointer, dt)``: one Chipmunk step, without Space.step's Python bookkeeping."""
@@ -112,8 +112,7 @@ class NativeBodies:
         self.data = np.zeros(3, dtype=np.uintp)  # pmBatchedData: intArray (unused), floatArray, fields
         self.data[1] = self.floats.ctypes.data
         self.data.view(np.int32)[4] = _BODY_FIELDS.value
-        self.state = np.zeros((0, BODY_FLOATS))
-        self.resize(0)
+        self.resize(0)  # sets state
         self._space = space
         self._ids = pmb.Buffer()  # pymunk.batch.Buffer never frees its native arrays: one, kept
 
@@ -167,5 +166,5 @@ def segments_clear(space: Any, starts: list[list[float]], ends: list[list[float]
 
 
 def constraint_pointer(constraint: pymunk.Constraint) -> Any:
-    """The native ``cpConstraint*`` of a joint, for :class:`PivotAnchors`."""
+    """The native ``cpConstraint*`` of a joint (its :func:`address` is what the compiled step takes)."""
     return constraint._constraint

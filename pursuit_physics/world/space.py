@@ -436,12 +436,6 @@ class _Spaces:
         else:
             self.poses = np.concatenate([s.poses for s in self.spaces])
 
-    def _step_block(self, block: list[int], actions: np.ndarray, moving: np.ndarray | None) -> None:
-        bounds = self.bounds
-        for i in block:
-            if moving is None or moving[i]:
-                self.spaces[i].step(actions[bounds[i] : bounds[i + 1]])
-
     def _call_block(self, block: list[int], calls: list[tuple[Any, ...]], results: list[Any]) -> None:
         spaces = self.spaces
         results.extend(spaces[i].run(arguments) for i, arguments in zip(block, calls, strict=True))
@@ -453,19 +447,20 @@ class _Spaces:
             space.step(actions)
             self.poses = space.poses
             return self.poses
-        if self._pool is None:
-            self._step_block(self._blocks[0], actions, moving)
+        # Every call is prepared here first: a thread handed its block then needs the GIL only to
+        # enter each compiled call, not for the Python that builds its arguments.
+        bounds, spaces = self.bounds, self.spaces
+        blocks = [[i for i in block if moving is None or moving[i]] for block in self._blocks]
+        calls = [[spaces[i].step_arguments(actions[bounds[i] : bounds[i + 1]]) for i in b] for b in blocks]
+        results: list[list[Any]] = [[] for _ in blocks]
+        tasks = [partial(self._call_block, *job) for job in zip(blocks, calls, results, strict=True)]
+        if self._pool is None:  # one block, this thread's
+            tasks[0]()
         else:
-            # Every call is prepared here first: a thread handed its block then needs the GIL only
-            # to enter each compiled call, not for the Python that builds its arguments.
-            bounds, spaces = self.bounds, self.spaces
-            blocks = [[i for i in block if moving is None or moving[i]] for block in self._blocks]
-            calls = [[spaces[i].step_arguments(actions[bounds[i] : bounds[i + 1]]) for i in b] for b in blocks]
-            results: list[list[Any]] = [[] for _ in blocks]
-            self._pool.run([partial(self._call_block, *job) for job in zip(blocks, calls, results, strict=True)])
-            for block, block_results in zip(blocks, results, strict=True):
-                for i, result in zip(block, block_results, strict=True):
-                    spaces[i]._publish(result)
+            self._pool.run(tasks)
+        for block, block_results in zip(blocks, results, strict=True):
+            for i, result in zip(block, block_results, strict=True):
+                spaces[i]._publish(result)
         self._gather()
         return self.poses
 

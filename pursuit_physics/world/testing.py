@@ -39,15 +39,14 @@ def native_timer() -> Iterator[list[float]]:
     lock = threading.Lock()  # the spaces of a world step in several threads
 
     def timed_run(self: Any, arguments: tuple[Any, ...]) -> Any:
-        *drive, count, dt, previous, offsets = arguments  # as _Space.step_arguments makes them
+        *drive, count, dt, _, _ = arguments  # as _Space.step_arguments makes them
         _step.drive(*drive)
         start = time.perf_counter()
         _step.substeps(_pymunk.NATIVE_FUNCTIONS, self._bodies.space, count, dt)
         took = time.perf_counter() - start
         with lock:
             spent[0] += took
-        functions, space, data, floats, state, robot_rows, _, live = drive[:8]
-        return _step.read_poses(functions, space, data, floats, state, robot_rows, live, previous, offsets)
+        return _step.read_poses(*self._read_arguments())  # the poses the call was prepared from, as then
 
     with patch_spaces(run=timed_run):
         yield spent

@@ -63,10 +63,7 @@ else:
 
             def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
                 function_type = ir.FunctionType(ir.VoidType(), llvm_types)
-                address, *values = (
-                    context.cast(builder, value, given, wanted)
-                    for value, given, wanted in zip(args, sig.args, signature.args, strict=True)
-                )
+                address, *values = args  # numba has cast them to the signature's types
                 target = builder.inttoptr(address, function_type.as_pointer())
                 builder.call(target, [_argument(builder, v, k) for v, k in zip(values, kinds, strict=True)])
                 return context.get_dummy_value()
@@ -86,8 +83,7 @@ else:
         signature = types.void(types.uintp, types.float64)
 
         def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            where = context.cast(builder, args[0], sig.args[0], types.uintp)
-            what = context.cast(builder, args[1], sig.args[1], types.float64)
+            where, what = args  # cast to the signature's types already
             builder.store(what, builder.inttoptr(where, ir.DoubleType().as_pointer()))
             return context.get_dummy_value()
 

@@ -59,9 +59,9 @@ def paper_run(episodes: int, workers: str, out: Path) -> dict:
         "stolen": round((steal1 - steal0) / max(1, total1 - total0), 3),
         "cores": cores,
         "env_steps": int(rows["steps"].sum()),
-        "wall_s": round(wall, 1),
-        "native_cpu_s": round(spent[0], 1),
-        "native_floor_s": round(floor, 1),
+        "wall_s": round(wall, 3),
+        "native_cpu_s": round(spent[0], 3),
+        "native_floor_s": round(floor, 3),
         "wall_over_floor": round(wall / floor, 2),
     }
 

@@ -87,3 +87,54 @@ def test_bad_hyperparameters():
         QLearner(SHAPE, lr=0.0)
     with pytest.raises(ValueError, match="gamma"):
         QLearner(SHAPE, gamma=1.5)
+
+
+def _numpy_act(q: QLearner, obs, epsilon, rng):
+    """The epsilon-greedy rule written with numpy's own draws, as the learner's docs state it."""
+    keys = rng.random((len(obs), q.n_actions))  # the tie keys, as greedy_actions draws them
+    rows = q.table[tuple(np.asarray(obs).T)]
+    actions = np.empty(len(obs), dtype=np.int64)
+    for i, row in enumerate(rows):
+        tied = row == row.max()
+        actions[i] = int(np.argmax(np.where(tied, keys[i], 0.0)))
+    explore = rng.random(len(obs)) < epsilon
+    if explore.any():
+        actions[explore] = rng.integers(q.n_actions, size=int(explore.sum()))
+    return actions
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.3, 1.0, "per row"])
+def test_act_draws_what_numpys_own_calls_draw(epsilon):
+    q = learner(seed=11)
+    values = np.random.default_rng(2).integers(0, 3, size=q.table.shape)  # many ties
+    q.table[...] = values
+    reference = np.random.default_rng(11)
+    states = np.random.default_rng(4)
+    for k in (1, 2, 17, 64):
+        obs = np.column_stack([states.integers(0, n, k) for n in SHAPE])
+        eps = states.random(k) if epsilon == "per row" else epsilon
+        assert np.array_equal(q.act(obs, eps), _numpy_act(q, obs, eps, reference))
+        # a strided column of a (K, R, 4) array, as the trainer hands over
+        wide = np.stack([obs, obs[::-1]], axis=1)
+        assert np.array_equal(q.act(wide[:, 1], eps), _numpy_act(q, wide[:, 1], eps, reference))
+    assert q.rng.random() == reference.random()  # the same state after all of it
+
+
+def test_greedy_draws_its_tie_keys_from_the_generator_it_is_given():
+    q = learner(seed=1)
+    q.table[..., [2, 5]] = 1.0
+    obs = np.zeros((500, 4), dtype=np.int64)
+    picks = q.greedy(obs, np.random.default_rng(9))
+    assert np.array_equal(picks, greedy_actions(q.table[0, 0, 0, 0][None].repeat(500, 0), np.random.default_rng(9)))
+    assert set(np.unique(picks)) == {2, 5}
+    assert q.rng.random() == np.random.default_rng(1).random()  # its own generator untouched
+
+
+def test_act_and_update_refuse_observations_and_epsilons_of_the_wrong_shape():
+    q = learner()
+    with pytest.raises(ValueError, match=r"expected observations of shape \(K, 4\), got \(3, 3\)"):
+        q.act(np.zeros((3, 3), dtype=int), 0.1)
+    with pytest.raises(ValueError, match=r"one epsilon or one per observation \(3\), got 2"):
+        q.act(np.zeros((3, 4), dtype=int), [0.1, 0.2])
+    with pytest.raises(ValueError, match="expected observations"):
+        q.update(np.zeros(4, dtype=int), np.zeros(1, dtype=int), np.zeros(1), np.zeros((1, 4), dtype=int), [False])

@@ -17,6 +17,7 @@ from pursuit_physics.config import ConfigError
 from pursuit_physics.constants import WALL_RADIUS
 from pursuit_physics.env.core import Game
 from pursuit_physics.plugins import PluginError
+from pursuit_physics.sensors import make_sensor
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "custom_sensor.py"
@@ -282,3 +283,73 @@ def test_features_of_the_wrong_shape_are_a_one_line_plugin_error():
         PluginError, match=r"features returned float64 array of shape \(3,\), expected numbers of shape"
     ):
         pp.PursuitEvasionEnv(map="small", sensor="wrong_features_test").reset(seed=0)
+
+
+class _Wrapped(pp.Sensor):
+    """A bundled front sensor behind the plugin seam: the game reads it as any plugin's."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.n_values, self.range_bins = inner.n_values, inner.range_bins
+
+    def measure(self, view):
+        return self.inner.measure(view)
+
+
+def _plugin_sensor(name: str) -> str:
+    pp.register_sensor(f"wrapped_{name}", lambda: _Wrapped(make_sensor(name)), replace=True)
+    return f"wrapped_{name}"
+
+
+STEP_FIELDS = ("obs", "rewards", "captured", "truncated", "sensed", "distance", "terminated", "in_play", "poses")
+
+
+@pytest.mark.parametrize(("sensor", "tracker"), [("binary", "none"), ("range", "none"), ("binary", "histogram")])
+def test_a_bundled_front_sensor_gives_the_same_bytes_compiled_and_wrapped_as_a_plugin(sensor, tracker):
+    settings = dict(pursuers=2, evaders=2, tracker=tracker)
+    compiled = Game(pp.GameConfig.make("paper", sensor=sensor, **settings), 6)
+    plugin = Game(pp.GameConfig.make("paper", sensor=_plugin_sensor(sensor), **settings), 6)
+    assert compiled._front_rule >= 0 and plugin._front_rule == -1  # the two paths are the ones compared
+    rngs = np.random.default_rng(1), np.random.default_rng(1)
+    assert np.array_equal(compiled.reset(rngs[0]), plugin.reset(rngs[1]))
+    actions = np.random.default_rng(2)
+    captures = sensed = 0
+    for _ in range(400):
+        move = actions.integers(6, size=(6, 4))
+        a, b = compiled.step(move), plugin.step(move)
+        for field in STEP_FIELDS:
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field
+        captures += int(a.terminated.sum())
+        sensed += int(a.sensed.sum())
+        done = np.flatnonzero(a.captured | a.truncated)
+        if len(done):
+            assert np.array_equal(compiled.reset(rngs[0], done), plugin.reset(rngs[1], done))
+    assert captures > 0 and sensed > 0  # the comparison covered sightings, captures and removals
+
+
+def test_a_bundled_sensor_trains_the_same_tables_compiled_and_as_a_plugin():
+    from pursuit_physics.learning import TrainConfig
+    from pursuit_physics.learning.trainer import Trainer
+
+    tables = []
+    for sensor in ("range", _plugin_sensor("range")):
+        trainer = Trainer(TrainConfig.make(map="paper", episodes=40, envs=4, seed=3, sensor=sensor))
+        rows = trainer.run_round(40)
+        tables.append((rows, trainer.tables()))
+    (rows_a, a), (rows_b, b) = tables
+    assert np.array_equal(rows_a, rows_b) and a.keys() == b.keys()
+    assert all(np.array_equal(a[k], b[k]) for k in a) and any(np.abs(a[k]).sum() > 0 for k in a)
+
+
+def test_the_front_rules_read_as_their_definitions():
+    rng = np.random.default_rng(5)
+    seen = rng.random((50, 3, 3)) < 0.3
+    distance = rng.random((50, 3, 3)) * 6.0
+    sensed = seen.any(axis=2)
+    rules = pp.sensors.front
+    binary = rules.front_readings(rules.BINARY_RULE, seen, distance, sensed, 4.0)
+    assert np.array_equal(binary, np.where(sensed, pp.constants.SENSED, pp.constants.NOT_SENSED))
+    nearest = np.where(seen, distance, np.inf).min(axis=2)
+    bins = np.minimum((np.where(sensed, nearest, 0.0) / 4.0 * 5).astype(np.int64), 4)
+    ranged = rules.front_readings(rules.RANGE_RULE, seen, distance, sensed, 4.0)
+    assert np.array_equal(ranged, np.where(sensed, bins, 5)) and len(np.unique(ranged)) == 6

@@ -8,6 +8,7 @@ step a :class:`Game`, and all but the envs play their episodes through a :class:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,10 +18,11 @@ import numpy as np
 from numba import njit
 
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
-from ..discrete import observe, sight
+from ..discrete import _cell, _heading, _sight, observe, sight
 from ..maps import Map
 from ..plugins import PluginError, call_plugin, is_bundled
-from ..sensors import SensorView, make_tracker
+from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
+from ..sensors.front import front_reading
 from ..sensors.lidar import lidar_observation
 from ..world import World
 from .config import GameConfig, Rewards
@@ -77,6 +79,50 @@ def _score_games(
     return out
 
 
+@njit(cache=True, nogil=True)
+def _judge_games(
+    to_pursuer: np.ndarray,
+    capture_distance: float,
+    before: np.ndarray,
+    active: np.ndarray,
+    sensed: np.ndarray,
+    step: np.ndarray,
+    bonus: np.ndarray,
+    capture: np.ndarray,
+    evader: np.ndarray,
+    steps: np.ndarray,
+    max_steps: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The rules of one step of :meth:`Game.step` after the observation, in one pass: the evaders
+    caught, the rewards (:meth:`Game.score`), who is still in play, the games whose last evader
+    was caught or that reached ``max_steps``, whose agents terminated, and whether anyone was caught."""
+    games, robots = before.shape
+    caught = np.zeros((games, robots), dtype=np.bool_)
+    in_play = np.empty((games, robots), dtype=np.bool_)
+    captured = np.zeros(games, dtype=np.bool_)
+    truncated = np.zeros(games, dtype=np.bool_)
+    terminated = np.zeros((games, robots), dtype=np.bool_)
+    anyone = False
+    for g in range(games):
+        # An evader is caught when its nearest pursuer is within the capture distance.
+        for i in range(robots):
+            caught[g, i] = evader[i] and before[g, i] and active[g] and to_pursuer[g, i] <= capture_distance
+            in_play[g, i] = before[g, i] and not caught[g, i]
+        had_evader = False
+        has_evader = False
+        for i in range(robots):
+            if evader[i]:
+                had_evader = had_evader or before[g, i]
+                has_evader = has_evader or in_play[g, i]
+        captured[g] = had_evader and not has_evader
+        truncated[g] = not captured[g] and steps[g] >= max_steps
+        for i in range(robots):
+            terminated[g, i] = caught[g, i] or (captured[g] and before[g, i] and not evader[i])
+            anyone = anyone or caught[g, i]
+    rewards = _score_games(step, bonus, capture, evader, sensed, caught, before)
+    return rewards, caught, in_play, captured, truncated, terminated, anyone
+
+
 _any = np.logical_or.reduce  # the ndarray methods go through a Python wrapper first
 _min = np.minimum.reduce
 _max = np.maximum.reduce
@@ -84,6 +130,41 @@ _max = np.maximum.reduce
 
 BELIEF_TOLERANCE = 1e-4
 """How far from 1 a belief's sum over the cells may be (a float32 belief of a large map rounds)."""
+
+
+@njit(cache=True, nogil=True)
+def _front_observation(
+    poses: np.ndarray,
+    facing: np.ndarray,
+    sensor_range: float,
+    cos_half: float,
+    right_angle: bool,
+    pursuers: int,
+    rule: int,
+    width: int,
+    height: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The observation of a game whose sensor is a bundled front sensor (``rule``, see
+    :mod:`~pursuit_physics.sensors.front`) and whose walls do not block sight, in one pass: the
+    field of view of :func:`~pursuit_physics.discrete.sight`, what each robot senses, and the
+    observations ``(K, R, 4)`` of :func:`~pursuit_physics.discrete.observe` with the sensor's readings."""
+    seen, distance, nearest, to_pursuer = _sight(poses, facing, sensor_range, cos_half, right_angle, pursuers)
+    games, robots = poses.shape[0], poses.shape[1]
+    sensed = np.zeros((games, robots), dtype=np.bool_)
+    obs = np.empty((games, robots, 4), dtype=np.int64)
+    for k in range(games):
+        for i in range(robots):
+            sees = False
+            for j in range(robots):
+                if seen[k, i, j]:
+                    sees = True
+                    break
+            sensed[k, i] = sees
+            obs[k, i, 0] = _cell(poses[k, i, 0], width)
+            obs[k, i, 1] = _cell(poses[k, i, 1], height)
+            obs[k, i, 2] = _heading(poses[k, i, 2])
+            obs[k, i, 3] = front_reading(rule, seen, distance, k, i, sees, sensor_range)
+    return seen, distance, nearest, to_pursuer, sensed, obs
 
 
 def _not_a_distribution(belief: np.ndarray, solid: np.ndarray) -> str:
@@ -183,6 +264,11 @@ class Game:
         )
         self.sensor = config.sensor_model
         self._bundled_sensor = is_bundled(self.sensor)
+        front = type(self.sensor) in (BinarySensor, RangeSensor) and not config.field_of_view.occlusion
+        self._front_rule = self.sensor.rule if front else -1
+        """the compiled rule of a bundled front sensor, read in the field of view's kernel (-1: another sensor)"""
+        half = config.field_of_view.fov / 2
+        self._cos_half, self._right_angle = float(np.cos(half)), math.isclose(half, math.pi / 2)  # as sight()
         self.tracker = make_tracker(config.tracker)
         """this game's own tracker (None without one): its beliefs are of these K games"""
         self._track_reset: np.ndarray | None = np.arange(n_games) if self.tracker is not None else None
@@ -210,6 +296,7 @@ class Game:
         self.in_play.flags.writeable = False
         """``(K, R)`` the agents still in their game's current episode (captured evaders are not);
         replaced by every step and reset, never changed in place: treat it as read-only."""
+        self._everyone = np.ones(n_games, dtype=bool)  # every game active, for the rules kernel
         self._rewards = _reward_vectors(config.rewards, self.teams)
         self._pursuer_mask = self.teams == PURSUER
         self._evader_mask = self.teams == EVADER
@@ -283,14 +370,28 @@ class Game:
     def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         poses = self.world.poses
         field = self.field_of_view
-        seen, pair_distance, distance, to_pursuer = sight(
-            poses, self._facing(), field.sensor_range, field.fov, self.config.pursuers
-        )
-        if field.occlusion:
-            games, observers, targets = np.nonzero(seen)
-            if len(games):
-                seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
-        sensed = _any(seen, axis=2)
+        obs = None
+        if self._front_rule >= 0:  # the common case: the field of view, the readings and the cells in one call
+            seen, pair_distance, distance, to_pursuer, sensed, obs = _front_observation(
+                poses,
+                self._facing(),
+                field.sensor_range,
+                self._cos_half,
+                self._right_angle,
+                self.config.pursuers,
+                self._front_rule,
+                self.map.width,
+                self.map.height,
+            )
+        else:
+            seen, pair_distance, distance, to_pursuer = sight(
+                poses, self._facing(), field.sensor_range, field.fov, self.config.pursuers
+            )
+            if field.occlusion:
+                games, observers, targets = np.nonzero(seen)
+                if len(games):
+                    seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
+            sensed = _any(seen, axis=2)
         view = SensorView(
             poses,
             self.in_play,
@@ -306,11 +407,15 @@ class Game:
             self._range_resolution,
             self.config.observation == "lidar",
         )
-        z = self._measure(view)
-        if self.tracker is not None:
-            z = z * self.tracker.n_values + self._track(view)
+        if obs is None:
+            z = self._measure(view)
+            if self.tracker is not None:
+                z = z * self.tracker.n_values + self._track(view)
+            obs = observe(poses, z, self.map.width, self.map.height)
+        elif self.tracker is not None:
+            obs[..., 3] = obs[..., 3] * self.tracker.n_values + self._track(view)
         self.view = view  # the latest observation's, what features() reads
-        return observe(poses, z, self.map.width, self.map.height), sensed, distance, to_pursuer
+        return obs, sensed, distance, to_pursuer
 
     def features(self) -> np.ndarray | None:
         """``(K, R, n_features)`` float32 features of the sensor at the latest observation, or None for a
@@ -474,26 +579,16 @@ class Game:
         if self.tracker is not None and self._track_reset is None:
             self._call("tracker", "predict")
         obs, sensed, distance, to_pursuer = self._observe()
-        # Pursuers are robots [0, P), evaders [P, R). An evader is caught when its nearest pursuer
-        # is within the capture distance (the pursuers' own entries of `near` are their distances
-        # to the nearest pursuer, themselves included, and are masked out).
-        p = self.config.pursuers
-        near = to_pursuer <= self.capture_distance
-        caught = near & before
-        caught &= self._evader_mask
-        if active is not None:
-            caught &= np.asarray(active, dtype=bool)[:, None]
-        rewards = self.score(sensed, caught, before)
-        if not _any(caught, axis=None):  # no capture, no termination: in_play stays, and what is cached from it
-            captured = np.zeros(self.n_games, dtype=bool)
-            truncated = self.world.steps >= self.max_steps
+        playing = self._everyone if active is None else np.asarray(active, dtype=np.bool_)
+        step, bonus, capture, evader = self._rewards
+        rewards, caught, in_play, captured, truncated, terminated, anyone = _judge_games(
+            to_pursuer, self.capture_distance, before, playing, sensed, step, bonus, capture, evader,
+            self.world.steps, self.max_steps,
+        )  # fmt: skip
+        if not anyone:  # no capture, no termination: in_play stays, and what is cached from it
             return StepResult(obs, rewards, captured, truncated, sensed, distance, caught, before, self.world.poses)
-        in_play = before & ~caught
         in_play.flags.writeable = False
         self.in_play = in_play
-        captured = _any(before[:, p:], axis=1) & ~_any(in_play[:, p:], axis=1)
-        truncated = ~captured & (self.world.steps >= self.max_steps)
-        terminated = caught | (captured[:, None] & before & self._pursuer_mask)
         # A captured evader leaves the world while its game goes on; a finished game keeps its
         # robots until its next reset rebuilds them all.
         leaving = caught & ~captured[:, None]

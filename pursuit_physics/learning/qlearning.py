@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import DISCOUNT, LEARNING_RATE, N_ACTIONS
-from .kernels import greedy_rows, td_update
+from ..draws import generator_handle
+from .kernels import epsilon_greedy, greedy_rows, greedy_states, td_update
 
 __all__ = ["EpsilonSchedule", "QLearner", "SarsaLearner", "greedy_actions", "state_strides"]
 
@@ -91,17 +92,35 @@ class QLearner:
         self._values = self.table.reshape(-1)  # a view: the compiled update writes through it
         self._strides = state_strides(self.state_shape)
         self._minus_ones = np.zeros(0, dtype=np.int64)
+        self._handles: dict[int, tuple[np.random.BitGenerator, np.ndarray]] = {}
 
     def state_index(self, obs: np.ndarray) -> np.ndarray:
         """Flat state indices of ``(K, 4)`` observations."""
         return np.asarray(obs, dtype=np.int64) @ self._strides
 
+    def _handle(self, rng: np.random.Generator) -> np.ndarray:
+        """The compiled kernels' handle on ``rng``'s bit generator (see :mod:`pursuit_physics.draws`),
+        made once per bit generator, which it keeps alive while its addresses are in use."""
+        bits = rng.bit_generator
+        held = self._handles.get(id(bits))
+        if held is None or held[0] is not bits:
+            if len(self._handles) > 8:  # generators handed in by callers, one after another
+                self._handles.clear()
+            held = self._handles[id(bits)] = (bits, generator_handle(rng))
+        return held[1]
+
+    def _obs(self, obs: np.ndarray) -> np.ndarray:
+        """``(K, 4)`` int64 observations (the kernels read any strides), checked against the table."""
+        obs = np.asarray(obs, dtype=np.int64)
+        if obs.ndim != 2 or obs.shape[1] != len(self.state_shape):
+            raise ValueError(f"expected observations of shape (K, {len(self.state_shape)}), got {obs.shape}")
+        return obs
+
     def greedy(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Greedy actions ``(K,)``; ties are broken uniformly at random by ``rng`` (default: this
-        learner's generator)."""
-        states = self.state_index(obs)
-        keys = (self.rng if rng is None else rng).random((len(states), self.n_actions))  # as greedy_actions draws
-        return greedy_rows(self._values, self.n_actions, states, keys)
+        learner's generator), drawn as :func:`greedy_actions` draws them."""
+        handle = self._handle(self.rng if rng is None else rng)
+        return greedy_states(self._values, self.n_actions, self._strides, self._obs(obs), handle)
 
     @classmethod
     def from_table(cls, table: np.ndarray, rng: np.random.Generator | None = None) -> QLearner:
@@ -111,14 +130,15 @@ class QLearner:
         return learner
 
     def act(self, obs: np.ndarray, epsilon: np.ndarray | float) -> np.ndarray:
-        """Epsilon-greedy actions ``(K,)`` for ``(K, 4)`` observations."""
-        k = len(obs)
-        actions = self.greedy(obs)
-        explore = self.rng.random(k) < epsilon  # a scalar or one epsilon per row
-        n = np.count_nonzero(explore)
-        if n:
-            actions[explore] = self.rng.integers(self.n_actions, size=n)
-        return actions
+        """Epsilon-greedy actions ``(K,)`` for ``(K, 4)`` observations: the greedy actions (ties
+        broken at random), then ``rng.random(K) < epsilon`` (a scalar or one per row) picks the rows
+        that take ``rng.integers(n_actions)`` instead, all drawn from this learner's generator in
+        that order (:func:`~pursuit_physics.learning.kernels.epsilon_greedy`)."""
+        obs = self._obs(obs)
+        epsilons = np.asarray(epsilon, dtype=np.float64).reshape(-1)
+        if len(epsilons) != 1 and len(epsilons) != len(obs):
+            raise ValueError(f"expected one epsilon or one per observation ({len(obs)}), got {len(epsilons)}")
+        return epsilon_greedy(self._values, self.n_actions, self._strides, obs, epsilons, self._handle(self.rng))
 
     def state(self) -> dict[str, np.ndarray]:
         return {"table": self.table}
@@ -169,17 +189,17 @@ class QLearner:
         terminal: np.ndarray,
         next_actions: np.ndarray,
     ) -> None:
-        # Contiguous arrays: the trainer hands over columns of its (K, R) arrays, and a strided view
-        # would compile the kernel a second time.
+        # The trainer hands over columns of its (K, R) arrays: the kernel reads them as they are.
         td_update(
             self._values,
             self.n_actions,
-            self.state_index(obs),
-            np.ascontiguousarray(actions, dtype=np.int64),
-            np.ascontiguousarray(rewards, dtype=np.float64),
-            self.state_index(next_obs),
-            np.ascontiguousarray(terminal, dtype=np.bool_),
-            np.ascontiguousarray(next_actions, dtype=np.int64),
+            self._strides,
+            self._obs(obs),
+            np.asarray(actions, dtype=np.int64),
+            np.asarray(rewards, dtype=np.float64),
+            self._obs(next_obs),
+            np.asarray(terminal, dtype=np.bool_),
+            np.asarray(next_actions, dtype=np.int64),
             self.lr,
             self.gamma,
         )

@@ -4,7 +4,7 @@ This package is the physics layer:
 
 * :mod:`.space`: the games tiled in pymunk spaces and the robots' drive (pymunk's ``tank.py``);
 * :mod:`._pymunk`: the one small adapter over pymunk internals (native functions, batch buffers);
-* :mod:`._step`: a space's step as one compiled call that holds no GIL (through :mod:`._ccall`);
+* :mod:`._step`: a space's step as one compiled call that holds no GIL (through :mod:`pursuit_physics._ccall`);
 * :mod:`.threads`: the threads that step a world's spaces on every core;
 * this module: :class:`World`, the public face.
 """

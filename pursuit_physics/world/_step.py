@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._ccall import call_pd, call_ppp, store_f64
+from .._ccall import call_pd, call_ppp, store_f64
 
 __all__ = ["drive", "read_poses", "set_anchors", "step_space", "substeps", "write_bodies"]
 

@@ -173,7 +173,10 @@ def test_a_sweep_spreads_over_the_nodes_and_survives_a_dead_worker_node(cluster,
                 elif finished_there and (folder / "checkpoint.npz").is_file():
                     target = folder
             time.sleep(0.05)
-        os.kill(cluster.worker_raylet(), signal.SIGKILL)
+        # the whole node dies at once: its raylet, its Ray workers and their trial processes (killing
+        # the raylet alone leaves a trial process that may finish its run before it notices)
+        cluster.worker_raylet()  # the node is up as a node, with its raylet
+        _stop(cluster.sessions[1])
         out_text, _ = proc.communicate(timeout=600)
         assert proc.returncode == 0, out_text[-3000:]
     finally:

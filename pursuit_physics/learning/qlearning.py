@@ -56,6 +56,14 @@ class EpsilonSchedule:
         return self.start + (self.end - self.start) * frac
 
 
+def _kernel_array(values: np.ndarray, dtype: type) -> np.ndarray:
+    """``values`` as the kernels take them: C-contiguous and writable, so that each kernel compiles
+    once. numba types an array by its layout and its read-only flag, and the trainer's columns of
+    ``(K, R)`` arrays are strided for K > 1 but contiguous for K = 1; the copy is of K values."""
+    out = np.ascontiguousarray(values, dtype=dtype)
+    return out if out.flags.writeable else out.copy()
+
+
 class QLearner:
     """One agent's (or a team's) Q-table over its discrete state ``(x, y, heading, z)`` and 6 actions.
 
@@ -110,8 +118,8 @@ class QLearner:
         return held[1]
 
     def _obs(self, obs: np.ndarray) -> np.ndarray:
-        """``(K, 4)`` int64 observations (the kernels read any strides), checked against the table."""
-        obs = np.asarray(obs, dtype=np.int64)
+        """``(K, 4)`` int64 observations, checked against the table, as :func:`_kernel_array` hands them."""
+        obs = _kernel_array(obs, np.int64)
         if obs.ndim != 2 or obs.shape[1] != len(self.state_shape):
             raise ValueError(f"expected observations of shape (K, {len(self.state_shape)}), got {obs.shape}")
         return obs
@@ -135,7 +143,7 @@ class QLearner:
         that take ``rng.integers(n_actions)`` instead, all drawn from this learner's generator in
         that order (:func:`~pursuit_physics.learning.kernels.epsilon_greedy`)."""
         obs = self._obs(obs)
-        epsilons = np.asarray(epsilon, dtype=np.float64).reshape(-1)
+        epsilons = _kernel_array(np.reshape(epsilon, -1), np.float64)
         if len(epsilons) != 1 and len(epsilons) != len(obs):
             raise ValueError(f"expected one epsilon or one per observation ({len(obs)}), got {len(epsilons)}")
         return epsilon_greedy(self._values, self.n_actions, self._strides, obs, epsilons, self._handle(self.rng))
@@ -189,17 +197,16 @@ class QLearner:
         terminal: np.ndarray,
         next_actions: np.ndarray,
     ) -> None:
-        # The trainer hands over columns of its (K, R) arrays: the kernel reads them as they are.
         td_update(
             self._values,
             self.n_actions,
             self._strides,
             self._obs(obs),
-            np.asarray(actions, dtype=np.int64),
-            np.asarray(rewards, dtype=np.float64),
+            _kernel_array(actions, np.int64),
+            _kernel_array(rewards, np.float64),
             self._obs(next_obs),
-            np.asarray(terminal, dtype=np.bool_),
-            np.asarray(next_actions, dtype=np.int64),
+            _kernel_array(terminal, np.bool_),
+            _kernel_array(next_actions, np.int64),
             self.lr,
             self.gamma,
         )

@@ -111,12 +111,12 @@ def _epsilon_schedule(run_dir: Path):  # noqa: ANN202
 
 
 def _paper_game_episodes(trials: list) -> int:
-    """The episodes of a sweep whose every trial plays the paper's game (``TrainConfig.is_the_papers_game``)
-    for as many episodes, or 0."""
+    """The episodes of a sweep whose every started trial plays the paper's game
+    (``TrainConfig.is_the_papers_game``) for as many episodes, or 0."""
     episodes = set()
     for trial in trials:
         if not (trial.folder / runs.CONFIG).is_file():
-            return 0
+            continue  # not started: it draws no band either
         config = runs.read_config(trial.folder)["config"]
         if not config.is_the_papers_game():
             return 0

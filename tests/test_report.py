@@ -100,4 +100,6 @@ def test_the_paper_game_is_recognized_for_the_logged_runs_line(tmp_path):
     assert _paper_game_episodes([*paper, trial("c", map="small")]) == 0
     assert _paper_game_episodes([trial("d", map="paper", max_steps=500)]) == 0
     assert _paper_game_episodes([trial("e", map="paper", evader_policy="random")]) == 0
-    assert _paper_game_episodes([SimpleNamespace(folder=tmp_path / "not-yet")]) == 0
+    assert _paper_game_episodes([SimpleNamespace(folder=tmp_path / "not-yet")]) == 0  # nothing started
+    # a sweep under way: its trials not yet started draw no band and do not hide the line
+    assert _paper_game_episodes([*paper, SimpleNamespace(folder=tmp_path / "not-yet")]) == 2

@@ -108,14 +108,15 @@ def _digest(*arrays) -> str:
 # included: the same seed, the same trajectories, metrics and tables. Recorded anew when the drive
 # lost its gear joint (a physics change: every trajectory moved). The table update is a compiled loop
 # in batch order, so the figures do not follow the CPU's SIMD width (checked on AVX2 and AVX-512
-# machines); the same with NUMBA_DISABLE_JIT=1.
+# machines); the same with NUMBA_DISABLE_JIT=1. The batched runs' rows were recorded anew when a
+# round's metrics took the order its episodes began in (the same rows, reordered; the tables held).
 ONE_AGAINST_ONE = {
     "train-1": ("8defc08c0721fee5", "9a1af6bdf96d89a0"),
-    "train-16": ("0a708f216ec00465", "ff4a060c3c5869ac"),
+    "train-16": ("fdb1cd150cd8bdf6", "ff4a060c3c5869ac"),
     "eval-1": "8b353bbad1e782f8",
     "eval-16": "2c0073f74b390920",
     "env": "1bc09f34c467d467",
-    "occlusion": ("77fa8827df97c695", "baa1c2dd89835eb4"),
+    "occlusion": ("9b0c3f3b63fc825c", "baa1c2dd89835eb4"),
 }
 OLD_COLUMNS = [0, 1, 2, 3, 4, 6]  # episode, the two returns, steps, captured, epsilon (no evaders_captured)
 

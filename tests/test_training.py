@@ -67,6 +67,22 @@ def test_same_seed_same_run_and_different_seed_differs(tmp_path):
     )
 
 
+def test_a_batched_run_lists_its_episodes_in_the_order_they_began(tmp_path):
+    """With K games at once, episodes end out of order, and those still running when the rest of a
+    round is done are its longest: listed as they end, every round would close with a false rise."""
+    from pursuit_physics.learning.trainer import Trainer
+
+    config = quick("small", episodes=200, envs=16, checkpoint_every=100, max_steps=120, epsilon_decay=1.0)
+    with Trainer(config) as trainer:
+        rounds = [trainer.run_round(100) for _ in range(2)]
+    rows = np.concatenate(rounds)
+    assert np.array_equal(rows[:, 0], np.arange(200))
+    # epsilon falls with the episode's number, and each row holds its own episode's: it never rises
+    epsilon = rows[:, -1]
+    assert np.all(np.diff(epsilon) < 0)
+    assert np.allclose(epsilon, config.epsilon_schedule()(np.arange(200)))
+
+
 def test_run_folder_contents(tmp_path):
     run = tmp_path / "run"
     train(quick("small", episodes=30, checkpoint_every=10, envs=2, sensor="range"), run, progress=False)

@@ -203,12 +203,12 @@ def metrics_fields(agents: tuple[str, ...] | list[str]) -> tuple[str, ...]:
     return ("episode", *(f"{a}_return" for a in agents), "steps", "captured", "evaders_captured", "epsilon")
 
 
-def episode_rows(first: int, finished: Finished, epsilon: np.ndarray | float) -> np.ndarray:
-    """The metrics rows (as :func:`metrics_fields` orders them) of episodes that ended in one step,
-    numbered from ``first`` in the order they are reported."""
+def episode_rows(numbers: int | np.ndarray, finished: Finished, epsilon: np.ndarray | float) -> np.ndarray:
+    """The metrics rows (as :func:`metrics_fields` orders them) of episodes that ended in one step:
+    numbered ``numbers`` (one per episode), or from ``numbers`` on in the order they are reported."""
     n = len(finished.games)
     rows = np.empty((n, finished.returns.shape[1] + 5))
-    rows[:, 0] = first + np.arange(n)
+    rows[:, 0] = numbers + np.arange(n) if np.ndim(numbers) == 0 else numbers
     rows[:, 1:-4] = finished.returns
     rows[:, -4] = finished.steps
     rows[:, -3] = finished.captured

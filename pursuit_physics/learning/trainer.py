@@ -182,7 +182,8 @@ class Trainer:
         return epsilons
 
     def run_round(self, n_episodes: int, on_episodes: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
-        """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows.
+        """Play and learn from ``n_episodes`` episodes in a fresh world; return their metric rows, in
+        the order the episodes began (their numbers, ``episodes_done`` on).
 
         ``on_episodes(rows)`` is called with the rows of the episodes that finish at each step.
         """
@@ -217,9 +218,11 @@ class Trainer:
                     chosen[seat.name] = self._choose(seat, rollout, epsilons)
             self.env_steps += np.count_nonzero(_any(step.acting, axis=1))
             if len(ended.games):
-                first_row = rollout.slots.finished - len(ended.games)
-                block = rows[first_row : first_row + len(ended.games)]
-                block[:] = runs.episode_rows(self.episodes_done + first_row, ended, self.schedule(ended.episodes))
+                # Each row goes where its episode began, as one game playing them in turn would list
+                # them: in the order they end, a round's last rows would be its longest episodes
+                # (the games still playing when the others are done), a false rise at every round's end.
+                block = runs.episode_rows(ended.episodes, ended, self.schedule(ended.episodes))
+                rows[ended.episodes - self.episodes_done] = block
                 if on_episodes is not None:
                     on_episodes(block)
         self.episodes_done += n_episodes

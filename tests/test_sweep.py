@@ -285,3 +285,36 @@ def test_a_best_response_file_that_is_not_an_object_is_made_anew(tmp_path):
         assert _exploited(tmp_path, config) is False
     path.write_text(json.dumps({"episodes": 10, "eval_episodes": 4, "seed": 3, "epsilon": 0.0}), encoding="utf-8")
     assert _exploited(tmp_path, config) is True
+
+
+def test_late_phase_counts_rounds_at_the_limit_whatever_the_order_of_their_episodes(tmp_path):
+    """A round of a batched run ends with its longest episodes when listed as they ended: its
+    101-episode windows there touch the limit, its median does not."""
+    from pursuit_physics.analysis.late_training import late_phase
+
+    steps = np.full(4000, 60.0)
+    steps[1000 - 70 : 1000] = 999  # round 1's tail, as a run listing episodes as they ended shows it
+    steps[3000:3600] = 999  # round 3: mostly at the limit, whatever the order
+    epsilon = np.r_[np.linspace(1.0, 0.5, 2000), np.full(2000, 0.5)]
+    epsilon[[10, 11]] = epsilon[[11, 10]]  # listed as they ended: epsilon, by the episode's start, rises
+    (tmp_path / "config.json").write_text(json.dumps({"config": {"checkpoint_every": 1000}}))
+    lines = [
+        "episode,steps,epsilon",
+        *(f"{i},{s:g},{e:.6f}" for i, (s, e) in enumerate(zip(steps, epsilon, strict=True))),
+    ]
+    (tmp_path / "metrics.csv").write_text("\n".join(lines) + "\n")
+    phase = late_phase(tmp_path, 0, 1000)
+    assert len(phase["stretches"]) == 2  # the tail of round 1 and round 3
+    assert phase["rounds_at_limit"] == 1 and phase["round_size"] == 1000
+    assert not phase["listed_as_they_began"]
+
+
+def test_late_rounds_are_counted_from_the_first_whole_round_after_the_floor():
+    from pursuit_physics.analysis.arms_table import late_rounds, late_stretches
+
+    steps = np.full(5000, 50.0)
+    steps[1900:2000] = 999  # the tail of a round that began before the floor at 1500: not counted
+    steps[3000:3501] = 999  # most of round 3
+    steps[4930:5000] = 999  # a tail: a window, not a round
+    assert late_rounds(steps, 1500, 999.0, 1000) == 1
+    assert late_stretches(steps, 1500, 999.0) == 3

@@ -7,7 +7,8 @@ Each cell is the mean over seeds with its 95% Student-t interval (a rate's clipp
 
 * training: median steps and capture rate over the first 40% and the last 60% of the episodes
   (the paper's 0-40k and 40k-100k), and the late stretches: runs of consecutive 101-episode
-  windows after the exploration floor whose median is the episode limit (the arms race);
+  windows after the exploration floor whose median is the episode limit (the arms race), and the
+  late training rounds whose median is (the same whatever order a run lists its episodes in);
 * the greedy learned pair (the trial's evaluation): its capture rate, and its deadlocks, the
   share of its episodes that reach the limit uncaught;
 * each learned side's worth against the other side's frozen learned policy: the return the
@@ -42,6 +43,7 @@ ROWS = [
     ("capture_rate_early", "captured, training episodes 0-40%", "rate"),
     ("capture_rate_late", "captured, training episodes 40-100%", "rate"),
     ("late_stretches", "late stretches at the step limit (after the exploration floor)", "count"),
+    ("late_rounds", "late training rounds whose median is the step limit", "count"),
     ("pair_capture_rate", "greedy learned pair: captured", "rate"),
     ("pair_deadlocks", "greedy learned pair: deadlocked (the step limit, uncaught)", "rate"),
     ("pursuer_vs_random", "learned pursuer vs random evader: captured", "rate"),
@@ -73,6 +75,17 @@ def late_stretches(steps: np.ndarray, start: int, limit: float) -> int:
     return int(np.count_nonzero(np.diff(np.r_[0, at_limit.astype(np.int8)]) == 1))
 
 
+def late_rounds(steps: np.ndarray, start: int, limit: float, round_size: int) -> int:
+    """Training rounds (``round_size`` episodes) wholly from episode ``start`` whose median is ``limit``:
+    unlike a window's, a round's median does not depend on the order its episodes are listed in."""
+    first = -(-start // round_size) * round_size
+    n = (len(steps) - first) // round_size
+    if n <= 0:
+        return 0
+    medians = np.median(steps[first : first + n * round_size].reshape(n, round_size), axis=1)
+    return int(np.count_nonzero(medians >= limit))
+
+
 def _row(results: list[dict], pursuer: str, evader: str) -> dict:
     return next(r for r in results if (r["pursuer"], r["evader"]) == (pursuer, evader))
 
@@ -85,6 +98,7 @@ def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
     figures = training_figures(metrics)
     floor = int(round(config.epsilon_decay * config.episodes))
     figures["late_stretches"] = late_stretches(metrics["steps"], floor, float(config.game.max_steps))
+    figures["late_rounds"] = late_rounds(metrics["steps"], floor, float(config.game.max_steps), config.checkpoint_every)
     found = find_evaluation(folder, eval_config)
     if found is not None:
         results = json.loads(found.read_text())["results"]

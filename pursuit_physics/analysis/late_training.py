@@ -5,7 +5,8 @@ For each run folder (or every trial of a sweep folder) prints the median episode
 each block of episodes after the exploration floor, the largest 101-episode rolling median
 in that phase (the paper's figures smooth over about that many episodes), and how many of
 those 101-episode windows have the step limit as their median (more than half of their
-episodes uncaptured).
+episodes uncaptured), and how many training rounds (``checkpoint_every`` episodes) do: a round's
+episodes are the same whatever order a run lists them in.
 
     python -m pursuit_physics.analysis.late_training SWEEP_OR_RUN [...] [--from 50000] [--block 10000]
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
@@ -36,11 +38,21 @@ def run_folders(paths: list[Path]) -> list[Path]:
     return out
 
 
+def _round_size(folder: Path) -> int:
+    """The run's training round (``checkpoint_every`` episodes), 1000 where its config says none."""
+    try:
+        return int(json.loads((folder / "config.json").read_text(encoding="utf-8"))["config"]["checkpoint_every"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 1000
+
+
 def late_phase(folder: Path, start: int, block: int) -> dict:
     with open(folder / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     steps = np.array([float(r["steps"]) for r in rows])
+    epsilon = np.array([float(r["epsilon"]) for r in rows])
     limit = steps.max()
+    round_size = _round_size(folder)
     late = steps[start:]
     if len(late) < WINDOW:
         sys.exit(f"{folder}: fewer than {start + WINDOW} episodes")
@@ -51,8 +63,17 @@ def late_phase(folder: Path, start: int, block: int) -> dict:
     edges = np.flatnonzero(np.diff(np.r_[0, at_limit.astype(np.int8), 0]))
     centre = start + WINDOW // 2
     stretches = [(int(a) + centre, int(b) - 1 + centre) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    # A round's set of episodes does not depend on the order they are listed in: its median is the
+    # measure a run listed as its episodes ended (before they were listed as they began) still gives.
+    first_round = -(-start // round_size) * round_size
+    rounds = steps[first_round : first_round + (len(steps) - first_round) // round_size * round_size]
+    round_medians = np.median(rounds.reshape(-1, round_size), axis=1) if len(rounds) else np.zeros(0)
+    rounds_at_limit = int(np.count_nonzero(round_medians >= limit))
     return {
         "run": str(folder),
+        "listed_as_they_began": bool(np.all(np.diff(epsilon) <= 1e-9)),
+        "rounds_at_limit": rounds_at_limit,
+        "round_size": round_size,
         "block_medians": blocks,
         "max_rolling_median": float(rolling.max()),
         "episodes_at_limit": int(at_limit.sum()),
@@ -75,6 +96,12 @@ def main() -> None:
             f"{phase['max_rolling_median']:.0f}; windows at the {phase['limit']:.0f}-step limit: "
             f"{phase['episodes_at_limit']} in {len(phase['stretches'])} stretches, in thousands of episodes: "
             + (", ".join(str(k) for k in sorted({e // 1000 for pair in phase["stretches"] for e in pair})) or "none")
+            + f"; rounds of {phase['round_size']} episodes whose median is the limit: {phase['rounds_at_limit']}"
+            + (
+                ""
+                if phase["listed_as_they_began"]
+                else " (episodes listed as they ended: the windows at each round's end hold its longest episodes)"
+            )
         )
 
 

@@ -318,3 +318,12 @@ def test_late_rounds_are_counted_from_the_first_whole_round_after_the_floor():
     steps[4930:5000] = 999  # a tail: a window, not a round
     assert late_rounds(steps, 1500, 999.0, 1000) == 1
     assert late_stretches(steps, 1500, 999.0) == 3
+
+
+def test_an_arm_of_one_seed_gets_its_value_and_no_interval():
+    from pursuit_physics.analysis.arms_table import cell
+
+    assert cell("steps", [477.0], 999.0) == "477.0"
+    assert cell("rate", [0.863], 999.0) == "86.3%"
+    assert cell("count", [46], 999.0) == "46.0; seed 46"
+    assert cell("steps", [470.0, 480.0], 999.0).startswith("475.0 (")

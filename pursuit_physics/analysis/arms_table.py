@@ -124,6 +124,8 @@ def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
 def cell(kind: str, values: list[float], limit: float) -> str:
     if not values:
         return ""
+    if len(values) == 1:  # one seed gives no interval
+        return cell(kind, values * 2, limit).split(" (")[0] + (f"; seed {values[0]:g}" if kind == "count" else "")
     mean, (lo, hi), n = t_interval(values)
     if kind == "rate":
         lo, hi = max(lo, 0.0), min(hi, 1.0)

@@ -154,14 +154,18 @@ def arms(sweep: Path) -> tuple[dict[str, list[dict[str, float]]], float, bool]:
     return by_arm, limit, papers
 
 
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
+
 def table(
     by_arm: dict[str, list[dict[str, float]]], limit: float, grid: dict[str, list[dict]] | None = None, paper=True
 ) -> str:  # noqa: ANN001
     """The Markdown table; ``paper``: with the paper's logged run's column (for the paper's game)."""
     names = list(by_arm)
     grid = grid or {}
-    head = ["", *(["paper's logged run"] if paper else []), *(f"{n} ({len(by_arm[n])} seeds)" for n in names)]
-    head += [f"plain grid, {n} ({len(v)} seeds)" for n, v in grid.items()]
+    head = ["", *(["paper's logged run"] if paper else []), *(f"{n} ({_seeds(len(by_arm[n]))})" for n in names)]
+    head += [f"plain grid, {n} ({_seeds(len(v))})" for n, v in grid.items()]
     lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 1)]
     for key, label, kind in ROWS:
         logged = PAPER_LOGGED_RUN.get(key)

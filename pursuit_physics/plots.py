@@ -170,7 +170,8 @@ def plot_sweep(sweep_dir: Path, width: int = 101) -> list[Path]:
                 lo, hi = np.clip(lo, *clip), np.clip(hi, *clip)
             x = np.arange(0, n, max(1, n // 400))
             ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
-        ax.plot(np.arange(n), mean, color=colour, lw=1.6, ls=ls, label=f"{label} ({len(series)} seeds)")
+        seeds = f"{len(series)} seed" + ("" if len(series) == 1 else "s")
+        ax.plot(np.arange(n), mean, color=colour, lw=1.6, ls=ls, label=f"{label} ({seeds})")
 
     written = []
     fig, ax = plt.subplots(figsize=(9, 4.8))

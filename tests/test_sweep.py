@@ -325,5 +325,6 @@ def test_an_arm_of_one_seed_gets_its_value_and_no_interval():
 
     assert cell("steps", [477.0], 999.0) == "477.0"
     assert cell("rate", [0.863], 999.0) == "86.3%"
-    assert cell("count", [46], 999.0) == "46.0; seed 46"
+    assert cell("count", [46], 999.0) == "46"
+    assert cell("count", [0, 2], 999.0).endswith("; by seed 0, 2")
     assert cell("steps", [470.0, 480.0], 999.0).startswith("475.0 (")

@@ -125,7 +125,7 @@ def cell(kind: str, values: list[float], limit: float) -> str:
     if not values:
         return ""
     if len(values) == 1:  # one seed gives no interval
-        return cell(kind, values * 2, limit).split(" (")[0] + (f"; seed {values[0]:g}" if kind == "count" else "")
+        return f"{values[0]:g}" if kind == "count" else cell(kind, values * 2, limit).split(" (")[0]
     mean, (lo, hi), n = t_interval(values)
     if kind == "rate":
         lo, hi = max(lo, 0.0), min(hi, 1.0)
@@ -133,7 +133,7 @@ def cell(kind: str, values: list[float], limit: float) -> str:
     if kind == "steps":
         return f"{mean:.1f} ({max(lo, 0.0):.1f} to {min(hi, limit):.1f})"
     if kind == "count":
-        return f"{mean:.1f} ({max(lo, 0.0):.1f} to {hi:.1f}); seeds {', '.join(f'{v:g}' for v in values)}"
+        return f"{mean:.1f} ({max(lo, 0.0):.1f} to {hi:.1f}); by seed {', '.join(f'{v:g}' for v in values)}"
     return f"{mean:+.1f} ({lo:+.1f} to {hi:+.1f})"
 
 

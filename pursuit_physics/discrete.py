@@ -101,9 +101,14 @@ def sight(
     other), the centres' ``distance`` ``(K, R, R)``, each robot's ``nearest`` ``(K, R)`` facing
     robot (inf if none), and each robot's distance to the nearest of the first ``pursuers`` robots,
     ``to_pursuer`` ``(K, R)`` (inf with none)."""
+    return _sight(poses, facing, float(sensor_range), *view_angles(fov), pursuers)
+
+
+def view_angles(fov: float) -> tuple[float, bool]:
+    """What :func:`sight`'s kernel takes of a field of view ``fov`` (radians): the cosine of its half
+    angle, and whether the half angle is a right angle (tested exactly, not through the cosine)."""
     half = fov / 2
-    right_angle = math.isclose(half, math.pi / 2)
-    return _sight(poses, facing, float(sensor_range), float(np.cos(half)), right_angle, pursuers)
+    return float(np.cos(half)), math.isclose(half, math.pi / 2)
 
 
 @njit(cache=True, nogil=True)

@@ -35,7 +35,7 @@ from pursuit_physics.learning.evaluate import find_evaluation
 from pursuit_physics.learning.sweep import TRAINING_SPLIT, read_sweep, setting_name, training_figures
 from pursuit_physics.stats import t_interval
 
-from .late_training import WINDOW
+from .late_training import WINDOW, late_rounds
 
 ROWS = [
     ("median_steps_early", "median steps, training episodes 0-40%", "steps"),
@@ -73,17 +73,6 @@ def late_stretches(steps: np.ndarray, start: int, limit: float) -> int:
         return 0
     at_limit = np.median(np.lib.stride_tricks.sliding_window_view(late, WINDOW), axis=1) >= limit
     return int(np.count_nonzero(np.diff(np.r_[0, at_limit.astype(np.int8)]) == 1))
-
-
-def late_rounds(steps: np.ndarray, start: int, limit: float, round_size: int) -> int:
-    """Training rounds (``round_size`` episodes) wholly from episode ``start`` whose median is ``limit``:
-    unlike a window's, a round's median does not depend on the order its episodes are listed in."""
-    first = -(-start // round_size) * round_size
-    n = (len(steps) - first) // round_size
-    if n <= 0:
-        return 0
-    medians = np.median(steps[first : first + n * round_size].reshape(n, round_size), axis=1)
-    return int(np.count_nonzero(medians >= limit))
 
 
 def _row(results: list[dict], pursuer: str, evader: str) -> dict:
@@ -125,16 +114,23 @@ def cell(kind: str, values: list[float], limit: float) -> str:
     if not values:
         return ""
     if len(values) == 1:  # one seed gives no interval
-        return f"{values[0]:g}" if kind == "count" else cell(kind, values * 2, limit).split(" (")[0]
+        return f"{values[0]:g}" if kind == "count" else _value(kind, values[0])
     mean, (lo, hi), n = t_interval(values)
     if kind == "rate":
         lo, hi = max(lo, 0.0), min(hi, 1.0)
-        return f"{100 * mean:.1f}% ({100 * lo:.1f} to {100 * hi:.1f})"
-    if kind == "steps":
-        return f"{mean:.1f} ({max(lo, 0.0):.1f} to {min(hi, limit):.1f})"
-    if kind == "count":
-        return f"{mean:.1f} ({max(lo, 0.0):.1f} to {hi:.1f}); by seed {', '.join(f'{v:g}' for v in values)}"
-    return f"{mean:+.1f} ({lo:+.1f} to {hi:+.1f})"
+    elif kind == "steps":
+        lo, hi = max(lo, 0.0), min(hi, limit)
+    elif kind == "count":
+        lo = max(lo, 0.0)
+    text = f"{_value(kind, mean)} ({_value(kind, lo, unit='')} to {_value(kind, hi, unit='')})"
+    return text + (f"; by seed {', '.join(f'{v:g}' for v in values)}" if kind == "count" else "")
+
+
+def _value(kind: str, value: float, unit: str = "%") -> str:
+    """A figure of ``kind`` as the table shows it (a rate in percent, with ``unit``; a return signed)."""
+    if kind == "rate":
+        return f"{100 * value:.1f}{unit}"
+    return f"{value:+.1f}" if kind == "return" else f"{value:.1f}"
 
 
 def arms(sweep: Path) -> tuple[dict[str, list[dict[str, float]]], float, bool]:

@@ -38,6 +38,18 @@ def run_folders(paths: list[Path]) -> list[Path]:
     return out
 
 
+def late_rounds(steps: np.ndarray, start: int, limit: float, round_size: int) -> int:
+    """Training rounds (``round_size`` episodes) wholly from episode ``start`` whose median is ``limit``:
+    unlike a window's, a round's median does not depend on the order its episodes are listed in (a
+    run listed them as they ended before it listed them as they began)."""
+    first = -(-start // round_size) * round_size
+    n = (len(steps) - first) // round_size
+    if n <= 0:
+        return 0
+    medians = np.median(steps[first : first + n * round_size].reshape(n, round_size), axis=1)
+    return int(np.count_nonzero(medians >= limit))
+
+
 def _round_size(folder: Path) -> int:
     """The run's training round (``checkpoint_every`` episodes), 1000 where its config says none."""
     try:
@@ -63,12 +75,7 @@ def late_phase(folder: Path, start: int, block: int) -> dict:
     edges = np.flatnonzero(np.diff(np.r_[0, at_limit.astype(np.int8), 0]))
     centre = start + WINDOW // 2
     stretches = [(int(a) + centre, int(b) - 1 + centre) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-    # A round's set of episodes does not depend on the order they are listed in: its median is the
-    # measure a run listed as its episodes ended (before they were listed as they began) still gives.
-    first_round = -(-start // round_size) * round_size
-    rounds = steps[first_round : first_round + (len(steps) - first_round) // round_size * round_size]
-    round_medians = np.median(rounds.reshape(-1, round_size), axis=1) if len(rounds) else np.zeros(0)
-    rounds_at_limit = int(np.count_nonzero(round_medians >= limit))
+    rounds_at_limit = late_rounds(steps, start, limit, round_size)
     return {
         "run": str(folder),
         "listed_as_they_began": bool(np.all(np.diff(epsilon) <= 1e-9)),

@@ -8,7 +8,6 @@ step a :class:`Game`, and all but the envs play their episodes through a :class:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
-from ..discrete import _cell, _heading, _sight, observe, sight
+from ..discrete import _cell, _heading, _sight, observe, sight, view_angles
 from ..maps import Map
 from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
@@ -267,8 +266,7 @@ class Game:
         front = type(self.sensor) in (BinarySensor, RangeSensor) and not config.field_of_view.occlusion
         self._front_rule = self.sensor.rule if front else -1
         """the compiled rule of a bundled front sensor, read in the field of view's kernel (-1: another sensor)"""
-        half = config.field_of_view.fov / 2
-        self._cos_half, self._right_angle = float(np.cos(half)), math.isclose(half, math.pi / 2)  # as sight()
+        self._cos_half, self._right_angle = view_angles(config.field_of_view.fov)
         self.tracker = make_tracker(config.tracker)
         """this game's own tracker (None without one): its beliefs are of these K games"""
         self._track_reset: np.ndarray | None = np.arange(n_games) if self.tracker is not None else None
@@ -298,7 +296,6 @@ class Game:
         replaced by every step and reset, never changed in place: treat it as read-only."""
         self._everyone = np.ones(n_games, dtype=bool)  # every game active, for the rules kernel
         self._rewards = _reward_vectors(config.rewards, self.teams)
-        self._pursuer_mask = self.teams == PURSUER
         self._evader_mask = self.teams == EVADER
         if not (self.teams[: config.pursuers] == PURSUER).all() or not self._evader_mask[config.pursuers :].all():
             raise AssertionError("the game's rules expect the pursuers first, then the evaders")

@@ -25,6 +25,16 @@ def _row(obs: np.ndarray, i: int, strides: np.ndarray) -> int:
     return row
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _row_max(values: np.ndarray, row: int, n_actions: int) -> float:
+    """The largest of table row ``row``'s ``n_actions`` values (the first of equals)."""
+    best = values[row]
+    for a in range(1, n_actions):
+        if values[row + a] > best:
+            best = values[row + a]
+    return best
+
+
 @njit(cache=True, nogil=True)
 def td_update(
     values: np.ndarray,
@@ -58,10 +68,7 @@ def td_update(
             if next_actions[i] >= 0:
                 bootstrap = values[row + next_actions[i]]
             else:
-                bootstrap = values[row]
-                for a in range(1, n_actions):
-                    if values[row + a] > bootstrap:
-                        bootstrap = values[row + a]
+                bootstrap = _row_max(values, row, n_actions)
             target += gamma * bootstrap
         targets[i] = target
     for i in range(n):
@@ -78,10 +85,7 @@ def greedy_rows(values: np.ndarray, n_actions: int, states: np.ndarray, keys: np
     out = np.empty(n, dtype=np.int64)
     for i in range(n):
         row = states[i] * n_actions
-        best = values[row]
-        for a in range(1, n_actions):
-            if values[row + a] > best:
-                best = values[row + a]
+        best = _row_max(values, row, n_actions)
         pick, top = 0, -1.0
         for a in range(n_actions):
             key = keys[i, a] if values[row + a] == best else 0.0
@@ -95,10 +99,7 @@ def greedy_rows(values: np.ndarray, n_actions: int, states: np.ndarray, keys: np
 def _greedy_pick(values: np.ndarray, row: int, n_actions: int, handle: np.ndarray) -> int:
     """The best action of table row ``row``, ties broken by ``n_actions`` uniform keys drawn from the
     generator of ``handle`` (the rule of :func:`greedy_rows`, its keys drawn here)."""
-    best = values[row]
-    for a in range(1, n_actions):
-        if values[row + a] > best:
-            best = values[row + a]
+    best = _row_max(values, row, n_actions)
     pick, top = 0, -1.0
     for a in range(n_actions):
         draw = uniform(handle)  # one key per action, tied or not, as rng.random((n, n_actions)) draws

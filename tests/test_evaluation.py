@@ -168,3 +168,37 @@ def test_a_default_evaluation_keeps_an_older_eval_json_made_with_other_settings(
     assert kept.read_bytes() == old and kept.with_suffix(".csv").is_file()
     assert json.loads((run / "eval.json").read_text())["settings"]["episodes"] == 200
     assert find_evaluation(run, other) == kept
+
+
+def test_a_run_can_start_from_another_runs_learners(barely_trained, tmp_path, capsys):
+    from pursuit_physics.learning.trainer import Trainer
+
+    config = TrainConfig.make(map="small", episodes=20, envs=4, max_steps=60, init_from=str(barely_trained))
+    trainer = Trainer(config)
+    source = load_qtables(barely_trained)["tables"]
+    for name, table in source.items():
+        assert np.array_equal(trainer.learners[name].table, table)
+    # a warm start the source cannot give: one line naming the setting and the run folder
+    for bad, says in (
+        (tmp_path / "nowhere", "nowhere"),
+        (barely_trained, "expected floats of shape (20, 20"),
+    ):
+        args = ["train", "--map", "small" if bad != barely_trained else "paper", "--episodes", "4"]
+        assert main([*args, "--init-from", str(bad), "--out", str(tmp_path / "out")]) != 0
+        err = capsys.readouterr().err
+        assert "--init-from" in err and says in err and "Traceback" not in err, err
+        assert not (tmp_path / "out").exists()
+
+
+def test_a_warm_best_response_starts_from_the_runs_own_side(barely_trained, capsys):
+    args = ["exploit", str(barely_trained), "--against", "evader", "--episodes", "40", "--eval-episodes", "20"]
+    assert main([*args, "--warm", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "best response (warm start)" in out and "exploit_evader_warm.json" in out
+    result = json.loads((barely_trained / "exploit_evader_warm.json").read_text())
+    assert result["warm"] is True and result["episodes"] == 40
+    saved = json.loads((barely_trained / "exploit_evader_warm" / "config.json").read_text())["config"]
+    run = json.loads((barely_trained / "config.json").read_text())["config"]
+    assert saved["init_from"] == str(barely_trained.resolve())
+    assert saved["epsilon_start"] == saved["epsilon_end"] == run["epsilon_end"]
+    assert saved["evader_policy"] == f"learned:{barely_trained.resolve()}"

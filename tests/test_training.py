@@ -458,3 +458,58 @@ def test_a_run_another_process_is_training_is_refused_until_it_ends(tmp_path):
         resumed.kill()
         resumed.wait()
     assert f"resuming {run} at episode" in line, line
+
+
+def test_snapshots_are_run_folders_of_the_tables_at_their_episode(tmp_path):
+    # a constant epsilon: the tables after 40 of 80 episodes are those of a 40-episode run
+    flat = dict(episodes=80, checkpoint_every=20, envs=4, max_steps=60, epsilon_start=0.3, epsilon_end=0.3)
+    run = tmp_path / "run"
+    train(quick("small", snapshot_every=40, **flat), run, progress=False)
+    snapshots = sorted(p.name for p in (run / "snapshots").iterdir())
+    assert snapshots == ["episode_000040", "episode_000080"]
+    short = tmp_path / "short"
+    train(quick("small", **{**flat, "episodes": 40}), short, progress=False)
+    kept = load_qtables(run / "snapshots" / "episode_000040")["tables"]
+    assert kept.keys() == {"pursuer_0", "evader_0"}
+    for name, table in load_qtables(short)["tables"].items():
+        np.testing.assert_array_equal(kept[name], table)
+    final = load_qtables(run)["tables"]
+    assert not np.array_equal(final["pursuer_0"], kept["pursuer_0"])  # the run learned on after episode 40
+    for name, table in load_qtables(run / "snapshots" / "episode_000080")["tables"].items():
+        np.testing.assert_array_equal(final[name], table)
+    # a snapshot is read as a finished run is
+    assert main(["eval", str(run / "snapshots" / "episode_000040"), "--episodes", "4"]) == 0
+
+
+def test_a_resumed_run_writes_the_snapshot_it_was_stopped_before(tmp_path, monkeypatch):
+    from pursuit_physics.learning.trainer import Trainer
+
+    flat = dict(episodes=40, checkpoint_every=20, envs=4, max_steps=60, snapshot_every=20)
+    whole = tmp_path / "whole"
+    train(quick("small", **flat), whole, progress=False)
+    stopped = tmp_path / "stopped"
+    keep = Trainer.write_snapshot
+
+    def killed(self, run_dir):  # as if killed between the checkpoint at episode 20 and its snapshot
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Trainer, "write_snapshot", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train(quick("small", **flat), stopped, progress=False)
+    assert read_checkpoint(stopped, quick("small", **flat)).episodes_done == 20
+    assert not (stopped / "snapshots").exists()
+    monkeypatch.setattr(Trainer, "write_snapshot", keep)
+    train(quick("small", **flat), stopped, resume=True, progress=False)
+    for episodes in ("000020", "000040"):
+        kept = load_qtables(stopped / "snapshots" / f"episode_{episodes}")["tables"]
+        for name, table in load_qtables(whole / "snapshots" / f"episode_{episodes}")["tables"].items():
+            np.testing.assert_array_equal(kept[name], table)
+
+
+def test_snapshots_between_rounds_only(capsys):
+    with pytest.raises(Exception, match="snapshot_every"):
+        quick("small", checkpoint_every=30, snapshot_every=40).validate()
+    assert (
+        main(["train", "--map", "small", "--episodes", "10", "--checkpoint-every", "4", "--snapshot-every", "6"]) != 0
+    )
+    assert "--snapshot-every: snapshots are taken between rounds" in capsys.readouterr().err

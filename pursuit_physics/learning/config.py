@@ -104,6 +104,8 @@ LATER_SETTINGS: dict[str, Any] = {
         if f.name in ("tracker", "observation", "lidar_rays", "lidar_range", "continuous_actions")
     },
     **{f.name: f.default for f in dataclasses.fields(DeepSettings)},
+    "snapshot_every": 0,
+    "init_from": "",
 }
 """Settings added after run folders existed: a run's hash leaves them out at their default (older runs
 keep their hash and resume), and a ``config.json`` without them reads them as their default."""
@@ -130,6 +132,9 @@ class TrainConfig:
     """how the evaders play: learn, or frozen as random, flee or learned:RUN"""
     frozen_epsilon: float = 0.0
     """exploration rate of a frozen learned:RUN side (0: greedy)"""
+    init_from: str = ""
+    """start the learners from run RUN's final learners of the same names instead of from zero (empty: from
+    zero; a tabular learner's)"""
     episodes: int = EPISODES
     """episodes to train (the paper: 100,000)"""
     lr: float = LEARNING_RATE
@@ -153,6 +158,9 @@ class TrainConfig:
     checkpoint_every: int = 1000
     """episodes between checkpoints; a killed run resumes from the last one (a deep learner checkpoints after
     every update)"""
+    snapshot_every: int = 0
+    """episodes between snapshots of the learners, kept as run folders RUN/snapshots/episode_N that eval, render
+    and exploit read (0: none; a multiple of checkpoint_every; a tabular learner's)"""
     deep: DeepSettings = field(default_factory=DeepSettings)
     """a deep learner's budget and hyperparameters (flags --steps, --ppo-lr, ...)"""
 
@@ -163,6 +171,13 @@ class TrainConfig:
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "checkpoint_every", 1, MAX_EPISODES)
+        check_int(self, "snapshot_every", 0, MAX_EPISODES)
+        if self.snapshot_every % self.checkpoint_every:
+            raise ConfigError(
+                "snapshot_every",
+                f"snapshots are taken between rounds: {self.snapshot_every} is not a multiple of "
+                f"checkpoint_every={self.checkpoint_every}",
+            )
         if not isinstance(self.game, GameSettings):
             raise ConfigError("game", f"expected GameSettings, got {type(self.game).__name__}")
         check_float(self, "lr", 0.0, 1.0, low_open=True)
@@ -182,10 +197,18 @@ class TrainConfig:
         if self.pursuer_policy != "learn" and self.evader_policy != "learn":
             raise ConfigError("evader_policy", "one side must learn (--pursuer-policy and --evader-policy are frozen)")
         check_float(self, "frozen_epsilon", 0.0, 1.0)
+        if not isinstance(self.init_from, str):
+            raise ConfigError("init_from", f"expected a run folder, got {self.init_from!r}")
         if not isinstance(self.deep, DeepSettings):
             raise ConfigError("deep", f"expected DeepSettings, got {type(self.deep).__name__}")
         self.deep.validate()
         if is_deep(self.learner):
+            if self.init_from:
+                raise ConfigError("init_from", f"the {self.learner} learner starts afresh (warm starts are tabular)")
+            if self.snapshot_every:
+                raise ConfigError(
+                    "snapshot_every", f"the {self.learner} learner keeps no snapshots (it checkpoints every update)"
+                )
             if self.game.observation != "lidar":
                 raise ConfigError(
                     "observation", f"the {self.learner} learner reads the lidar observation: add --observation lidar"
@@ -262,6 +285,7 @@ TRAIN_GROUPS: dict[str, tuple[str, ...]] = {
         "pursuer_policy",
         "evader_policy",
         "frozen_epsilon",
+        "init_from",
         "share_tables",
         "lr",
         "gamma",
@@ -270,18 +294,28 @@ TRAIN_GROUPS: dict[str, tuple[str, ...]] = {
         "epsilon_decay",
     ),
     "PPO (--learner ppo)": tuple(f.name for f in dataclasses.fields(DeepSettings)),
-    "run": ("episodes", "seed", "envs", "workers", "checkpoint_every"),
+    "run": ("episodes", "seed", "envs", "workers", "checkpoint_every", "snapshot_every"),
 }
 """The train settings by what they are about, in the order ``train --help`` and the report show them
 (every flat setting of :class:`TrainConfig` in one group; a test holds them to it)."""
-TABULAR_ONLY = ("share_tables", "lr", "gamma", "epsilon_start", "epsilon_end", "epsilon_decay", "episodes")
+TABULAR_ONLY = (
+    "share_tables",
+    "lr",
+    "gamma",
+    "epsilon_start",
+    "epsilon_end",
+    "epsilon_decay",
+    "episodes",
+    "snapshot_every",
+    "init_from",
+)
 """Settings a deep learner does not read (it trains for ``steps``, with its own rates)."""
 
 
 def applicable_settings(config: TrainConfig) -> dict[str, dict[str, Any]]:
     """The run's settings by group (:data:`TRAIN_GROUPS`), only those that apply to it: a tabular
     run leaves out PPO's, a deep run the tabular learners', the lidar's count only with the lidar
-    observation, and ``frozen_epsilon`` only with a side frozen as learned:RUN."""
+    observation, ``frozen_epsilon`` only with a side frozen as learned:RUN, and ``init_from`` only when set."""
     flat = config.flat()
     deep = is_deep(config.learner)
     unused = set(TABULAR_ONLY) if deep else set()
@@ -289,6 +323,8 @@ def applicable_settings(config: TrainConfig) -> dict[str, dict[str, Any]]:
         unused |= {"lidar_rays", "lidar_range"}
     if not any(config.policy_of(team).startswith("learned:") for team in ("pursuer", "evader")):
         unused.add("frozen_epsilon")
+    if not config.init_from:
+        unused.add("init_from")
     out: dict[str, dict[str, Any]] = {}
     for group, names in TRAIN_GROUPS.items():
         if group.startswith("PPO") and not deep:
@@ -338,6 +374,8 @@ class EvalConfig(TeamOverrides):
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "bootstrap", 100, 1_000_000)
+        if not isinstance(self.warm, bool):
+            raise ConfigError("warm", f"must be true or false, got {self.warm!r}")
         check_float(self, "epsilon", 0.0, 1.0)
 
 
@@ -446,6 +484,9 @@ class ExploitConfig:
     tracker: str = ""
     """tracker of the best response's training and of the evaluation (empty: the run's), one that reads as many
     values as the run's"""
+    warm: bool = False
+    """the best response starts from the run's own learners of its side and learns on at the run's final
+    exploration rate (a stronger best response for the budget; written to RUN/exploit_<against>_warm.json)"""
 
     def validate(self) -> None:
         if self.tracker:

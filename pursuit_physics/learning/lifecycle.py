@@ -40,7 +40,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-EXECUTION_SETTINGS = ("workers",)
+EXECUTION_SETTINGS = ("workers", "snapshot_every")
 """Settings that change how fast a run goes, never its results: a run may resume with other values."""
 
 

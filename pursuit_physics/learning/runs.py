@@ -61,6 +61,8 @@ The kernel drops the lock when its holder exits, however it ends, so a killed ru
 METRICS = "metrics.csv"
 CHECKPOINT = "checkpoint.npz"
 QTABLES = "qtables.npz"
+SNAPSHOTS = "snapshots"
+"""the folder of a run's snapshots (``snapshot_every``), one run folder per episode count"""
 _MARKER = "pursuit_physics run"
 
 
@@ -478,6 +480,29 @@ def write_qtables(
     arrays["kind"] = np.array(f"{_MARKER} qtables")
     arrays["format"] = np.array(FORMAT, dtype=np.int64)
     atomic_write(folder / QTABLES, _npz_bytes(arrays))
+
+
+def snapshot_folder(run_dir: Path, episodes: int) -> Path:
+    """Where a run keeps its learners as they were after ``episodes`` episodes."""
+    return run_dir / SNAPSHOTS / f"episode_{episodes:06d}"
+
+
+def write_snapshot(
+    run_dir: Path,
+    episodes: int,
+    states: dict[str, dict[str, np.ndarray]],
+    kinds: dict[str, str],
+    game_map: Map,
+    sensor: str,
+    config_hash: str,
+) -> Path:
+    """Keep the learners after ``episodes`` episodes as a run folder of their own (the run's config and
+    these learners' ``qtables.npz``), which eval, render and exploit read as they read a finished run.
+    The config is written last, so a folder with one is whole."""
+    folder = snapshot_folder(run_dir, episodes)
+    write_qtables(folder, states, kinds, game_map, sensor, config_hash)
+    atomic_write(folder / CONFIG, (run_dir / CONFIG).read_bytes())
+    return folder
 
 
 def load_qtables(path: str | Path) -> dict[str, Any]:

@@ -168,14 +168,18 @@ def _finished(trial: Trial, spec: dict[str, Any]) -> bool:
 
 def _exploited(folder: Path, config: ExploitConfig) -> bool:
     """Whether ``folder``'s ``exploit_<against>.json`` holds a best response with ``config``'s settings."""
+    from .exploit import result_path
+
     try:
-        data = json.loads((folder / f"exploit_{config.against}.json").read_text(encoding="utf-8"))
+        data = json.loads(result_path(folder, config).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return False
     if not isinstance(data, dict):  # another JSON value where a best response should be: made anew
         return False
     made = (data.get("episodes"), data.get("eval_episodes"), data.get("seed"), data.get("epsilon"))
-    return made == (config.episodes, config.eval_episodes, config.seed, config.epsilon)
+    return made == (config.episodes, config.eval_episodes, config.seed, config.epsilon) and bool(
+        data.get("warm", False)
+    ) == bool(config.warm)
 
 
 # --------------------------------------------------------------------------- running trials

@@ -85,6 +85,8 @@ class Trainer:
             for seat, seed, learns in zip(seats, seat_seeds, learning, strict=True)
             if learns
         }
+        if config.init_from:
+            self._warm_start(Path(config.init_from))
         # A frozen side plays a fixed policy, drawing from the generator of its team's first seat.
         self.frozen: list[tuple[str, np.ndarray, Policy, np.random.Generator]] = []
         self.frozen_states: dict[str, dict[str, np.ndarray]] = {}
@@ -104,6 +106,26 @@ class Trainer:
         self.env_steps = 0
         self.hash = config_hash(config)
         self._n_workers = resolve_workers(config.workers, config.envs)  # physics threads, chosen once
+
+    def _warm_start(self, source: Path) -> None:
+        """Start every learner from ``source``'s final learner of the same name (``init_from``)."""
+        try:
+            saved = runs.load_qtables(source)
+        except runs.RunError as exc:
+            raise ConfigError("init_from", str(exc)) from None
+        for name, learner in self.learners.items():
+            if name not in saved["states"]:
+                have = ", ".join(saved["states"]) or "none"
+                raise ConfigError("init_from", f"{source}: has no learner {name} (it has {have})")
+            kind = saved["kinds"].get(name, self.config.learner)
+            if kind != self.config.learner:
+                raise ConfigError(
+                    "init_from", f"{source}: {name} is a {kind} learner, this run's are {self.config.learner}"
+                )
+            try:
+                learner.load_state(saved["states"][name])
+            except (ValueError, KeyError, TypeError) as exc:
+                raise ConfigError("init_from", f"{source}: {name}: {exc}") from None
 
     def close(self) -> None:
         """Nothing is left running between rounds (kept for ``with Trainer(...)``)."""
@@ -140,6 +162,18 @@ class Trainer:
             rng_states={name: rng.bit_generator.state for name, rng in self.generators.items()},
             config_hash=self.hash,
         )
+
+    def snapshot_due(self) -> bool:
+        """Whether the learners are to be kept as a snapshot now (``snapshot_every``, between rounds)."""
+        every = self.config.snapshot_every
+        return bool(every) and self.episodes_done > 0 and self.episodes_done % every == 0
+
+    def write_snapshot(self, run_dir: Path) -> Path:
+        """Keep the learners (and a side frozen as learned:RUN) as they are now, in ``run_dir``'s snapshots."""
+        states = {**self.frozen_states, **self.states()}
+        kinds = {**self.frozen_kinds, **dict.fromkeys(self.learners, self.config.learner)}
+        sensor = self.config.game.sensor
+        return runs.write_snapshot(run_dir, self.episodes_done, states, kinds, self.map, sensor, self.hash)
 
     def restore(self, checkpoint: runs.Checkpoint, where: Path | None = None) -> None:
         """Put back a checkpoint; a state its learner refuses is a RunError naming ``where`` and the learner."""
@@ -268,6 +302,11 @@ def train_tabular(
                 if checkpoint.config_hash != trainer.hash:
                     raise runs.RunError(f"{run_dir / runs.CHECKPOINT}: belongs to other settings than {runs.CONFIG}")
                 trainer.restore(checkpoint, run_dir / runs.CHECKPOINT)
+                if trainer.snapshot_due() and not runs.is_run(runs.snapshot_folder(run_dir, trainer.episodes_done)):
+                    try:  # the run was stopped between its checkpoint and the snapshot due there
+                        trainer.write_snapshot(run_dir)
+                    except OSError as exc:
+                        raise storage_error(run_dir, exc) from None
             runs.truncate_metrics(run_dir, trainer.metrics_fields, trainer.episodes_done, config.game.max_steps)
             if trainer.episodes_done >= config.episodes and (run_dir / runs.QTABLES).exists():
                 log.info("%s: already complete (%d episodes)", run_dir, trainer.episodes_done)
@@ -306,6 +345,9 @@ def train_tabular(
                     try:
                         runs.append_metrics(run_dir, rows)
                         runs.write_checkpoint(run_dir, trainer.checkpoint())
+                        saved = trainer.episodes_done
+                        if trainer.snapshot_due():
+                            trainer.write_snapshot(run_dir)
                     except OSError as exc:
                         # the checkpoint is written atomically: the last good one is still there
                         raise StorageError(

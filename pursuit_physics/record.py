@@ -53,7 +53,7 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
     needs_tables = "learned" in (config.pursuer, config.evader)
     learners = run_learners(run_dir, game_config, saved["config"]) if needs_tables else None
     game_config = teams_of(config, game_config)
-    policies = make_policies(game_config, learners)
+    policies = make_policies(game_config, learners, config.epsilon)
     chosen = {}
     for team, name in (("pursuer", config.pursuer), ("evader", config.evader)):
         played = saved["config"].policy_of(team)

@@ -264,3 +264,18 @@ def test_render_writes_every_video_asked_or_exits_nonzero(tiny_run, tmp_path, ca
     assert main(["render", str(tiny_run), "--episodes", "1", "--min-steps", "100", "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "at least 100 steps" in err[0]
+
+
+def test_render_epsilon_lets_the_learned_policies_explore(tiny_run, tmp_path, capsys):
+    from pursuit_physics.learning.config import RenderConfig
+    from pursuit_physics.record import record_run
+
+    def names(epsilon, out):
+        config = RenderConfig(episodes=3, format="gif", size=64, pick="any", epsilon=epsilon)
+        return [p.name for p in record_run(tiny_run, tmp_path / out, config, progress=False)]
+
+    greedy = names(0.0, "greedy")
+    assert names(0.0, "again") == greedy  # seeded
+    assert names(1.0, "exploring") != greedy
+    assert main(["render", str(tiny_run), "--epsilon", "1.5", "--out", str(tmp_path / "bad")]) != 0
+    assert "--epsilon" in capsys.readouterr().err

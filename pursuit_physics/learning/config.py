@@ -520,6 +520,8 @@ class RenderConfig(TeamOverrides):
     """pursuer policy: learned (the run's greedy policy), random or chase"""
     evader: str = "learned"
     """evader policy: learned, random or flee"""
+    epsilon: float = 0.0
+    """the learned policies explore with this probability (0: greedy; training ends at --epsilon-end, 0.05)"""
     pick: str = "typical"
     """which episodes to write: typical (captures within a factor 2 of the median capture length of the first 50
     episodes played), capture (any capture) or any; falls back to any capture, then to any episode, with a note"""
@@ -550,6 +552,7 @@ class RenderConfig(TeamOverrides):
             raise ConfigError("pursuer", f"must be one of {', '.join(PURSUER_POLICIES)}, got {self.pursuer!r}")
         if self.evader not in EVADER_POLICIES:
             raise ConfigError("evader", f"must be one of {', '.join(EVADER_POLICIES)}, got {self.evader!r}")
+        check_float(self, "epsilon", 0.0, 1.0)
         check_float(self, "fps", 0.0, 1000.0, low_open=True)
         check_int(self, "size", 64, MAX_IMAGE_SIDE)
         check_int(self, "sheet_every", 0, 100_000)

@@ -238,7 +238,13 @@ def _summary(folder: Path, max_steps: int) -> str:
             for t in setting.get("training", [])
         ]
         rows += [
-            (f"exploit, against the {e['against']}s", "", e["metric"], *_mean_and_interval(e, max_steps), e["n"])
+            (
+                f"exploit{' (warm start)' if e.get('warm') else ''}, against the {e['against']}s",
+                "",
+                e["metric"],
+                *_mean_and_interval(e, max_steps),
+                e["n"],
+            )
             for e in setting.get("exploit", [])
         ]
         head = ["pursuer", "evader", "metric", "mean", "95% CI", "seeds"]

@@ -261,6 +261,22 @@ def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
     assert [f["exploit_pursuer_gain"] for f in by_arm["default"]] == gains["pursuer"]
     text = table(by_arm, limit, paper=papers)
     assert "paper's logged run" not in text and "best-response evader's return gain" in text
+    assert "warm" not in text
+    # warm best responses added to the sweep: beside the fresh ones, which stay as they were
+    assert main(["sweep", "--out", str(out), *flags, "--exploit-warm"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    for seed in (0, 1):
+        for side in ("pursuer", "evader"):
+            warm = json.loads((out / f"default/seed-{seed}/exploit_{side}_warm.json").read_text())
+            assert warm["warm"] is True and warm["episodes"] == 40
+    summary = json.loads((out / "summary.json").read_text())["settings"][0]
+    assert {(f["against"], bool(f.get("warm"))) for f in summary["exploit"]} == {
+        (side, warm) for side in ("pursuer", "evader") for warm in (False, True)
+    }
+    assert "exploit_warm_gain" in (out / "summary.csv").read_text()
+    assert "warm best-response evader's return gain" in table(*arms(out)[:2], paper=False)
+    assert main(["sweep", "--out", str(out), *flags]) == 0  # without the flag: it keeps what it measured
+    assert main(["sweep", "--out", str(tmp_path / "other"), "--exploit-warm", "--seeds", "0"]) == 2
 
 
 def test_late_stretches_count_runs_of_windows_at_the_limit():

@@ -61,6 +61,10 @@ ROWS = [
     ("exploit_evader_capture", "best-response pursuer against the frozen evader: captured", "rate"),
     ("exploit_pursuer_gain", "best-response evader's return gain against the frozen pursuer", "return"),
     ("exploit_pursuer_capture", "the frozen pursuer against a best-response evader: captured", "rate"),
+    ("exploit_warm_evader_gain", "warm best-response pursuer's return gain against the frozen evader", "return"),
+    ("exploit_warm_evader_capture", "warm best-response pursuer against the frozen evader: captured", "rate"),
+    ("exploit_warm_pursuer_gain", "warm best-response evader's return gain against the frozen pursuer", "return"),
+    ("exploit_warm_pursuer_capture", "the frozen pursuer against a warm best-response evader: captured", "rate"),
 ]
 GRID_KEYS = {"capture_early": "capture_rate_early", "capture_late": "capture_rate_late"}
 """grid_paper_run.py's names for the training figures that differ from a sweep's"""
@@ -102,11 +106,12 @@ def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
             pair["pursuer_return_mean"] - _row(results, "random", "learned")["pursuer_return_mean"]
         )
     for side in ("evader", "pursuer"):
-        path = folder / f"exploit_{side}.json"
-        if path.is_file():
-            result = json.loads(path.read_text())
-            figures[f"exploit_{side}_gain"] = result["gain"]["return_mean"]
-            figures[f"exploit_{side}_capture"] = result["best_response"]["capture_rate"]
+        for kind in ("", "_warm"):
+            path = folder / f"exploit_{side}{kind}.json"
+            if path.is_file():
+                result = json.loads(path.read_text())
+                figures[f"exploit{kind}_{side}_gain"] = result["gain"]["return_mean"]
+                figures[f"exploit{kind}_{side}_capture"] = result["best_response"]["capture_rate"]
     return figures
 
 

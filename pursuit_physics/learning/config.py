@@ -374,8 +374,6 @@ class EvalConfig(TeamOverrides):
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "bootstrap", 100, 1_000_000)
-        if not isinstance(self.warm, bool):
-            raise ConfigError("warm", f"must be true or false, got {self.warm!r}")
         check_float(self, "epsilon", 0.0, 1.0)
 
 
@@ -428,11 +426,15 @@ class SweepConfig:
     exploit_episodes: int = 0
     """episodes of the best response each trial trains against each of its learning sides, as exploit does
     (0: no exploitability); evaluated over --eval-episodes"""
+    exploit_warm: bool = False
+    """also train each of those best responses warm, from the trial's own side (as exploit --warm does)"""
 
     def validate(self) -> None:
         parse_seeds(self.seeds)
         check_int(self, "eval_episodes", 1, 10_000_000)
         check_int(self, "exploit_episodes", 0, MAX_EPISODES)
+        if self.exploit_warm and not self.exploit_episodes:
+            raise ConfigError("exploit_warm", "warm best responses need a budget: give --exploit-episodes")
         if self.exploit_episodes and self.eval_episodes < 2:
             raise ConfigError("eval_episodes", "exploitability is evaluated over at least 2 episodes")
         check_int(self, "parallel", 1, 1024)
@@ -501,6 +503,8 @@ class ExploitConfig:
         check_int(self, "envs", 1, 4096)
         check_workers(self)
         check_int(self, "bootstrap", 100, 1_000_000)
+        if not isinstance(self.warm, bool):
+            raise ConfigError("warm", f"must be true or false, got {self.warm!r}")
 
 
 PICKS = ("typical", "capture", "any")

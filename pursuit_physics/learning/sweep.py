@@ -73,24 +73,33 @@ class Trial:
     def eval_config(self, eval_episodes: int) -> EvalConfig:
         return EvalConfig(episodes=eval_episodes, seed=self.seed, workers=1)
 
-    def exploit_configs(self, base: dict[str, Any], eval_episodes: int, episodes: int) -> list[ExploitConfig]:
-        """The trial's best responses: one against each side that learns (none with ``episodes`` 0)."""
+    def exploit_configs(
+        self, base: dict[str, Any], eval_episodes: int, episodes: int, warm: bool = False
+    ) -> list[ExploitConfig]:
+        """The trial's best responses: one against each side that learns (none with ``episodes`` 0),
+        and with ``warm`` a warm one beside each."""
         if not episodes:
             return []
         train = self.train_config(base)
         return [
-            ExploitConfig(against=team, episodes=episodes, eval_episodes=eval_episodes, seed=self.seed, workers=1)
+            ExploitConfig(
+                against=team, episodes=episodes, eval_episodes=eval_episodes, seed=self.seed, workers=1, warm=hot
+            )
+            for hot in ((False, True) if warm else (False,))
             for team in TEAMS
             if train.policy_of(team) == "learn"
         ]
 
-    def spec(self, base: dict[str, Any], eval_episodes: int, exploit_episodes: int = 0) -> dict[str, Any]:
+    def spec(
+        self, base: dict[str, Any], eval_episodes: int, exploit_episodes: int = 0, warm: bool = False
+    ) -> dict[str, Any]:
         """What a trial process needs, as JSON."""
+        exploits = self.exploit_configs(base, eval_episodes, exploit_episodes, warm)
         return {
             "folder": str(self.folder),
             "train": self.train_config(base).flat(),
             "eval": dataclasses.asdict(self.eval_config(eval_episodes)),
-            "exploit": [dataclasses.asdict(c) for c in self.exploit_configs(base, eval_episodes, exploit_episodes)],
+            "exploit": [dataclasses.asdict(c) for c in exploits],
         }
 
 
@@ -121,7 +130,13 @@ def _describe(grid: dict[str, list[Any]], base: dict[str, Any], config: SweepCon
     }
     if config.exploit_episodes:  # absent at 0, as in sweeps made before exploitability was part of them
         description["exploit_episodes"] = config.exploit_episodes
+    if config.exploit_warm:  # absent unless asked, likewise
+        description["exploit_warm"] = True
     return description
+
+
+ADDABLE = ("exploit_episodes", "exploit_warm")
+"""What a sweep may gain when it is run again: its trials' training stays as it is."""
 
 
 def _claim(out: Path, description: dict[str, Any]) -> None:
@@ -133,13 +148,15 @@ def _claim(out: Path, description: dict[str, Any]) -> None:
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise runs.RunError(f"{path}: unreadable sweep file: {exc}") from None
         wanted = json.loads(json.dumps(description))
-        if "exploit_episodes" not in found and {**found, "exploit_episodes": wanted.get("exploit_episodes")} == {
-            **wanted,
-            "exploit_episodes": wanted.get("exploit_episodes"),
-        }:
-            if "exploit_episodes" in wanted:  # exploitability added to a sweep: its trials' training is unchanged
-                log.info("%s: adding each trial's exploitability (%d episodes)", out, wanted["exploit_episodes"])
-                atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
+        added = [k for k in ADDABLE if k not in found and k in wanted]
+        if added and {k: v for k, v in wanted.items() if k not in added} == found:
+            # exploitability (or warm best responses) added to a sweep: its trials' training is unchanged
+            log.info("%s: adding each trial's %s", out, " and ".join(k.replace("_", " ") for k in added))
+            atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
+            return
+        if not added and {k: v for k, v in found.items() if k not in ADDABLE or k in wanted} == wanted:
+            if found != wanted:  # run again without what was added: the trials already have it
+                log.info("%s: keeps the exploitability it measured", out)
             return
         if found != wanted:
             changed = sorted(k for k in description if found.get(k) != json.loads(json.dumps(description[k])))
@@ -331,7 +348,7 @@ def run_sweep(
     config.validate()
     trials = plan(out, grid, base, config)
     _claim(out, _describe(grid, base, config))
-    specs = [t.spec(base, config.eval_episodes, config.exploit_episodes) for t in trials]
+    specs = [t.spec(base, config.eval_episodes, config.exploit_episodes, config.exploit_warm) for t in trials]
     todo = [spec for trial, spec in zip(trials, specs, strict=True) if not _finished(trial, spec)]
     log.info(
         "sweep %s: %d settings x %d seeds, %d trials to run (%d done), %d at once on %s",
@@ -361,7 +378,7 @@ def run_sweep(
             raise runs.RunError(
                 f"{len(failed)} trial(s) failed, first {failed[0]} (its error is above); run the sweep again to retry"
             )
-    summary = summarize_sweep(out, trials, config.eval_episodes, config.exploit_episodes, base)
+    summary = summarize_sweep(out, trials, config.eval_episodes, config.exploit_episodes, base, config.exploit_warm)
     atomic_write(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write(out / "summary.csv", summary_csv(summary).encode())
     return summary
@@ -412,15 +429,23 @@ run's own agent of the other side, and the capture rates and median steps of bot
 def _exploit_figures(group: list[Trial], configs: list[list[ExploitConfig]]) -> list[dict[str, Any]]:
     figures = []
     for config in configs[0] if configs else []:
-        results = [json.loads((t.folder / f"exploit_{config.against}.json").read_text()) for t in group]
+        from .exploit import result_path
+
+        results = [json.loads(result_path(t.folder, config).read_text()) for t in group]
         for name, read in EXPLOIT_METRICS.items():
             mean, ci, n = t_interval([read(r) for r in results])
-            figures.append({"against": config.against, "metric": name, "mean": mean, "ci": ci, "n": n})
+            figure = {"against": config.against, "metric": name, "mean": mean, "ci": ci, "n": n}
+            figures.append({**figure, "warm": True} if config.warm else figure)
     return figures
 
 
 def summarize_sweep(
-    out: Path, trials: list[Trial], eval_episodes: int, exploit_episodes: int = 0, base: dict[str, Any] | None = None
+    out: Path,
+    trials: list[Trial],
+    eval_episodes: int,
+    exploit_episodes: int = 0,
+    base: dict[str, Any] | None = None,
+    exploit_warm: bool = False,
 ) -> dict[str, Any]:
     """Per setting, every eval row's metrics (of each trial's evaluation with the sweep's settings),
     the training figures and, with ``exploit_episodes``, each side's exploitability, as means over
@@ -451,7 +476,7 @@ def summarize_sweep(
             "training": training,
         }
         if exploit_episodes:
-            configs = [t.exploit_configs(base or {}, eval_episodes, exploit_episodes) for t in group]
+            configs = [t.exploit_configs(base or {}, eval_episodes, exploit_episodes, exploit_warm) for t in group]
             entry["exploit"] = _exploit_figures(group, configs)
         settings.append(entry)
     return {"interval": "95% Student t over seeds", "settings": settings}
@@ -472,7 +497,8 @@ def summary_csv(summary: dict[str, Any]) -> str:
                              f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
         for m in s.get("exploit", []):  # the frozen side in its column, the best response's in the other
             sides = ("frozen", "best response") if m["against"] == "pursuer" else ("best response", "frozen")
-            writer.writerow([name, seeds, *sides, f"exploit_{m['metric']}", f"{m['mean']:.6g}",
+            kind = "exploit_warm" if m.get("warm") else "exploit"
+            writer.writerow([name, seeds, *sides, f"{kind}_{m['metric']}", f"{m['mean']:.6g}",
                              f"{m['ci'][0]:.6g}", f"{m['ci'][1]:.6g}", m["n"]])  # fmt: skip
     return buffer.getvalue()
 

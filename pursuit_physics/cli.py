@@ -383,7 +383,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if learned:
             lo, hi = max(learned["ci"][0], 0.0), learned["ci"][1]  # a t interval of few seeds can dip below 0 steps
             print(f"{what}: learned pursuer vs random evader, median steps {learned['mean']:.1f} "
-                  f"(95% CI {lo:.1f}-{hi:.1f}, {learned['n']} seeds)")  # fmt: skip
+                  f"(95% CI {lo:.1f}-{hi:.1f}, {learned['n']} seed{'s' if learned['n'] != 1 else ''})")  # fmt: skip
         else:
             print(f"{what}: {len(s['seeds'])} seeds")
     print(f"wrote {out / 'summary.json'} and {out / 'summary.csv'}")

@@ -344,3 +344,21 @@ def test_an_arm_of_one_seed_gets_its_value_and_no_interval():
     assert cell("count", [46], 999.0) == "46"
     assert cell("count", [0, 2], 999.0).endswith("; by seed 0, 2")
     assert cell("steps", [470.0, 480.0], 999.0).startswith("475.0 (")
+
+
+@pytest.mark.slow
+def test_the_arms_table_sets_separate_sweeps_side_by_side(tmp_path, monkeypatch, capsys):
+    from pursuit_physics.analysis import arms_table
+
+    flags = ["--map", "small", "--episodes", "20", "--envs", "4", "--max-steps", "40", "--seeds", "0"]
+    flags += ["--eval-episodes", "4", "--parallel", "1", "--quiet"]
+    assert main(["sweep", "--out", str(tmp_path / "slow"), *flags]) == 0
+    assert main(["sweep", "--out", str(tmp_path / "fast"), *flags, "--lr", "0.1,0.2"]) == 0
+    assert "(95% CI 40.0-40.0, 1 seed)" in capsys.readouterr().out
+    monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), str(tmp_path / "fast")])
+    arms_table.main()
+    head = capsys.readouterr().out.splitlines()[0]
+    assert head == "|  | slow (1 seed) | fast, lr-0.1 (1 seed) | fast, lr-0.2 (1 seed) |", head
+    monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), str(tmp_path / "nowhere")])
+    with pytest.raises(SystemExit, match="nowhere"):
+        arms_table.main()

@@ -16,7 +16,10 @@ Each cell is the mean over seeds with its 95% Student-t interval (a rate's clipp
 * exploitability (a sweep run with ``--exploit-episodes``): the return a best response gains
   over the run's own agent of that side, and its capture rate.
 
-    python -m pursuit_physics.analysis.arms_table [SWEEP] [--grid ARM=FILE ...]
+    python -m pursuit_physics.analysis.arms_table [SWEEP ...] [--grid ARM=FILE ...]
+
+With several sweeps, each arm is named by its sweep folder (and its setting, where the sweep has
+more than one): the arms of separate sweeps side by side.
 """
 
 from __future__ import annotations
@@ -186,22 +189,27 @@ def table(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", type=Path, nargs="?", help="a sweep folder of the paper's game, one setting per arm")
+    parser.add_argument("sweeps", type=Path, nargs="*", help="sweep folders of the paper's game, one setting per arm")
     parser.add_argument(
         "--grid", action="append", default=[], metavar="ARM=FILE", help="a plain-grid control's output "
         "(benchmarks.grid_paper_run), one per seed; repeatable"
     )  # fmt: skip
     args = parser.parse_args()
     by_arm, limit, papers = {}, 999.0, True  # the grid controls alone play the paper's game
-    if args.sweep is not None:
+    for sweep in args.sweeps:
         try:
-            by_arm, limit, papers = arms(args.sweep)
+            found, limit, sweep_papers = arms(sweep)
         except runs.RunError as exc:
             sys.exit(str(exc))
-        if not by_arm:
-            sys.exit(f"{args.sweep}: no trial has finished yet")
-    elif not args.grid:
-        sys.exit("give a sweep folder, --grid outputs or both")
+        if not found:
+            sys.exit(f"{sweep}: no trial has finished yet")
+        papers = papers and sweep_papers
+        for name, figures in found.items():
+            if len(args.sweeps) > 1:
+                name = sweep.name if len(found) == 1 else f"{sweep.name}, {name}"
+            by_arm[name] = figures
+    if not args.sweeps and not args.grid:
+        sys.exit("give sweep folders, --grid outputs or both")
     grid: dict[str, list[dict]] = {}
     for item in args.grid:
         arm, _, path = item.partition("=")

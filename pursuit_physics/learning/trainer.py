@@ -168,10 +168,16 @@ class Trainer:
         every = self.config.snapshot_every
         return bool(every) and self.episodes_done > 0 and self.episodes_done % every == 0
 
-    def write_snapshot(self, run_dir: Path) -> Path:
-        """Keep the learners (and a side frozen as learned:RUN) as they are now, in ``run_dir``'s snapshots."""
+    def kept_learners(self) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, str]]:
+        """What a run folder keeps of the learners: every state and kind by name, a side frozen as
+        learned:RUN keeping RUN's, untouched, beside them."""
         states = {**self.frozen_states, **self.states()}
         kinds = {**self.frozen_kinds, **dict.fromkeys(self.learners, self.config.learner)}
+        return states, kinds
+
+    def write_snapshot(self, run_dir: Path) -> Path:
+        """Keep the learners as they are now (:meth:`kept_learners`) in ``run_dir``'s snapshots."""
+        states, kinds = self.kept_learners()
         sensor = self.config.game.sensor
         return runs.write_snapshot(run_dir, self.episodes_done, states, kinds, self.map, sensor, self.hash)
 
@@ -372,9 +378,7 @@ def train_tabular(
             raise
         if bar is not None:
             bar.close()
-        # a side frozen as learned:RUN keeps RUN's states, untouched, beside the learners'
-        states = {**trainer.frozen_states, **trainer.states()}
-        kinds = {**trainer.frozen_kinds, **dict.fromkeys(trainer.learners, config.learner)}
+        states, kinds = trainer.kept_learners()
         seconds = time.perf_counter() - start
         steps = trainer.env_steps - start_steps
         done = (seconds, steps, trainer.episodes_done, resume)

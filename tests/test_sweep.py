@@ -275,7 +275,8 @@ def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
     }
     assert "exploit_warm_gain" in (out / "summary.csv").read_text()
     assert "warm best-response evader's return gain" in table(*arms(out)[:2], paper=False)
-    assert main(["sweep", "--out", str(out), *flags]) == 0  # without the flag: it keeps what it measured
+    assert main(["sweep", "--out", str(out), *flags[:-2]]) == 0  # without the flags: it keeps what it measured
+    assert json.loads((out / "summary.json").read_text())["settings"][0]["exploit"] == summary["exploit"]
     assert main(["sweep", "--out", str(tmp_path / "other"), "--exploit-warm", "--seeds", "0"]) == 2
 
 

@@ -139,8 +139,9 @@ ADDABLE = ("exploit_episodes", "exploit_warm")
 """What a sweep may gain when it is run again: its trials' training stays as it is."""
 
 
-def _claim(out: Path, description: dict[str, Any]) -> None:
-    """Create the sweep folder, or check that the one there is this same sweep."""
+def _claim(out: Path, description: dict[str, Any]) -> dict[str, Any]:
+    """Create the sweep folder, or check that the one there is this same sweep; return the
+    description the folder holds (what it measured beyond ``description`` included)."""
     path = out / SWEEP_FILE
     if path.is_file():
         try:
@@ -153,22 +154,23 @@ def _claim(out: Path, description: dict[str, Any]) -> None:
             # exploitability (or warm best responses) added to a sweep: its trials' training is unchanged
             log.info("%s: adding each trial's %s", out, " and ".join(k.replace("_", " ") for k in added))
             atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
-            return
+            return description
         if not added and {k: v for k, v in found.items() if k not in ADDABLE or k in wanted} == wanted:
-            if found != wanted:  # run again without what was added: the trials already have it
+            if found != wanted:  # run again without what was added: the trials and the summary keep it
                 log.info("%s: keeps the exploitability it measured", out)
-            return
+            return found
         if found != wanted:
             changed = sorted(k for k in description if found.get(k) != json.loads(json.dumps(description[k])))
             raise runs.RunError(
                 f"{out}: holds another sweep (its {', '.join(changed)} differ); resume it with the same "
                 f"command, or give a new --out"
             )
-        return
+        return description
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise runs.RunError(f"{out}: exists and is not a sweep folder")
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(path, (json.dumps(description, indent=2) + "\n").encode())
+    return description
 
 
 def _finished(trial: Trial, spec: dict[str, Any]) -> bool:
@@ -347,7 +349,11 @@ def run_sweep(
     """Run (or resume) a sweep into ``out``; write and return its summary."""
     config.validate()
     trials = plan(out, grid, base, config)
-    _claim(out, _describe(grid, base, config))
+    held = _claim(out, _describe(grid, base, config))
+    # run again without the best responses it added, a sweep still has them: they stay in its summary
+    config = dataclasses.replace(
+        config, exploit_episodes=held.get("exploit_episodes", 0), exploit_warm=bool(held.get("exploit_warm"))
+    )
     specs = [t.spec(base, config.eval_episodes, config.exploit_episodes, config.exploit_warm) for t in trials]
     todo = [spec for trial, spec in zip(trials, specs, strict=True) if not _finished(trial, spec)]
     log.info(

@@ -271,7 +271,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_exploit(args: argparse.Namespace) -> int:
     from .learning import RunError
     from .learning.config import ExploitConfig
-    from .learning.exploit import exploit_run, exploit_table, result_path
+    from .learning.exploit import exploit_run, exploit_table
 
     config = _job_config(args, ExploitConfig)
     run_dir = Path(args.run)
@@ -284,7 +284,7 @@ def cmd_exploit(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     print(exploit_table(result))
-    print(f"wrote {result_path(run_dir, config)}")
+    print(f"wrote {config.result_path(run_dir)}")
     _report_hint(run_dir)
     return 0
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError, check_float, check_int, check_workers, from_flat, parse_workers, to_flat
@@ -505,6 +506,10 @@ class ExploitConfig:
         check_int(self, "bootstrap", 100, 1_000_000)
         if not isinstance(self.warm, bool):
             raise ConfigError("warm", f"must be true or false, got {self.warm!r}")
+
+    def result_path(self, run_dir: Path) -> Path:
+        """Where this best response's result is kept in ``run_dir`` (its run folder: the same without ``.json``)."""
+        return run_dir / f"exploit_{self.against}{'_warm' if self.warm else ''}.json"
 
 
 PICKS = ("typical", "capture", "any")

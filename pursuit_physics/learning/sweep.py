@@ -186,19 +186,22 @@ def _finished(trial: Trial, spec: dict[str, Any]) -> bool:
 
 
 def _exploited(folder: Path, config: ExploitConfig) -> bool:
-    """Whether ``folder``'s ``exploit_<against>.json`` holds a best response with ``config``'s settings."""
-    from .exploit import result_path
-
+    """Whether ``folder``'s result for ``config`` (``exploit_<against>[_warm].json``) holds a best
+    response with its settings."""
     try:
-        data = json.loads(result_path(folder, config).read_text(encoding="utf-8"))
+        data = json.loads(config.result_path(folder).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return False
     if not isinstance(data, dict):  # another JSON value where a best response should be: made anew
         return False
     made = (data.get("episodes"), data.get("eval_episodes"), data.get("seed"), data.get("epsilon"))
-    return made == (config.episodes, config.eval_episodes, config.seed, config.epsilon) and bool(
-        data.get("warm", False)
-    ) == bool(config.warm)
+    return (*made, bool(data.get("warm"))) == (
+        config.episodes,
+        config.eval_episodes,
+        config.seed,
+        config.epsilon,
+        config.warm,
+    )
 
 
 # --------------------------------------------------------------------------- running trials
@@ -435,9 +438,7 @@ run's own agent of the other side, and the capture rates and median steps of bot
 def _exploit_figures(group: list[Trial], configs: list[list[ExploitConfig]]) -> list[dict[str, Any]]:
     figures = []
     for config in configs[0] if configs else []:
-        from .exploit import result_path
-
-        results = [json.loads(result_path(t.folder, config).read_text()) for t in group]
+        results = [json.loads(config.result_path(t.folder).read_text()) for t in group]
         for name, read in EXPLOIT_METRICS.items():
             mean, ci, n = t_interval([read(r) for r in results])
             figure = {"against": config.against, "metric": name, "mean": mean, "ci": ci, "n": n}

@@ -10,6 +10,7 @@ as ``double_q``; from then on ``train --learner double_q`` trains it and ``eval`
 
     pursuit-physics --plugin examples/custom_learner.py train --map small --learner double_q --episodes 3000
     pursuit-physics --plugin examples/custom_learner.py eval runs/...
+    pursuit-physics --plugin examples/custom_learner.py replay runs/...   # shows A + B per action
 
 Run as a script, it trains a pursuer against a random evader on the small map, saves the run,
 and evaluates the saved run in a fresh process, as a user would.
@@ -48,6 +49,13 @@ class DoubleQLearner:
         rows = self._rows(obs)
         q = self.a.reshape(-1, self.n_actions)[rows] + self.b.reshape(-1, self.n_actions)[rows]
         return greedy_actions(q, self.rng if rng is None else rng)
+
+    values_label = "A + B"  # what replay names the values it shows
+
+    def action_values(self, obs: np.ndarray) -> np.ndarray:
+        """Optional (``replay``): the values the greedy choice maximizes, one row per observation."""
+        rows = self._rows(obs)
+        return self.a.reshape(-1, self.n_actions)[rows] + self.b.reshape(-1, self.n_actions)[rows]
 
     def act(self, obs: np.ndarray, epsilon) -> np.ndarray:
         actions = self.greedy(obs)

@@ -434,6 +434,28 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .learning import RunError
+    from .learning.config import ReplayConfig
+    from .record import RenderError
+    from .replay import default_replay_path, write_replay
+
+    config = _job_config(args, ReplayConfig)
+    run_dir = Path(args.run)
+    out = Path(args.out) if args.out else default_replay_path(run_dir, config)
+    _check_output(out, folder=False, suffix=".html")
+    try:
+        path = write_replay(run_dir, out, config, progress=not args.quiet)
+    except ConfigError as exc:
+        raise UsageError(_setting_error(exc, config, run_dir)) from None
+    except (RunError, MapError) as exc:
+        raise UsageError(str(exc)) from None
+    except RenderError as exc:
+        return _fail(str(exc), 1)
+    print(f"wrote {path}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 
 
@@ -442,7 +464,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-COMMANDS = ("map", "train", "eval", "sweep", "plot", "exploit", "render", "report")
+COMMANDS = ("map", "train", "eval", "sweep", "plot", "exploit", "render", "replay", "report")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -551,6 +573,22 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         render.add_argument("--out", help="folder for the videos (default: videos/RUN_NAME)")
         render.add_argument("--quiet", action="store_true", help="no progress bar")
         render.set_defaults(func=cmd_render)
+
+    replay = sub.add_parser(
+        "replay",
+        help="write an HTML page that replays episodes step by step: states, action values, beliefs (opens offline)",
+        description="Plays a run's policies as render does (the same opponents, seed, --epsilon, --min-steps and "
+        "picks) and writes one self-contained page: the map and robots, each agent's discrete state, its action "
+        "values and the action it took, the belief, and the steps whose joint state repeats.",
+    )
+    if wanted("replay"):
+        from .learning.config import ReplayConfig
+
+        replay.add_argument("run", help="run folder (or a snapshot, RUN/snapshots/episode_N)")
+        add_dataclass_flags(replay, ReplayConfig)
+        replay.add_argument("--out", help="the HTML file to write (default: RUN/replays/<settings>.html)")
+        replay.add_argument("--quiet", action="store_true", help="no progress bar")
+        replay.set_defaults(func=cmd_replay)
 
     report = sub.add_parser(
         "report",

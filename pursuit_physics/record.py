@@ -11,16 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .constants import EVADER, PURSUER
+from .constants import EVADER, PURSUER, TEAMS
 from .env.config import GameConfig
 from .env.core import Game, Rollout
 from .learning import runs
-from .learning.baselines import Policy, action_buffer, team_actions
-from .learning.config import PICKS, RenderConfig, teams_of
-from .learning.evaluate import make_policies, run_learners
+from .learning.baselines import Choice, Policy, action_buffer, team_actions
+from .learning.config import PICKS, EpisodePicks, RenderConfig, teams_of
+from .learning.evaluate import as_learners, make_policies, run_learners, team_learners
+from .learning.learner import Learner
+from .plugins import PluginError, call_plugin, is_bundled
 from .render import Renderer, VideoWriter, contact_sheet, write_png
 
-__all__ = ["PICKS", "RenderConfig", "RenderError", "record_run"]
+__all__ = ["PICKS", "Picked", "RenderConfig", "RenderError", "action_values", "pick_episodes", "record_run"]
 
 
 PROBE_EPISODES = 50
@@ -42,27 +44,56 @@ def _suffix(fmt: str) -> str:
     return "" if fmt == "png" else f".{fmt}"
 
 
-def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: bool = True) -> list[Path]:
-    """Play episodes of ``run_dir``'s policies and write one video per episode into ``out_dir``.
+@dataclass
+class Picked:
+    """The episodes a job picked of a run's policies, and who played them."""
 
-    Files are named ``episode_003_captured_96.mp4`` (index, outcome, steps).
-    """
+    game_config: GameConfig
+    episodes: list[_Episode]
+    policies: dict[str, str]
+    """the policy each team played (``learned``, ``random``, ...), by team name"""
+    learners: dict[int, Learner]
+    """the learner of each agent that played a learned policy, by agent index"""
+
+
+def pick_episodes(run_dir: Path, config: EpisodePicks, progress: bool = True, trace: bool = False) -> Picked:
+    """Play ``run_dir``'s policies (or the baselines) as ``config`` asks and pick the episodes to show;
+    with ``trace`` each episode also keeps what every agent observed and chose, and the learned
+    agents' action values (see :class:`_Episode`)."""
     config.validate()
     saved = runs.read_config(run_dir)
     game_config = runs.run_game(run_dir, saved)
     needs_tables = "learned" in (config.pursuer, config.evader)
     learners = run_learners(run_dir, game_config, saved["config"]) if needs_tables else None
     game_config = teams_of(config, game_config)
-    policies = make_policies(game_config, learners, config.epsilon)
-    chosen = {}
+    tracer = _Tracer(game_config) if trace else None
+    policies = make_policies(game_config, learners, config.epsilon, tracer.watchers if tracer else None)
+    chosen, names, by_agent = {}, {}, {}
     for team, name in (("pursuer", config.pursuer), ("evader", config.evader)):
         played = saved["config"].policy_of(team)
         if name == "learned" and "learned" not in policies[team]:
             # the run's side was frozen as a baseline: "learned" is what it played
-            log.info("the run's %ss played %s (frozen): rendering them so", team, played)
+            log.info("the run's %ss played %s (frozen): playing them so", team, played)
             name = played
-        chosen[team] = policies[team][name]
-    pursuer, evader = chosen["pursuer"], chosen["evader"]
+        chosen[team], names[team] = policies[team][name], name
+        if name == "learned" and learners is not None:
+            side = TEAMS.index(team)
+            members = game_config.team_agents(side)
+            by_agent.update(zip(members.tolist(), team_learners(game_config, as_learners(learners), side), strict=True))
+    if tracer is not None:
+        tracer.learners = by_agent
+    pick = "capture" if config.until_capture else config.pick
+    episodes = _choose(game_config, chosen["pursuer"], chosen["evader"], config, pick, progress, tracer)
+    return Picked(game_config, episodes, names, by_agent)
+
+
+def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: bool = True) -> list[Path]:
+    """Play episodes of ``run_dir``'s policies and write one video per episode into ``out_dir``.
+
+    Files are named ``episode_003_captured_96.mp4`` (index, outcome, steps).
+    """
+    picked = pick_episodes(run_dir, config, progress)
+    game_config, chosen_episodes = picked.game_config, picked.episodes
     renderer = Renderer(
         game_config.map,
         field_of_view=game_config.field_of_view,
@@ -71,8 +102,6 @@ def record_run(run_dir: Path, out_dir: Path, config: RenderConfig, progress: boo
         bgr=True,
         sensor=game_config.sensor_model,
     )
-    pick = "capture" if config.until_capture else config.pick
-    chosen_episodes = _choose(game_config, pursuer, evader, config, pick, progress)
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     bar = None
@@ -125,6 +154,19 @@ class _Episode:
     (empty without a tracker)"""
     estimates: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
     """a Gaussian tracker's ``(mean, cov)`` per frame (empty for others)"""
+    # Kept only when the episodes are traced (``replay``):
+    observed: list[np.ndarray] = field(default_factory=list)
+    """every agent's discrete observation ``(R, D)`` per frame, as its learner read it (the last
+    frame's is the episode's final state, which no one acts on)"""
+    actions: list[np.ndarray] = field(default_factory=list)
+    """the step's actions ``(R,)`` (or commands ``(R, 2)``) per step"""
+    explored: list[np.ndarray] = field(default_factory=list)
+    """``(R,)`` per step: a learned policy drew the agent's action at random, not the greedy one"""
+    values: list[dict[int, np.ndarray]] = field(default_factory=list)
+    """per step, the action values each learned agent chose by, by agent index (empty for a learner
+    without ``action_values``)"""
+    agent_beliefs: list[np.ndarray] = field(default_factory=list)
+    """``(R, W, H)`` per frame: every robot's belief of its first opponent, as ``uint8`` shares"""
 
     def frames(self, renderer: Renderer, index: int, game_config: GameConfig) -> Iterator[np.ndarray]:
         """Every frame of the episode, the start and one per step."""
@@ -146,8 +188,68 @@ class _Episode:
             )
 
 
+class _Tracer:
+    """What the learned policies read and chose in one step of K games (see ``on_choice`` of
+    :func:`~pursuit_physics.learning.baselines.learned_policy`), and the learned agents' values."""
+
+    def __init__(self, game_config: GameConfig) -> None:
+        self.members = {team: game_config.team_agents(team) for team in (PURSUER, EVADER)}
+        self.n_agents = game_config.n_agents
+        self.learners: dict[int, Learner] = {}
+        self.watchers: dict[int, Choice] = {team: self._watcher(team) for team in (PURSUER, EVADER)}
+        self.explored = np.zeros((0, self.n_agents), dtype=bool)
+        self.values: dict[int, np.ndarray] = {}
+
+    def begin(self, n_games: int) -> None:
+        """Forget the last step's choices."""
+        self.explored = np.zeros((n_games, self.n_agents), dtype=bool)
+        self.values = {}
+
+    def _watcher(self, team: int) -> Choice:
+        def watch(member: int, obs: np.ndarray, actions: np.ndarray, explored: np.ndarray) -> None:
+            agent = int(self.members[team][member])
+            self.explored[:, agent] = explored
+            learner = self.learners.get(agent)
+            if learner is not None and hasattr(learner, "action_values"):
+                self.values[agent] = action_values(learner, obs, TEAMS[team])
+
+        return watch
+
+
+def _learner_name(learner: Learner) -> str:
+    """A plugin learner's registered name (its checked wrapper keeps it), else its class's name."""
+    return getattr(learner, "_name", None) or learner.__class__.__name__
+
+
+def action_values(learner: Learner, obs: np.ndarray, who: str) -> np.ndarray:
+    """``learner.action_values(obs)``, checked: ``(n, A)`` finite numbers, one row per observation; a
+    plugin's that breaks this is a one-line PluginError naming it."""
+    if is_bundled(learner):
+        values = learner.action_values(obs)  # type: ignore[attr-defined]
+    else:
+        what = f"learner {_learner_name(learner)!r} of the {who}s: action_values"
+        values = call_plugin(what, learner.action_values, obs)  # type: ignore[attr-defined]
+    try:
+        values = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        values = np.full(0, np.nan)
+    if values.ndim != 2 or len(values) != len(obs) or not 1 <= values.shape[1] <= 64 or not np.isfinite(values).all():
+        shape = getattr(values, "shape", None)
+        raise PluginError(
+            f"learner {_learner_name(learner)!r} of the {who}s: action_values returned {shape}, expected "
+            f"({len(obs)}, n_actions) finite numbers"
+        )
+    return values
+
+
 def _choose(
-    game_config: GameConfig, pursuer: Policy, evader: Policy, config: RenderConfig, pick: str, progress: bool
+    game_config: GameConfig,
+    pursuer: Policy,
+    evader: Policy,
+    config: EpisodePicks,
+    pick: str,
+    progress: bool,
+    tracer: _Tracer | None = None,
 ) -> list[_Episode]:
     """The episodes to draw, in the order they were played.
 
@@ -174,7 +276,7 @@ def _choose(
         bar = tqdm(total=budget, unit="ep", desc="play", dynamic_ncols=True, leave=False)
     try:
         while played < budget:
-            episodes = _play(game, pursuer, evader, rngs, min(batch, budget - played), played, config.belief)
+            episodes = _play(game, pursuer, evader, rngs, min(batch, budget - played), played, config.belief, tracer)
             if bar is not None:
                 bar.update(len(episodes))
             if played == 0 and pick == "typical":
@@ -245,10 +347,11 @@ def _play(
     n_episodes: int,
     first: int,
     beliefs: bool = True,
+    tracer: _Tracer | None = None,
 ) -> list[_Episode]:
     """Play ``n_episodes`` episodes over the game's K games and keep each one's frames' states (with
-    ``beliefs``, the tracker's too, if the game has one), in the order they finished (numbered from
-    ``first``)."""
+    ``beliefs``, the tracker's too, if the game has one; with a ``tracer``, what the agents observed
+    and chose), in the order they finished (numbered from ``first``)."""
     env_rng, p_rng, e_rng = rngs
     rollout = Rollout(game, env_rng, n_episodes)
     pursuers, evaders = game.config.team_agents(PURSUER), game.config.team_agents(EVADER)
@@ -256,27 +359,44 @@ def _play(
     teams = ((pursuers, pursuer, p_rng), (evaders, evader, e_rng))
     sensed = game.view.sensed  # the start's, observed by the rollout's reset
     current = [_Episode([p], [s], [i], []) for p, s, i in zip(game.poses, sensed, game.in_play, strict=True)]
+    if tracer is not None:
+        for g, episode in enumerate(current):
+            episode.observed.append(rollout.obs[g].copy())
     done: list[_Episode] = []
     tracked = beliefs and game.tracker is not None
+    observers = range(game.config.n_agents) if tracer is not None else range(1)
     while not rollout.all_finished:
         if tracked:  # the belief at each active game's latest frame
-            belief, estimate = game.drawn_belief()
-            top = np.maximum(belief.max(axis=(1, 2), keepdims=True), 1e-300)
-            shares = np.rint(belief / top * 255).astype(np.uint8)
+            shares = []
+            for observer in observers:
+                belief, seen = game.drawn_belief(observer)
+                if observer == 0:
+                    estimate = seen  # pursuer_0's Gaussian estimate, if its tracker keeps one
+                top = np.maximum(belief.max(axis=(1, 2), keepdims=True), 1e-300)
+                shares.append(np.rint(belief / top * 255).astype(np.uint8))
             for g in np.flatnonzero(rollout.slots.active):
-                current[g].beliefs.append(shares[g])
+                current[g].beliefs.append(shares[0][g])
+                if tracer is not None:
+                    current[g].agent_beliefs.append(np.stack([share[g] for share in shares]))
                 if estimate is not None:
                     current[g].estimates.append((estimate[0][g].copy(), estimate[1][g].copy()))
+        if tracer is not None:
+            tracer.begin(game.n_games)
         team_actions(game, rollout.obs, teams, actions)
         active = rollout.slots.active.copy()
         step = rollout.step(actions)
         result = step.result
         for g in np.flatnonzero(active):
             episode = current[g]
-            episode.poses.append(result.poses[g])
-            episode.sensed.append(result.sensed[g])
-            episode.in_play.append(result.in_play[g])
-            episode.rewards.append(result.rewards[g])
+            episode.poses.append(result.poses[g].copy())
+            episode.sensed.append(result.sensed[g].copy())
+            episode.in_play.append(result.in_play[g].copy())
+            episode.rewards.append(result.rewards[g].copy())
+            if tracer is not None:
+                episode.observed.append(result.obs[g].copy())  # the next state, before any restart
+                episode.actions.append(actions[g].copy())
+                episode.explored.append(tracer.explored[g].copy())
+                episode.values.append({agent: values[g].copy() for agent, values in tracer.values.items()})
         if len(step.finished.games):
             sensed = game.view.sensed  # the restarted games' start, observed by their reset
             for g, steps, captured in zip(
@@ -286,6 +406,8 @@ def _play(
                 episode.steps, episode.captured, episode.order = int(steps), bool(captured), first + len(done)
                 done.append(episode)
                 current[g] = _Episode([game.poses[g]], [sensed[g]], [game.in_play[g]], [])
+                if tracer is not None:
+                    current[g].observed.append(rollout.obs[g].copy())
     return done
 
 

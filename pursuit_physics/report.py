@@ -97,6 +97,7 @@ def _run_sections(folder: Path) -> list[tuple[str, Any]]:
         ("evaluation", lambda: _evaluation(folder)),
         ("exploitability", lambda: _exploitability(folder)),
         ("capture", lambda: _capture(folder)),
+        ("replay", lambda: _replay(folder)),
     ]
 
 
@@ -190,6 +191,28 @@ def _capture(folder: Path) -> str:
     return (
         "<h2>An episode</h2><p class='note'>Picked as <code>render</code> picks it (a capture of typical "
         f"length where there is one): {html.escape(label)}.</p><img alt='{html.escape(label)}' src='{uri}'>"
+    )
+
+
+def _replay(folder: Path) -> str:
+    """The same kind of episode as the GIF, as the step-by-step viewer (``replay``), in a frame of its own."""
+    from .learning.config import ReplayConfig
+    from .record import RenderError
+    from .replay import write_replay
+
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            path = write_replay(folder, Path(tmp) / "replay.html", ReplayConfig(episodes=1), progress=False)
+        except (RenderError, runs.RunError) as exc:
+            return f"<h2>Step by step</h2><p class='note'>No replay: {html.escape(str(exc))}</p>"
+        page = path.read_text(encoding="utf-8")
+    return (
+        "<h2>Step by step</h2><p class='note'>The animation's episode, played again from the same seed: "
+        "each agent's state, its action values and the action taken, and the steps whose joint state repeats. "
+        "Keys: space plays, the arrows step. "
+        "<code>pursuit-physics replay RUN</code> writes it as a page of its own.</p>"
+        f"<iframe title='replay' style='width:100%;height:980px;border:1px solid #ddd' srcdoc=\"{html.escape(page)}\">"
+        "</iframe>"
     )
 
 

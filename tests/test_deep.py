@@ -18,6 +18,7 @@ from pursuit_physics.learning.deep import DeepTrainer, actor_state, require_deep
 from pursuit_physics.learning.evaluate import run_learners
 from pursuit_physics.learning.ppo import PPOPolicy
 from pursuit_physics.learning.runs import read_checkpoint, read_config, read_metrics, run_game
+from pursuit_physics.replay import read_replay
 from tests.conftest import fill_disk_at_checkpoint
 
 QUICK = {"map": "small", "learner": "ppo", "observation": "lidar", "envs": 4, "ppo_rollout": 512, "ppo_batch": 128}
@@ -175,6 +176,14 @@ def test_eval_render_plot_exploit_and_report_on_a_ppo_run(ppo_run, tmp_path, cap
     assert len(list(videos.glob("*.mp4"))) == 1
     assert main(["plot", str(ppo_run)]) == 0
     assert (ppo_run / "plots" / "steps.png").is_file()
+    page = tmp_path / "replay.html"
+    assert main(["replay", str(ppo_run), "--pick", "any", "--out", str(page), "--quiet"]) == 0
+    replayed = read_replay(page)
+    assert replayed["agents"][0]["values_label"] == "mean command"
+    episode = replayed["episodes"][0]
+    commands = np.asarray(episode["actions"]).reshape(episode["steps"], 2, 2)[:, 0]
+    means = np.asarray(episode["values"]["0"]).reshape(episode["steps"], 2)
+    assert episode["continuous"] and np.allclose(commands, means, atol=1e-4)  # greedy: the mean command
     # the run's evaders played random: the best response (a PPO evader) is compared with them
     exploit = ["exploit", str(ppo_run), "--against", "pursuer", "--steps", "1024", "--eval-episodes", "8"]
     assert main([*exploit, "--quiet"]) == 0
@@ -198,6 +207,13 @@ def test_train_through_the_cli_with_discrete_actions_then_eval(tmp_path, capsys)
     videos = tmp_path / "videos"
     assert main(["render", str(run), "--episodes", "1", "--evader", "random", "--out", str(videos), "--quiet"]) == 0
     assert len(list(videos.glob("*.mp4"))) == 1
+    page = tmp_path / "replay.html"
+    assert main(["replay", str(run), "--evader", "random", "--pick", "any", "--out", str(page), "--quiet"]) == 0
+    episode = read_replay(page)["episodes"][0]
+    probabilities = np.asarray(episode["values"]["0"]).reshape(episode["steps"], 6)
+    actions = np.asarray(episode["actions"]).reshape(episode["steps"], 2)[:, 0]
+    assert np.allclose(probabilities.sum(axis=1), 1.0, atol=1e-5)
+    assert (probabilities.argmax(axis=1) == actions).all()  # greedy: the most likely action
     assert main(["train", "--resume", str(run), "--quiet"]) == 0  # complete: nothing to do
     assert "0 env-steps" in capsys.readouterr().out
 

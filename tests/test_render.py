@@ -215,7 +215,7 @@ def _choose_from(monkeypatch, probe, rest, **settings):
 
     batches = []
 
-    def play(game, pursuer, evader, rngs, n, first, beliefs=True):
+    def play(game, pursuer, evader, rngs, n, first, beliefs=True, tracer=None):
         episodes = _fake_episodes(rest if batches else probe)
         batches.append(n)
         for i, e in enumerate(episodes):

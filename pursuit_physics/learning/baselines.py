@@ -23,6 +23,7 @@ from .qlearning import QLearner
 
 __all__ = [
     "EVADER_POLICIES",
+    "Choice",
     "PURSUER_POLICIES",
     "GridPaths",
     "Policy",
@@ -108,12 +109,19 @@ def random_policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: 
     return rng.integers(N_ACTIONS, size=obs.shape[:2])
 
 
-def learned_policy(learners: Sequence[Learner], epsilon: float = 0.0) -> Policy:
+Choice = Callable[[int, np.ndarray, np.ndarray, np.ndarray], None]
+"""``on_choice(member, obs, actions, explored)``: what a learned policy read and chose for one team
+member in every game: ``obs`` ``(K, ...)``, ``actions`` ``(K,)`` or ``(K, 2)``, ``explored`` ``(K,)``
+(the action was drawn at random, not the greedy one)."""
+
+
+def learned_policy(learners: Sequence[Learner], epsilon: float = 0.0, on_choice: Choice | None = None) -> Policy:
     """The learned policy of a team: member ``j`` plays by ``learners[j]`` (the same learner for
     every member with shared tables), greedy or, with ``epsilon`` > 0, epsilon-greedy; ties and
     exploration drawn from the caller's generator. Learners that read the lidar (``observes =
     "lidar"``) make a policy that does too (see :func:`team_observations`), and continuous ones
-    (``continuous``) one that returns ``(K, n, 2)`` commands (exploring: uniform commands)."""
+    (``continuous``) one that returns ``(K, n, 2)`` commands (exploring: uniform commands).
+    ``on_choice`` (see :data:`Choice`) sees every member's choice; it draws nothing."""
     lidar = {getattr(learner, "observes", "grid") == "lidar" for learner in learners}
     if len(lidar) > 1:
         raise ValueError("a team's learners must all read the grid or all the lidar")
@@ -126,10 +134,13 @@ def learned_policy(learners: Sequence[Learner], epsilon: float = 0.0) -> Policy:
         out = np.empty(obs.shape[:2] + tail, dtype=np.float64 if continuous else np.int64)
         for j in range(obs.shape[1]):
             out[:, j] = learners[j].greedy(obs[:, j], rng)
+            explore = None
             if epsilon > 0:
                 explore = rng.random(len(out)) < epsilon
                 n = int(explore.sum())
                 out[explore, j] = rng.uniform(-1.0, 1.0, (n, 2)) if continuous else rng.integers(N_ACTIONS, size=n)
+            if on_choice is not None:
+                on_choice(j, obs[:, j], out[:, j], np.zeros(len(out), bool) if explore is None else explore)
         return out
 
     policy.observes = "lidar" if reads_lidar else "grid"  # type: ignore[attr-defined]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from ..config import ConfigError, check_float, check_int, check_workers, from_flat, parse_workers, to_flat
 from ..constants import (
@@ -34,7 +34,10 @@ __all__ = [
     "EvalConfig",
     "ExploitConfig",
     "PICKS",
+    "EpisodePicks",
+    "MAX_REPLAY_EPISODES",
     "RenderConfig",
+    "ReplayConfig",
     "SweepConfig",
     "TrainConfig",
     "parse_seeds",
@@ -516,13 +519,11 @@ PICKS = ("typical", "capture", "any")
 
 
 @dataclass
-class RenderConfig(TeamOverrides):
-    """Settings of ``pursuit-physics render``."""
+class EpisodePicks(TeamOverrides):
+    """The episodes a job plays of a run's policies and picks to show (``render``, ``replay``)."""
 
     episodes: int = 5
-    """episodes to write, one file each"""
-    format: str = "mp4"
-    """mp4 (OpenCV mp4v), webm (VP9 or VP8), gif, or png (a folder of frames)"""
+    """episodes to write"""
     seed: int = 0
     """seed of the episodes' start states and policies"""
     pursuer: str = "learned"
@@ -538,33 +539,64 @@ class RenderConfig(TeamOverrides):
     """the same as --pick capture"""
     min_steps: int = 0
     """skip episodes shorter than this many steps"""
+    belief: bool = True
+    """with a tracker, draw pursuer_0's belief of its first opponent as a heat map (and a Kalman tracker's ellipse)"""
+
+    max_episodes: ClassVar[int] = 10_000
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first bad field."""
+        from .baselines import EVADER_POLICIES, PURSUER_POLICIES
+
+        check_teams(self)
+        check_int(self, "episodes", 1, self.max_episodes)
+        check_int(self, "seed", 0, MAX_SEED)
+        if self.pursuer not in PURSUER_POLICIES:
+            raise ConfigError("pursuer", f"must be one of {', '.join(PURSUER_POLICIES)}, got {self.pursuer!r}")
+        if self.evader not in EVADER_POLICIES:
+            raise ConfigError("evader", f"must be one of {', '.join(EVADER_POLICIES)}, got {self.evader!r}")
+        check_float(self, "epsilon", 0.0, 1.0)
+        if self.pick not in PICKS:
+            raise ConfigError("pick", f"must be one of {', '.join(PICKS)}, got {self.pick!r}")
+        check_int(self, "min_steps", 0, 1_000_000)
+
+
+@dataclass
+class RenderConfig(EpisodePicks):
+    """Settings of ``pursuit-physics render``."""
+
+    episodes: int = 5
+    """episodes to write, one file each"""
+    format: str = "mp4"
+    """mp4 (OpenCV mp4v), webm (VP9 or VP8), gif, or png (a folder of frames)"""
     fps: float = float(RENDER_FPS)
     """frames per second of the videos"""
     size: int = 640
     """pixels along the longer side of the map"""
     sheet_every: int = 0
     """also write a contact sheet PNG of every n-th frame per episode (0: none)"""
-    belief: bool = True
-    """with a tracker, draw pursuer_0's belief of its first opponent as a heat map (and a Kalman tracker's ellipse)"""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad field."""
         from ..render import FORMATS, MAX_IMAGE_SIDE  # the renderer (OpenCV) only when a render is checked
-        from .baselines import EVADER_POLICIES, PURSUER_POLICIES
 
-        check_teams(self)
-        check_int(self, "episodes", 1, 10_000)
-        check_int(self, "seed", 0, MAX_SEED)
+        super().validate()
         if self.format not in FORMATS:
             raise ConfigError("format", f"must be one of {', '.join(FORMATS)}, got {self.format!r}")
-        if self.pursuer not in PURSUER_POLICIES:
-            raise ConfigError("pursuer", f"must be one of {', '.join(PURSUER_POLICIES)}, got {self.pursuer!r}")
-        if self.evader not in EVADER_POLICIES:
-            raise ConfigError("evader", f"must be one of {', '.join(EVADER_POLICIES)}, got {self.evader!r}")
-        check_float(self, "epsilon", 0.0, 1.0)
         check_float(self, "fps", 0.0, 1000.0, low_open=True)
         check_int(self, "size", 64, MAX_IMAGE_SIDE)
         check_int(self, "sheet_every", 0, 100_000)
-        if self.pick not in PICKS:
-            raise ConfigError("pick", f"must be one of {', '.join(PICKS)}, got {self.pick!r}")
-        check_int(self, "min_steps", 0, 1_000_000)
+
+
+MAX_REPLAY_EPISODES = 50
+"""Most episodes one replay page holds (each is kept whole in the page)."""
+
+
+@dataclass
+class ReplayConfig(EpisodePicks):
+    """Settings of ``pursuit-physics replay``: the episodes are picked as ``render`` picks them."""
+
+    episodes: int = 1
+    """episodes in the page (at most 50), picked from the episode list at its top"""
+
+    max_episodes: ClassVar[int] = MAX_REPLAY_EPISODES

@@ -25,6 +25,7 @@ from . import runs
 from .baselines import (
     EVADER_POLICIES,
     PURSUER_POLICIES,
+    Choice,
     Policy,
     action_buffer,
     chase_policy,
@@ -74,10 +75,14 @@ def as_learners(learners: Mapping[str, Learner | np.ndarray]) -> dict[str, Learn
 
 
 def make_policies(
-    game: GameConfig, learners: Mapping[str, Learner | np.ndarray] | None, epsilon: float = 0.0
+    game: GameConfig,
+    learners: Mapping[str, Learner | np.ndarray] | None,
+    epsilon: float = 0.0,
+    on_choice: Mapping[int, Choice] | None = None,
 ) -> dict[str, dict[str, Policy]]:
     """The available policies per team (``learned`` only when ``learners`` (or their tables), by
-    name, are given; epsilon-greedy with ``epsilon``)."""
+    name, are given; epsilon-greedy with ``epsilon``); ``on_choice[team]`` sees the choices of a
+    team's learned policy (see :func:`~pursuit_physics.learning.baselines.learned_policy`)."""
     pursuers, evaders = game.team_agents(PURSUER), game.team_agents(EVADER)
     pursuer: dict[str, Policy] = {"random": random_policy, "chase": chase_policy(game.map, pursuers, evaders)}
     evader: dict[str, Policy] = {"random": random_policy, "flee": flee_policy(game.map, evaders, pursuers)}
@@ -86,7 +91,8 @@ def make_policies(
         check_inputs(game, learners)
         for team, policies in ((PURSUER, pursuer), (EVADER, evader)):
             if any(_is_team(name, team) for name in learners):  # a side frozen as a baseline has none
-                policies["learned"] = learned_policy(team_learners(game, learners, team), epsilon)
+                watch = None if on_choice is None else on_choice.get(team)
+                policies["learned"] = learned_policy(team_learners(game, learners, team), epsilon, watch)
     return {"pursuer": pursuer, "evader": evader}
 
 

@@ -31,6 +31,12 @@ class Learner(Protocol):
 
     The arrays handed in are the trainer's own and read-only to a learner: often views (a
     column of the step's observations, the games' exploration rates), so copy what is kept.
+
+    Optional, for ``replay`` (which shows why a policy acts): ``action_values(obs)`` returns
+    ``(n, n_actions)`` floats, one row per observation: what the greedy choice maximizes (a
+    Q-learner's table rows, a policy's action probabilities), named by an attribute
+    ``values_label`` (default ``"Q-value"``). It must not draw from a generator. A learner without
+    it replays with "values not available".
     """
 
     on_policy: bool

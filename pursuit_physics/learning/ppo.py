@@ -84,6 +84,20 @@ class PPOPolicy:
             return np.clip(out, -1.0, 1.0)
         return np.argmax(out, axis=1)
 
+    @property
+    def values_label(self) -> str:
+        """What :meth:`action_values` gives: the action distribution, or the mean command."""
+        return "mean command" if self.continuous else "probability"
+
+    def action_values(self, obs: np.ndarray) -> np.ndarray:
+        """A discrete policy's action probabilities ``(n, 6)`` (the softmax of its logits), or a
+        continuous one's mean commands ``(n, 2)``, clipped to [-1, 1]; nothing is drawn."""
+        out = self._output(obs)
+        if self.continuous:
+            return np.clip(out, -1.0, 1.0)
+        p = np.exp(out - out.max(axis=1, keepdims=True))
+        return p / p.sum(axis=1, keepdims=True)
+
     def act(self, obs: np.ndarray, epsilon: np.ndarray | float = 0.0) -> np.ndarray:
         """Actions sampled from the policy's own distribution (what PPO explores with); ``epsilon``
         is not used."""

@@ -130,6 +130,10 @@ class QLearner:
         handle = self._handle(self.rng if rng is None else rng)
         return greedy_states(self._values, self.n_actions, self._strides, self._obs(obs), handle)
 
+    def action_values(self, obs: np.ndarray) -> np.ndarray:
+        """The table's rows ``(K, n_actions)`` at ``(K, 4)`` observations (a copy)."""
+        return self._values.reshape(-1, self.n_actions)[self.state_index(self._obs(obs))]
+
     @classmethod
     def from_table(cls, table: np.ndarray, rng: np.random.Generator | None = None) -> QLearner:
         """A learner holding ``table`` (``state shape x actions``), e.g. a run's final one."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import platform
 import time
@@ -354,13 +355,39 @@ class Checkpoint:
     """env-steps trained (what a deep learner's budget counts)"""
 
 
+def _declared_sizes(path: Path, what: str) -> None:
+    """Refuse an npz whose members declare more bytes than they hold, before anything is allocated
+    (a damaged header can declare terabytes: numpy would try to allocate them)."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            with archive.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                read_header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
+                shape, _, dtype = read_header(member, max_header_size=10_000)
+                header = member.tell()
+            declared = math.prod(shape) * dtype.itemsize
+            if declared > info.file_size - header:
+                name = info.filename[: -len(".npy")]
+                raise RunError(
+                    f"{path}: damaged {what}: {name} declares {declared:,} bytes ({dtype} {shape}), "
+                    f"the file holds {info.file_size - header:,}"[:300]
+                )
+
+
 def _read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise RunError(f"{path}: no {what}")
     try:
+        _declared_sizes(path, what)
         with np.load(path, allow_pickle=False) as data:
             return {key: data[key] for key in data.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+    except RunError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, MemoryError) as exc:
         raise RunError(f"{path}: corrupt or not a {what} ({type(exc).__name__}: {exc})"[:300]) from None
 
 

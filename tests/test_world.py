@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -476,3 +477,41 @@ def test_a_world_stepped_in_a_forked_child_does_not_wait_for_threads_it_does_not
             os._exit(2)
     _, status = os.waitpid(pid, 0)
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_idle_cores_count_only_other_programs_load():
+    from pursuit_physics.world.threads import idle_share
+
+    # 2 cores over 20 ticks: 4 idle, 16 busy, 8 of them this process's own
+    assert idle_share((100, 1000, 50), (104, 1020, 58), 2) == pytest.approx(1.2)
+    # every busy tick its own (a compiler or BLAS helper spinning while it samples): an idle machine
+    assert idle_share((100, 1000, 50), (102, 1020, 68), 2) == 2.0
+    assert idle_share((100, 1000, 50), (120, 1020, 50), 2) == 2.0  # nothing ran
+    assert idle_share((100, 1000, 50), (100, 1020, 50), 2) == 0.0  # others kept both cores busy
+    assert idle_share((1, 1, 1), (1, 1, 1), 4) == 4.0  # no tick passed: no evidence of load
+
+
+def test_auto_gives_an_idle_machine_one_thread_per_core(monkeypatch):
+    from pursuit_physics.world import threads
+
+    # this process busy on every core during the sample, the machine otherwise idle
+    samples = iter([(0, 0), (0, 20)])
+    own = iter([0, 20])
+    monkeypatch.setattr(threads, "_machine_ticks", lambda: next(samples))
+    monkeypatch.setattr(threads, "_own_ticks", lambda: next(own))
+    monkeypatch.setattr(threads.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(threads, "usable_cores", lambda: 2)
+    assert threads.auto_workers(256) == 2
+    samples = iter([(0, 0), (0, 20)])
+    own = iter([0, 10])  # half the ticks another program's: one core left
+    assert threads.auto_workers(256) == 1
+
+
+def test_own_ticks_grow_with_this_process_work():
+    from pursuit_physics.world.threads import _own_ticks
+
+    before = _own_ticks()
+    end = time.process_time() + 0.3
+    while time.process_time() < end:
+        pass
+    assert _own_ticks() - before >= 10  # 0.3 s of CPU at 100 ticks a second, less rounding

@@ -21,7 +21,15 @@ from concurrent.futures import ThreadPoolExecutor
 
 from ..constants import GAMES_PER_SPACE
 
-__all__ = ["PhysicsThreads", "auto_workers", "idle_cores", "physics_pool", "resolve_workers", "usable_cores"]
+__all__ = [
+    "PhysicsThreads",
+    "auto_workers",
+    "idle_cores",
+    "idle_share",
+    "physics_pool",
+    "resolve_workers",
+    "usable_cores",
+]
 
 
 def usable_cores() -> int:
@@ -31,9 +39,10 @@ def usable_cores() -> int:
 
 def auto_workers(n_games: int, games_per_space: int = GAMES_PER_SPACE) -> int:
     """The physics thread count ``workers="auto"`` means for ``n_games`` games: one per usable core
-    that other work leaves idle, at most one per space. A thread whose core another program wants
+    that other programs leave idle, at most one per space. A thread whose core another program wants
     holds up every step of the others, so a busy machine gets fewer (the cores are sampled for a
-    tenth of a second, only when the world has more than one space)."""
+    tenth of a second, only when the world has more than one space; this process's own threads,
+    a compiler or BLAS helper among them, do not count as load)."""
     spaces = math.ceil(n_games / games_per_space)
     if spaces < 2:
         return 1
@@ -42,23 +51,49 @@ def auto_workers(n_games: int, games_per_space: int = GAMES_PER_SPACE) -> int:
     return max(1, min(cores, spaces, idle))
 
 
-def idle_cores(seconds: float = 0.1) -> float:
-    """How many cores were idle over the last ``seconds`` (from ``/proc/stat``; elsewhere from the
-    one-minute load average, which lags)."""
+def _machine_ticks() -> tuple[int, int]:
+    """``(idle, total)`` clock ticks of all cores since boot (``/proc/stat``: idle + iowait, and all
+    but guest time, which user time already holds)."""
+    with open("/proc/stat", encoding="ascii") as f:
+        fields = [int(v) for v in f.readline().split()[1:]]
+    return fields[3] + fields[4], sum(fields[:8])
 
-    def sample() -> tuple[int, int]:
-        with open("/proc/stat", encoding="ascii") as f:
-            fields = [int(v) for v in f.readline().split()[1:]]
-        return fields[3] + fields[4], sum(fields[:8])  # idle + iowait, all but guest time
+
+def _own_ticks() -> int:
+    """Clock ticks this process's threads have run (user + system, ``/proc/self/stat``)."""
+    with open("/proc/self/stat", encoding="ascii") as f:
+        fields = f.read().rsplit(")", 1)[1].split()  # after the command name, which may hold spaces
+    return int(fields[11]) + int(fields[12])  # utime, stime: fields 14 and 15 of proc(5)
+
+
+def idle_share(before: tuple[int, int, int], after: tuple[int, int, int], cores: int) -> float:
+    """How many of ``cores`` other processes left idle between two ``(idle, total, own)`` tick
+    samples: the idle ticks plus those this process ran, over all ticks, in cores."""
+    idle = (after[0] - before[0]) + (after[2] - before[2])
+    total = after[1] - before[1]
+    if total <= 0:
+        return float(cores)
+    return min(float(cores), cores * idle / total)
+
+
+def idle_cores(seconds: float = 0.1) -> float:
+    """How many cores other processes left idle over the next ``seconds`` (from ``/proc/stat``, less
+    this process's own load; elsewhere from the one-minute load average, which lags and counts
+    this process too)."""
+
+    def sample() -> tuple[int, int, int]:
+        own = _own_ticks()
+        idle, total = _machine_ticks()
+        return idle, total, own
 
     try:
-        idle0, total0 = sample()
+        before = sample()
         time.sleep(seconds)
-        idle1, total1 = sample()
+        after = sample()
     except (OSError, ValueError, IndexError):
         busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
         return max(0.0, (os.cpu_count() or 1) - busy)
-    return (os.cpu_count() or 1) * (idle1 - idle0) / max(1, total1 - total0)
+    return idle_share(before, after, os.cpu_count() or 1)
 
 
 def resolve_workers(setting: int | str, n_games: int) -> int:

@@ -25,6 +25,7 @@ nav:
   - Extending: extending.md
   - Development: development.md
   - API reference: api.md
+  - Changelog: changelog.md
 markdown_extensions:
   - tables
   - admonition
@@ -32,6 +33,8 @@ markdown_extensions:
       permalink: true
   - pymdownx.superfences
   - pymdownx.highlight
+hooks:
+  - mkdocs_hooks.py  # the home page is the README (docs/index.md includes it), its links made the site's
 plugins:
   - search
   - mkdocstrings:

@@ -1,0 +1,215 @@
+"""The docs' figures, made from the committed result files under ``docs/data/``: one source for each.
+
+A table or a figure in a page (``README.md``, ``docs/*.md``) that comes from data is marked by two
+HTML comments, invisible on GitHub and on the site::
+
+    <!-- data: quickstart-eval -->
+    ```
+    | pursuer | evader | ...
+    ```
+    <!-- /data -->
+
+    a median <!-- data: eval quickstart learned random median_steps -->15<!-- /data --> steps
+
+The first words name a generator below, the rest are its arguments; it reads its files from
+``docs/data/`` and returns the text between the comments. When a measurement is redone, its data
+file is replaced (a run's ``eval.json``, a sweep's ``summary.json``, ...) and ``--write`` rewrites
+every page from it; ``--check`` (in ``.ci/run`` and the suite) fails naming each page, line and
+figure that differs from its data.
+
+    python -m pursuit_physics.analysis.docs --check
+    python -m pursuit_physics.analysis.docs --write
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pursuit_physics.files import atomic_write
+from pursuit_physics.learning.evaluate import result_cells, results_table
+
+__all__ = ["GENERATORS", "DataError", "Figure", "check", "figures", "main", "pages", "write"]
+
+DATA = Path("docs") / "data"
+_MARK = re.compile(r"<!-- data: (?P<name>[^>]*?) -->(?P<body>.*?)<!-- /data -->", re.DOTALL)
+
+
+class DataError(ValueError):
+    """A marked figure whose generator or data file is missing or malformed (one line)."""
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One marked figure of a page."""
+
+    page: Path
+    line: int
+    name: str
+    text: str
+    """what the page holds between the comments"""
+    start: int
+    end: int
+
+
+def _json(root: Path, path: str) -> Any:
+    file = root / DATA / path
+    try:
+        return json.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{file.relative_to(root)}: no such data file") from None
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{file.relative_to(root)}: not JSON ({exc})"[:200]) from None
+
+
+def _eval_results(root: Path, run: str) -> list[dict[str, Any]]:
+    data = _json(root, f"{run}/eval.json")
+    if not isinstance(data, dict) or not isinstance(data.get("results"), list):
+        raise DataError(f"{DATA / run / 'eval.json'}: not an eval.json (no results)")
+    return data["results"]
+
+
+def eval_table(root: Path, run: str) -> str:
+    """``eval``'s printed table of the run's evaluation (``docs/data/RUN/eval.json``), fenced."""
+    return f"```\n{results_table(_eval_results(root, run))}\n```"
+
+
+_EVAL_CELLS = {
+    "capture_rate": 3,
+    "median_steps": None,
+    "median_steps_ci": None,
+    "pursuer_return": 5,
+    "evader_return": 6,
+}
+
+
+def eval_figure(root: Path, run: str, pursuer: str, evader: str, field: str) -> str:
+    """One figure of one pairing of a run's evaluation, as ``eval`` prints it: ``capture_rate``,
+    ``median_steps``, ``median_steps_ci`` (``lo-hi``), ``pursuer_return`` or ``evader_return``."""
+    if field not in _EVAL_CELLS:
+        raise DataError(f"eval figure {field!r}: expected one of {', '.join(_EVAL_CELLS)}")
+    for result in _eval_results(root, run):
+        if (result["pursuer"], result["evader"]) == (pursuer, evader):
+            cells = result_cells(result)
+            median, _, interval = cells[4].partition(" (")  # "15 (15-16)", as eval prints it
+            if field == "median_steps":
+                return median
+            if field == "median_steps_ci":
+                return interval.rstrip(")")
+            return cells[_EVAL_CELLS[field]]
+    raise DataError(f"{DATA / run / 'eval.json'}: no pairing {pursuer} vs {evader}")
+
+
+GENERATORS: dict[str, Callable[..., str]] = {
+    "eval-table": eval_table,
+    "eval": eval_figure,
+}
+"""Generators by name: each takes the repository's root and the marker's arguments."""
+
+
+def pages(root: Path) -> list[Path]:
+    """The pages whose figures come from data: the README and the docs' pages."""
+    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+
+
+def figures(page: Path) -> list[Figure]:
+    """Every marked figure of a page, in order."""
+    text = page.read_text(encoding="utf-8")
+    return [
+        Figure(page, text.count("\n", 0, m.start()) + 1, m.group("name").strip(), m.group("body"), m.start(), m.end())
+        for m in _MARK.finditer(text)
+    ]
+
+
+def made(root: Path, figure: Figure) -> str:
+    """What the figure's generator makes of its data, laid out as the marker's body is (a block
+    keeps its line breaks around the text)."""
+    name, *arguments = figure.name.split()
+    generator = GENERATORS.get(name)
+    if generator is None:
+        raise DataError(f"no data generator {name!r} (known: {', '.join(GENERATORS)})")
+    try:
+        text = generator(root, *arguments)
+    except TypeError:
+        raise DataError(f"data generator {name!r}: wrong arguments {arguments}") from None
+    if figure.text.startswith("\n"):
+        return f"\n{text}\n"
+    return text
+
+
+def check(root: Path) -> list[str]:
+    """One line per figure that differs from its data (or cannot be made), naming page and line."""
+    problems = []
+    for page in pages(root):
+        for figure in figures(page):
+            where = f"{page.relative_to(root)}:{figure.line}: {figure.name}"
+            try:
+                wanted = made(root, figure)
+            except DataError as exc:
+                problems.append(f"{where}: {exc}")
+                continue
+            if wanted != figure.text:
+                first = next(
+                    (w, h)
+                    for w, h in zip(wanted.splitlines() + [""], figure.text.splitlines() + [""], strict=False)
+                    if w != h
+                )
+                problems.append(f"{where}: differs from its data: the data give {first[0]!r}, the page {first[1]!r}")
+    return problems
+
+
+def write(root: Path) -> list[Path]:
+    """Rewrite every marked figure from its data; return the pages that changed."""
+    changed = []
+    for page in pages(root):
+        text = page.read_text(encoding="utf-8")
+        out, last = [], 0
+        for figure in figures(page):
+            out += [text[last : figure.start], f"<!-- data: {figure.name} -->", made(root, figure), "<!-- /data -->"]
+            last = figure.end
+        new = "".join(out) + text[last:]
+        if new != text:
+            atomic_write(page, new.encode("utf-8"))
+            changed.append(page)
+    return changed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m pursuit_physics.analysis.docs", description=__doc__.splitlines()[0]
+    )
+    action = parser.add_mutually_exclusive_group(required=True)
+    action.add_argument("--check", action="store_true", help="fail, naming each figure that differs from its data")
+    action.add_argument("--write", action="store_true", help="rewrite the marked figures from the data")
+    parser.add_argument("--root", type=Path, default=Path("."), help="the repository (default: here)")
+    args = parser.parse_args(argv)
+    root = args.root.resolve()
+    if not (root / DATA).is_dir():
+        print(f"{root / DATA}: no such folder (run from the repository's root, or give --root)", file=sys.stderr)
+        return 2
+    if args.check:
+        problems = check(root)
+        for problem in problems:
+            print(problem, file=sys.stderr)
+        if problems:
+            return 1
+        print(f"every figure of the pages agrees with docs/data ({sum(len(figures(p)) for p in pages(root))} figures)")
+        return 0
+    try:
+        changed = write(root)
+    except DataError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    for page in changed:
+        print(f"wrote {page.relative_to(root)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

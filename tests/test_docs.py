@@ -1,0 +1,82 @@
+"""The docs: one home page (the README), figures that agree with their data, and today's figures only."""
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from pursuit_physics.analysis import docs
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _hooks():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("mkdocs_hooks", ROOT / "mkdocs_hooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_sites_home_page_is_the_readme():
+    index = (ROOT / "docs" / "index.md").read_text(encoding="utf-8")
+    assert index == '--8<-- "README.md"\n'  # no second copy to drift
+    home = _hooks().included(index, ROOT)
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert home == readme.replace("](docs/", "](").replace("](CHANGELOG.md", "](changelog.md")
+    for link in re.findall(r"\]\(([^)#]+)", home):  # every link works on the site
+        if not link.startswith("http"):
+            assert (ROOT / "docs" / link).is_file(), link
+
+
+def test_every_marked_figure_agrees_with_its_data():
+    assert docs.check(ROOT) == []
+    assert sum(len(docs.figures(p)) for p in docs.pages(ROOT)) >= 7
+
+
+@pytest.fixture
+def copy(tmp_path):
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    shutil.copytree(ROOT / "docs", tmp_path / "docs", ignore=shutil.ignore_patterns("*.png", "*.gif"))
+    return tmp_path
+
+
+def test_a_changed_number_in_a_data_file_fails_naming_the_page_and_the_table(copy, capsys):
+    data = copy / "docs" / "data" / "quickstart" / "eval.json"
+    data.write_text(data.read_text().replace('"median_steps": 15.0', '"median_steps": 14.0', 1))
+    assert docs.main(["--check", "--root", str(copy)]) == 1
+    err = capsys.readouterr().err
+    assert "README.md:" in err and "eval-table quickstart: differs from its data" in err
+    assert "eval quickstart learned random median_steps: differs" in err
+    assert docs.main(["--write", "--root", str(copy)]) == 0  # the pages follow the data
+    assert "README.md" in capsys.readouterr().out
+    assert docs.check(copy) == []
+    assert "| learned | random | 200 | 100% | 14 (15-16) |" in (copy / "README.md").read_text()
+    assert (
+        "a median\n<!-- data: eval quickstart learned random median_steps -->14<!-- /data -->"
+        in (copy / "README.md").read_text()
+    )
+
+
+def test_a_missing_data_file_or_generator_is_named(copy):
+    readme = copy / "README.md"
+    readme.write_text(
+        readme.read_text() + "\n<!-- data: eval nowhere learned random median_steps -->1<!-- /data -->\n"
+        "<!-- data: no-such-generator -->x<!-- /data -->\n"
+    )
+    problems = docs.check(copy)
+    assert any("docs/data/nowhere/eval.json: no such data file" in p for p in problems), problems
+    assert any("no data generator 'no-such-generator'" in p for p in problems), problems
+
+
+def test_pages_state_todays_figures_on_named_machines():
+    history_only = ["18 min 44 s", "physics worker"]
+    for page in docs.pages(ROOT):
+        text = page.read_text(encoding="utf-8")
+        for phrase in history_only:
+            assert phrase not in text, f"{page.name}: {phrase!r} belongs in CHANGELOG.md"
+        assert "this machine" not in text.lower(), f"{page.name}: name the machine"
+        if page.name != "physics.md":
+            assert "gear" not in text.lower(), f"{page.name}: the gear drive is history (physics.md, CHANGELOG.md)"

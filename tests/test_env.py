@@ -194,7 +194,9 @@ def test_episode_slots_deal_out_episodes():
 
     def result(ended):
         ended = np.array(ended)
-        return StepResult(None, np.ones((3, 2)), ended, np.zeros(3, bool), None, None)
+        return StepResult(
+            obs=None, rewards=np.ones((3, 2)), captured=ended, truncated=np.zeros(3, bool), sensed=None, distance=None
+        )
 
     done = slots.record(result([False, True, True]))
     assert done.tolist() == [1, 2] and slots.returns[1].tolist() == [1.0, 1.0]

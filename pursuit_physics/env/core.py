@@ -198,9 +198,10 @@ def _checked_readings(z: object, n: int, shape: tuple[int, ...], name: str) -> n
     return z
 
 
-@dataclass
+@dataclass(kw_only=True)
 class StepResult:
-    """What one step of K games produced (arrays with a leading K axis, R = pursuers + evaders)."""
+    """What one step of K games produced (arrays with a leading K axis, R = pursuers + evaders);
+    built by name only, so that no two fields can be swapped unnoticed."""
 
     obs: np.ndarray
     """``(K, R, 4)`` discrete observations ``(x, y, heading, z)`` per agent."""
@@ -583,7 +584,10 @@ class Game:
             self.world.steps, self.max_steps,
         )  # fmt: skip
         if not anyone:  # no capture, no termination: in_play stays, and what is cached from it
-            return StepResult(obs, rewards, captured, truncated, sensed, distance, caught, before, self.world.poses)
+            return StepResult(
+                obs=obs, rewards=rewards, captured=captured, truncated=truncated, sensed=sensed, distance=distance,
+                terminated=caught, in_play=before, poses=self.world.poses,
+            )  # fmt: skip
         in_play.flags.writeable = False
         self.in_play = in_play
         # A captured evader leaves the world while its game goes on; a finished game keeps its
@@ -593,7 +597,10 @@ class Game:
             games, robots = np.nonzero(leaving)
             self.world.remove(games, robots)
             obs, sensed, distance, _ = self._observe()  # the others no longer sense it
-        return StepResult(obs, rewards, captured, truncated, sensed, distance, terminated, in_play, self.world.poses)
+        return StepResult(
+            obs=obs, rewards=rewards, captured=captured, truncated=truncated, sensed=sensed, distance=distance,
+            terminated=terminated, in_play=in_play, poses=self.world.poses,
+        )  # fmt: skip
 
     def score(self, sensed: np.ndarray, caught: np.ndarray, in_play: np.ndarray | None = None) -> np.ndarray:
         """The rewards ``(K, R)`` of a step from each agent's own sensing and the step's captures.

@@ -38,7 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.measures import pettingzoo_env, print_rows, tracking_figures, trainer, trainer_native_share
+from benchmarks.measures import (
+    pettingzoo_env,
+    print_rows,
+    provenance,
+    tracking_figures,
+    trainer,
+    trainer_native_share,
+)
 from pursuit_physics.learning import TrainConfig
 from pursuit_physics.maps import load_map
 from pursuit_physics.world import World, testing
@@ -183,7 +190,17 @@ def goal_rows(figures: dict) -> list[dict]:
     for threads in (1, 2, "auto"):
         add("trainer, K=256, over the grid reference", threads, speeds.get((256, threads)), 2.0, "x", True)
     add("`train` at its default --envs 1, over the grid reference", 1, speeds.get((1, 1)), 0.5, "x", True)
-    add("one PettingZoo step, over the body-by-body pymunk floor", 1, floor, 1.5, "x", False)
+    add("one PettingZoo step, over the body-by-body pymunk floor", 1, floor, 1.0, "x", False)
+    histogram = next((r for r in figures.get("tracking", {}).get("trackers", []) if r["tracker"] == "histogram"), None)
+    if histogram is not None:
+        add(
+            "trainer, K=64, histogram tracker over no tracker",
+            1,
+            histogram["trainer_k64_over_no_tracker"],
+            0.8,
+            "x",
+            True,
+        )
     add("peak memory, one process training at K=256", 1, figures["training_peak_rss_mb_k256"], 200, " MB", False)
     add(
         "peak memory, one process training at K=256",
@@ -289,6 +306,7 @@ def main() -> None:
         "tracking": tracking,
     }
     figures["goals"] = goal_rows(figures)
+    figures["measured"] = provenance()
     if args.json:
         print(json.dumps(figures, indent=2))
         return

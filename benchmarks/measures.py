@@ -4,8 +4,13 @@ never another script's module (``lint-imports`` checks it)."""
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
+import os
+import platform
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -19,6 +24,38 @@ from pursuit_physics.maps import Map, bundled_maps, load_map, wall_distance
 from pursuit_physics.world import Drive, World, testing, wrap_angle
 
 R = ROBOT_RADIUS
+
+
+def provenance() -> dict[str, object]:
+    """When, from which commit and on what a measurement ran, and the command that ran it: what a
+    benchmark's figures are published with (the docs' tables name them)."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    try:
+        root = Path(__file__).resolve().parent.parent
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        commit += " (with uncommitted changes)" if dirty else ""
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).date().isoformat(),
+        "commit": commit,
+        "cpu": cpu,
+        "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "command": " ".join(["python", "-m", f"benchmarks.{Path(sys.argv[0]).stem}", *sys.argv[1:]]),
+    }
 
 
 def pettingzoo_env(map_name: str, seconds: float, **settings: object) -> float:

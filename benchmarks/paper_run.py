@@ -21,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.measures import provenance
 from pursuit_physics.cli import main as cli
 from pursuit_physics.learning import runs
 from pursuit_physics.world import resolve_workers, testing, usable_cores
@@ -75,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as scratch:
         figures = paper_run(args.episodes, args.workers, args.out or Path(scratch) / "run")
+    figures["measured"] = provenance()
     if args.json:
         print(json.dumps(figures, indent=2))
         return

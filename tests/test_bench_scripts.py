@@ -165,6 +165,7 @@ def test_the_goal_table_judges_each_target_for_each_thread_count():
         "pettingzoo_over_body_by_body": 1.7,
         "training_peak_rss_mb_k256": 150.0,
         "training_peak_rss_mb_k256_2_threads": 210.0,
+        "tracking": {"trackers": [{"tracker": "histogram", "trainer_k64_over_no_tracker": 0.7}]},
     }
     got = {(g["what"].split(",")[0] + g["what"].split(",")[1], g["threads"]): g["met"] for g in goal_rows(figures)}
     assert got[("trainer K=64", 1)] is False and got[("trainer K=64", 2)] is True
@@ -173,6 +174,7 @@ def test_the_goal_table_judges_each_target_for_each_thread_count():
     assert [g["met"] for g in goal_rows(figures) if "PettingZoo" in g["what"]] == [False]
     assert [g["met"] for g in goal_rows(figures) if "memory" in g["what"]] == [True, False]
     assert [g["met"] for g in goal_rows(figures) if "--envs 1" in g["what"]] == [True]
+    assert [g["met"] for g in goal_rows(figures) if "histogram" in g["what"]] == [False]  # 0.7x, the goal 0.8x
 
 
 def test_the_paper_run_benchmark_times_the_readme_command_against_its_native_floor(tmp_path):

@@ -106,9 +106,71 @@ def eval_figure(root: Path, run: str, pursuer: str, evader: str, field: str) -> 
     raise DataError(f"{DATA / run / 'eval.json'}: no pairing {pursuer} vs {evader}")
 
 
+def _minutes(seconds: float) -> str:
+    minutes, rest = divmod(round(seconds), 60)
+    return f"{minutes} min {rest} s"
+
+
+def bench_table(root: Path, folder: str) -> str:
+    """The targets of ``benchmarks.bench --json`` (``docs/data/FOLDER/bench.json``) and of
+    ``benchmarks.paper_run --json`` (``paper_run.json``, where there is one): figure, goal, met."""
+    bench = _json(root, f"{folder}/bench.json")
+    lines = ["| target | threads | now | goal | met |", "|---|---:|---:|---:|:---:|"]
+    for goal in bench.get("goals", []):
+        now = f"{goal['now']:.0f} MB" if "MB" in goal["goal"] else f"{goal['now']:.2f}x"
+        lines.append(
+            f"| {goal['what']} | {goal['threads']} | {now} | {goal['goal']} | {'yes' if goal['met'] else 'no'} |"
+        )
+    if (root / DATA / folder / "paper_run.json").is_file():
+        run = _json(root, f"{folder}/paper_run.json")
+        threads = (
+            f"auto ({run['threads']})"
+            if "--workers" not in run.get("measured", {}).get("command", "")
+            else run["threads"]
+        )
+        wall, ratio = run["wall_s"], run["wall_over_floor"]
+        lines.append(
+            f"| the paper-scale run, the README's command | {threads} | {_minutes(wall)} | <= 5 min | "
+            f"{'yes' if wall <= 300 else 'no'} |"
+        )
+        lines.append(
+            f"| the paper-scale run over its native floor | {threads} | {ratio:.2f}x | <= 1.5x | "
+            f"{'yes' if ratio <= 1.5 else 'no'} |"
+        )
+    return "\n".join(lines)
+
+
+def measured(root: Path, path: str) -> str:
+    """Where a benchmark's data file says it ran: its date, commit, machine and command."""
+    where = _json(root, path).get("measured")
+    if not isinstance(where, dict):
+        raise DataError(f"{DATA / path}: no 'measured' record (date, commit, machine, command)")
+    machine = f"{where['cores']} cores of {where['cpu']}"
+    return f"on {where['date']} at commit {where['commit']} on {machine}: `{where['command']}`"
+
+
+def paper_run_figure(root: Path, folder: str, field: str) -> str:
+    """One figure of ``docs/data/FOLDER/paper_run.json``: ``wall`` (minutes and seconds),
+    ``ratio`` (over the native floor), ``floor`` (seconds), ``threads`` or ``env_steps``."""
+    run = _json(root, f"{folder}/paper_run.json")
+    values = {
+        "wall": lambda: _minutes(run["wall_s"]),
+        "ratio": lambda: f"{run['wall_over_floor']:.2f}x",
+        "floor": lambda: f"{run['native_floor_s']:.0f} s",
+        "threads": lambda: str(run["threads"]),
+        "env_steps": lambda: f"{run['env_steps']:,}",
+    }
+    if field not in values:
+        raise DataError(f"paper-run figure {field!r}: expected one of {', '.join(values)}")
+    return values[field]()
+
+
 GENERATORS: dict[str, Callable[..., str]] = {
     "eval-table": eval_table,
     "eval": eval_figure,
+    "bench-table": bench_table,
+    "measured": measured,
+    "paper-run": paper_run_figure,
 }
 """Generators by name: each takes the repository's root and the marker's arguments."""
 

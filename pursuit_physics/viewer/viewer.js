@@ -245,15 +245,17 @@
   }
 
   function bars(vals, labels, chosen, best) {
-    const lo = Math.min(0, ...vals), hi = Math.max(0, ...vals), span = hi - lo || 1;
+    // The bars span the row's own range, lowest to highest value, so that the small differences a
+    // greedy choice turns on show; the zero line is drawn where zero falls inside that range.
+    const lo = Math.min(...vals), hi = Math.max(...vals), span = hi - lo || 1;
     const grid = el("div", { class: "bars" });
     vals.forEach((v, k) => {
       const isChosen = k === chosen;
       const name = el("span", { class: "name" + (isChosen ? " chosen" : "") + (best.includes(k) ? " best" : ""), text: labels[k] });
       const track = el("span", { class: "track" });
-      const zero = ((0 - lo) / span) * 100, at = ((v - lo) / span) * 100;
-      track.append(el("span", { class: "fill" + (isChosen ? " chosen" : ""), style: `left:${Math.min(zero, at)}%;width:${Math.abs(at - zero)}%` }));
-      track.append(el("span", { class: "zero", style: `left:${zero}%` }));
+      const at = hi > lo ? 3 + ((v - lo) / span) * 97 : 100;  // the lowest value keeps a sliver
+      track.append(el("span", { class: "fill" + (isChosen ? " chosen" : ""), style: `left:0;width:${at}%` }));
+      if (lo < 0 && hi > 0) track.append(el("span", { class: "zero", style: `left:${3 + ((0 - lo) / span) * 97}%` }));
       const value = el("span", { class: "value bar" + (isChosen ? " chosen" : ""), "data-action": String(k), "data-value": String(v), text: fmt(v) });
       grid.append(name, track, value);
     });
@@ -289,7 +291,7 @@
         choice.append(head);
         if (vals && vals.length === data.actions.length) {
           const top = Math.max(...vals), best = vals.map((v, k) => (v === top ? k : -1)).filter((k) => k >= 0);
-          choice.append(el("p", { class: "help", text: `${a.values_label || "value"} of each action (★ the greedy choice, bold the one taken)` }));
+          choice.append(el("p", { class: "help", text: `${a.values_label || "value"} of each action, the bars from the lowest to the highest (★ the greedy choice, bold the one taken)` }));
           choice.append(bars(vals, data.actions, e.continuous ? -1 : act, best));
         } else if (vals) {
           choice.append(el("p", { class: "help", text: a.values_label || "values" }));

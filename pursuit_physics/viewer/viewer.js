@@ -100,10 +100,20 @@
     return { where: `cell (${st[0]}, ${st[1]}), heading ${heading}, ${sensorWords(zs, team)}`, tracker: trackerWords(zt, team) };
   }
 
-  function fmt(v) {
+  function fmt(v, decimals) {
+    if (decimals !== undefined) return v.toFixed(decimals);
     if (Math.abs(v) >= 1000) return v.toFixed(0);
     if (Math.abs(v) >= 10) return v.toFixed(2);
     return v.toFixed(3);
+  }
+
+  // Enough decimals that the best value differs, as shown, from every other (a near tie shows
+  // as one): at least 3, at most 6.
+  function rowDecimals(vals) {
+    const top = Math.max(...vals);
+    const gaps = vals.map((v) => top - v).filter((g) => g > 0);
+    if (!gaps.length) return 3;
+    return Math.min(6, Math.max(3, Math.ceil(-Math.log10(Math.min(...gaps))) + 1));
   }
 
   // ------------------------------------------------------------------ the map
@@ -249,6 +259,7 @@
     // greedy choice turns on show; the zero line is drawn where zero falls inside that range.
     const lo = Math.min(...vals), hi = Math.max(...vals), span = hi - lo || 1;
     const grid = el("div", { class: "bars" });
+    const decimals = rowDecimals(vals);
     vals.forEach((v, k) => {
       const isChosen = k === chosen;
       const name = el("span", { class: "name" + (isChosen ? " chosen" : "") + (best.includes(k) ? " best" : ""), text: labels[k] });
@@ -256,7 +267,7 @@
       const at = hi > lo ? 3 + ((v - lo) / span) * 97 : 100;  // the lowest value keeps a sliver
       track.append(el("span", { class: "fill" + (isChosen ? " chosen" : ""), style: `left:0;width:${at}%` }));
       if (lo < 0 && hi > 0) track.append(el("span", { class: "zero", style: `left:${3 + ((0 - lo) / span) * 97}%` }));
-      const value = el("span", { class: "value bar" + (isChosen ? " chosen" : ""), "data-action": String(k), "data-value": String(v), text: fmt(v) });
+      const value = el("span", { class: "value bar" + (isChosen ? " chosen" : ""), "data-action": String(k), "data-value": String(v), text: fmt(v, decimals) });
       grid.append(name, track, value);
     });
     return grid;

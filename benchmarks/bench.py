@@ -181,9 +181,11 @@ def goal_rows(figures: dict) -> list[dict]:
     def add(what: str, threads: int | str, value: float | None, goal: float, unit: str, at_least: bool) -> None:
         if value is None:
             return
-        met = value >= goal if at_least else value <= goal
+        met = bool(value >= goal if at_least else value <= goal)  # a numpy comparison is no JSON bool
         sign = ">=" if at_least else "<="
-        rows.append({"what": what, "threads": threads, "now": value, "goal": f"{sign} {goal:g}{unit}", "met": met})
+        rows.append(
+            {"what": what, "threads": threads, "now": float(value), "goal": f"{sign} {goal:g}{unit}", "met": met}
+        )
 
     for threads in (1, 2, "auto"):
         add("trainer, K=64, over the grid reference", threads, speeds.get((64, threads)), 1.5, "x", True)

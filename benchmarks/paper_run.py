@@ -16,7 +16,9 @@ The targets: at most 5 minutes on an idle 2-core machine, and at most 1.5 x the 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -45,7 +47,8 @@ def paper_run(episodes: int, workers: str, out: Path) -> dict:
     steal0, total0 = cpu_ticks()
     with testing.native_timer() as spent:
         start = time.perf_counter()
-        code = cli([*command, "--out", str(out), "--quiet"])
+        with contextlib.redirect_stdout(sys.stderr):  # --json's standard output holds the JSON alone
+            code = cli([*command, "--out", str(out), "--quiet"])
         wall = time.perf_counter() - start
     steal1, total1 = cpu_ticks()
     if code != 0:

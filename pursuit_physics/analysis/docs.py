@@ -112,8 +112,8 @@ def _minutes(seconds: float) -> str:
 
 
 def bench_table(root: Path, folder: str) -> str:
-    """The targets of ``benchmarks.bench --json`` (``docs/data/FOLDER/bench.json``) and of
-    ``benchmarks.paper_run --json`` (``paper_run.json``, where there is one): figure, goal, met."""
+    """The targets of ``benchmarks.bench --json`` (``docs/data/FOLDER/bench.json``) and of each
+    ``benchmarks.paper_run --json`` (``paper_run*.json``, where there are some): figure, goal, met."""
     bench = _json(root, f"{folder}/bench.json")
     lines = ["| target | threads | now | goal | met |", "|---|---:|---:|---:|:---:|"]
     for goal in bench.get("goals", []):
@@ -121,22 +121,19 @@ def bench_table(root: Path, folder: str) -> str:
         lines.append(
             f"| {goal['what']} | {goal['threads']} | {now} | {goal['goal']} | {'yes' if goal['met'] else 'no'} |"
         )
-    if (root / DATA / folder / "paper_run.json").is_file():
-        run = _json(root, f"{folder}/paper_run.json")
-        threads = (
-            f"auto ({run['threads']})"
-            if "--workers" not in run.get("measured", {}).get("command", "")
-            else run["threads"]
+    for path in sorted((root / DATA / folder).glob("paper_run*.json")):
+        run = _json(root, f"{folder}/{path.name}")
+        chosen = "--workers" in run.get("measured", {}).get("command", "")  # else the README's command: auto
+        threads = run["threads"] if chosen else f"auto ({run['threads']})"
+        what = (
+            f"the paper-scale run, --workers {run['threads']}"
+            if chosen
+            else "the paper-scale run, the README's command"
         )
         wall, ratio = run["wall_s"], run["wall_over_floor"]
-        lines.append(
-            f"| the paper-scale run, the README's command | {threads} | {_minutes(wall)} | <= 5 min | "
-            f"{'yes' if wall <= 300 else 'no'} |"
-        )
-        lines.append(
-            f"| the paper-scale run over its native floor | {threads} | {ratio:.2f}x | <= 1.5x | "
-            f"{'yes' if ratio <= 1.5 else 'no'} |"
-        )
+        met_wall, met_ratio = "yes" if wall <= 300 else "no", "yes" if ratio <= 1.5 else "no"
+        lines.append(f"| {what} | {threads} | {_minutes(wall)} | <= 5 min | {met_wall} |")
+        lines.append(f"| {what}, over its native floor | {threads} | {ratio:.2f}x | <= 1.5x | {met_ratio} |")
     return "\n".join(lines)
 
 
@@ -149,14 +146,16 @@ def measured(root: Path, path: str) -> str:
     return f"on {where['date']} at commit {where['commit']} on {machine}: `{where['command']}`"
 
 
-def paper_run_figure(root: Path, folder: str, field: str) -> str:
-    """One figure of ``docs/data/FOLDER/paper_run.json``: ``wall`` (minutes and seconds),
-    ``ratio`` (over the native floor), ``floor`` (seconds), ``threads`` or ``env_steps``."""
-    run = _json(root, f"{folder}/paper_run.json")
+def paper_run_figure(root: Path, folder: str, field: str, name: str = "paper_run") -> str:
+    """One figure of ``docs/data/FOLDER/NAME.json`` (``paper_run`` by default): ``wall`` (minutes and
+    seconds), ``ratio`` (over the native floor), ``floor`` (seconds), ``native`` (CPU-seconds),
+    ``threads`` or ``env_steps``."""
+    run = _json(root, f"{folder}/{name}.json")
     values = {
         "wall": lambda: _minutes(run["wall_s"]),
         "ratio": lambda: f"{run['wall_over_floor']:.2f}x",
         "floor": lambda: f"{run['native_floor_s']:.0f} s",
+        "native": lambda: f"{run['native_cpu_s']:.0f} CPU-seconds",
         "threads": lambda: str(run["threads"]),
         "env_steps": lambda: f"{run['env_steps']:,}",
     }
@@ -165,7 +164,38 @@ def paper_run_figure(root: Path, folder: str, field: str) -> str:
     return values[field]()
 
 
+def bench_trainer(root: Path, folder: str, envs: str, workers: str) -> str:
+    """The trainer's speed over the grid reference at K = ``envs`` with ``workers`` threads, from
+    ``docs/data/FOLDER/bench.json`` (``1.02x``)."""
+    bench = _json(root, f"{folder}/bench.json")
+    for row in bench.get("trainer", []):
+        if str(row["envs"]) == envs and str(row["workers"]) == workers and not row["competing_load"]:
+            return f"{row['over_grid_reference']:.2f}x"
+    raise DataError(f"{DATA / folder / 'bench.json'}: no trainer row at K={envs} with {workers} thread(s)")
+
+
+_BENCH_VALUES = {
+    "pettingzoo_us": ("pettingzoo_us_per_step", "{:.0f} us"),
+    "pettingzoo_over_floor": ("pettingzoo_over_shared_floor", "{:.2f}x"),
+    "peak_mb": ("training_peak_rss_mb_k256", "{:.0f} MB"),
+    "grid_reference": ("shared_grid_reference_steps_per_s", "{:,} env-steps/s"),
+}
+
+
+def bench_value(root: Path, folder: str, name: str) -> str:
+    """One figure of ``docs/data/FOLDER/bench.json``, by a name of :data:`_BENCH_VALUES`."""
+    if name not in _BENCH_VALUES:
+        raise DataError(f"bench figure {name!r}: expected one of {', '.join(_BENCH_VALUES)}")
+    key, form = _BENCH_VALUES[name]
+    value = _json(root, f"{folder}/bench.json").get(key)
+    if value is None:
+        raise DataError(f"{DATA / folder / 'bench.json'}: no {key}")
+    return form.format(value)
+
+
 GENERATORS: dict[str, Callable[..., str]] = {
+    "bench-trainer": bench_trainer,
+    "bench": bench_value,
     "eval-table": eval_table,
     "eval": eval_figure,
     "bench-table": bench_table,

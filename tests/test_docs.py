@@ -55,7 +55,7 @@ def test_a_changed_number_in_a_data_file_fails_naming_the_page_and_the_table(cop
     assert docs.check(copy) == []
     assert "| learned | random | 200 | 100% | 14 (15-16) |" in (copy / "README.md").read_text()
     assert (
-        "a median\n<!-- data: eval quickstart learned random median_steps -->14<!-- /data -->"
+        "a median <!-- data: eval quickstart learned random median_steps -->14<!-- /data --> steps"
         in (copy / "README.md").read_text()
     )
 

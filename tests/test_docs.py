@@ -80,3 +80,19 @@ def test_pages_state_todays_figures_on_named_machines():
         assert "this machine" not in text.lower(), f"{page.name}: name the machine"
         if page.name != "physics.md":
             assert "gear" not in text.lower(), f"{page.name}: the gear drive is history (physics.md, CHANGELOG.md)"
+
+
+def test_the_arms_table_is_made_from_per_trial_figures(copy):
+    import json
+
+    trial = {"median_steps_late": 70.0, "capture_rate_late": 0.99, "late_stretches": 0}
+    data = {"limit": 999.0, "paper": True, "arms": {"tracker": [trial, {**trial, "median_steps_late": 76.0}]}}
+    (copy / "docs" / "data" / "arms.json").write_text(json.dumps(data))
+    page = copy / "docs" / "arms.md"
+    page.write_text("# Arms\n\n<!-- data: arms-table arms.json -->\n| stale |\n<!-- /data -->\n")
+    assert any("docs/arms.md:3: arms-table arms.json: differs" in p for p in docs.check(copy))
+    docs.write(copy)
+    text = page.read_text()
+    assert "| median steps, training episodes 40-100% | 85 | 73.0 (34.9 to 111.1) |" in text
+    assert "| captured, training episodes 40-100% | 96% | 99.0% (99.0 to 99.0) |" in text
+    assert docs.check(copy) == []

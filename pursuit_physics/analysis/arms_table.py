@@ -16,7 +16,11 @@ Each cell is the mean over seeds with its 95% Student-t interval (a rate's clipp
 * exploitability (a sweep run with ``--exploit-episodes``): the return a best response gains
   over the run's own agent of that side, and its capture rate.
 
-    python -m pursuit_physics.analysis.arms_table [SWEEP ...] [--grid ARM=FILE ...]
+    python -m pursuit_physics.analysis.arms_table [SWEEP ...] [--grid ARM=FILE ...] [--json]
+
+``--json`` prints the per-trial figures the table is made from (``{"limit", "paper", "arms",
+"grid"}``): the data file the docs keep under ``docs/data/`` for their tables (``python -m
+pursuit_physics.analysis.docs``, generator ``arms-table``).
 
 With several sweeps, each arm is named by its sweep folder (and its setting, where the sweep has
 more than one): the arms of separate sweeps side by side.
@@ -194,6 +198,7 @@ def main() -> None:
         "--grid", action="append", default=[], metavar="ARM=FILE", help="a plain-grid control's output "
         "(benchmarks.grid_paper_run), one per seed; repeatable"
     )  # fmt: skip
+    parser.add_argument("--json", action="store_true", help="print the per-trial figures instead of the table")
     args = parser.parse_args()
     by_arm, limit, papers = {}, 999.0, True  # the grid controls alone play the paper's game
     for sweep in args.sweeps:
@@ -218,6 +223,9 @@ def main() -> None:
         except (OSError, ValueError, IndexError) as exc:
             sys.exit(f"{path}: not an output of grid_paper_run.py ({exc})")
         grid.setdefault(arm, []).append({GRID_KEYS.get(k, k): v for k, v in figures.items()})
+    if args.json:
+        print(json.dumps({"limit": limit, "paper": papers, "arms": by_arm, "grid": grid}, indent=1))
+        return
     print(table(by_arm, limit, grid, paper=papers))
     print(f"\n(training windows split at {TRAINING_SPLIT:.0%} of the episodes; 95% Student-t intervals over seeds)")
 

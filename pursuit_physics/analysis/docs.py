@@ -193,7 +193,50 @@ def bench_value(root: Path, folder: str, name: str) -> str:
     return form.format(value)
 
 
+_TRACKER_LABELS = {"none": "none (the paper's state)", "oracle": "oracle (the true bearing)"}
+
+
+def tracking_table(root: Path, folder: str, form: str = "page") -> str:
+    """A tracker sweep's table (``tracking_table`` of ``docs/data/FOLDER/summary.json``, the sweep's
+    own summary): ``page``, as the tracking page shows it, or ``readme``, its capture, median and
+    ratio columns with the trackers named."""
+    from pursuit_physics.analysis import tracking_table as tracking
+
+    summary = root / DATA / folder / "summary.json"
+    if not summary.is_file():
+        raise DataError(f"{summary.relative_to(root)}: no such data file")
+    try:
+        text = tracking.table(summary.parent)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise DataError(
+            f"{summary.relative_to(root)}: not a sweep's summary ({type(exc).__name__}: {exc})"[:200]
+        ) from None
+    if form == "page":
+        return text
+    if form != "readme":
+        raise DataError(f"tracking-table form {form!r}: expected page or readme")
+    lines = ["| tracker | capture rate | median steps | over no tracker |", "|---|---:|---:|---:|"]
+    for row in text.splitlines()[2:]:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        lines.append(f"| {_TRACKER_LABELS.get(cells[0], cells[0])} | {cells[2]} | {cells[3]} | {cells[4]} |")
+    return "\n".join(lines)
+
+
+def arms_table(root: Path, path: str) -> str:
+    """The paper's game by arm (``arms_table``'s table) from ``arms_table --json``'s per-trial
+    figures in ``docs/data/PATH``."""
+    from pursuit_physics.analysis import arms_table as arms
+
+    data = _json(root, path)
+    try:
+        return arms.table(data["arms"], float(data["limit"]), data.get("grid") or {}, paper=bool(data["paper"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{DATA / path}: not arms_table --json output ({type(exc).__name__}: {exc})"[:200]) from None
+
+
 GENERATORS: dict[str, Callable[..., str]] = {
+    "arms-table": arms_table,
+    "tracking-table": tracking_table,
     "bench-trainer": bench_trainer,
     "bench": bench_value,
     "eval-table": eval_table,

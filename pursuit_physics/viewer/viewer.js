@@ -69,7 +69,7 @@
   function opponentWord(team) {
     const other = team === "pursuer" ? "evader" : "pursuer";
     const count = data.agents.filter((a) => a.team === other).length;
-    return count > 1 ? "an " + other : "the " + other;
+    return count > 1 ? (other === "evader" ? "an evader" : "a pursuer") : "the " + other;
   }
 
   function sensorWords(zs, team) {
@@ -232,7 +232,10 @@
         ctx.beginPath(); ctx.arc(cx, cy, radius * 1.5, 0, 2 * Math.PI); ctx.stroke();
       }
       ctx.fillStyle = "#222"; ctx.font = `${Math.max(10, Math.round(scale * 0.35))}px sans-serif`;
-      ctx.fillText(data.agents[i].name, cx + radius * 1.1, cy - radius * 1.1);
+      const label = data.agents[i].name, width = ctx.measureText(label).width;
+      // beside the robot, on its left where the right would leave the canvas
+      const lx = cx + radius * 1.1 + width > canvas.width ? cx - radius * 1.1 - width : cx + radius * 1.1;
+      ctx.fillText(label, Math.max(0, lx), Math.max(top + 12, cy - radius * 1.1));
     }
     ctx.fillStyle = "#fafaf7"; ctx.fillRect(0, 0, canvas.width, top);
     ctx.fillStyle = "#222"; ctx.font = `${Math.round(top * 0.55)}px sans-serif`;

@@ -6,6 +6,10 @@ from typing import TYPE_CHECKING
 
 import gymnasium as _gym
 
+from ._kernel_cache import check_kernel_cache as _check_kernel_cache
+
+_check_kernel_cache()  # before any kernel loads its cache
+
 if TYPE_CHECKING:  # the names below, for type checkers and the API docs; at run time they load on first use
     from .constants import Action, Heading
     from .env import GameConfig, PursuitEvasionEnv, SingleAgentEnv

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -26,7 +26,19 @@ from ..sensors.lidar import lidar_observation
 from ..world import World
 from .config import GameConfig, Rewards
 
-__all__ = ["EpisodeSlots", "Finished", "Game", "Rollout", "RolloutStep", "StepResult", "restart_games"]
+__all__ = [
+    "EpisodeSlots",
+    "Finished",
+    "Game",
+    "Observed",
+    "RulesRecord",
+    "front_observation",
+    "judge_games",
+    "Rollout",
+    "RolloutStep",
+    "StepResult",
+    "restart_games",
+]
 
 SPAWN_TRIES = 10_000
 """Rounds of drawing start poses before a map whose spawn cells cannot hold the teams apart is refused."""
@@ -79,7 +91,7 @@ def _score_games(
 
 
 @njit(cache=True, nogil=True)
-def _judge_games(
+def judge_games(
     to_pursuer: np.ndarray,
     capture_distance: float,
     before: np.ndarray,
@@ -132,7 +144,7 @@ BELIEF_TOLERANCE = 1e-4
 
 
 @njit(cache=True, nogil=True)
-def _front_observation(
+def front_observation(
     poses: np.ndarray,
     facing: np.ndarray,
     sensor_range: float,
@@ -196,6 +208,35 @@ def _checked_readings(z: object, n: int, shape: tuple[int, ...], name: str) -> n
     if low < 0 or high >= n:
         raise PluginError(f"{name}: measure returned readings in [{low}, {high}], outside [0, {n - 1}]")
     return z
+
+
+class RulesRecord(NamedTuple):
+    """A game's rules as a compiled round applies them (:meth:`Game.rules_record`): the arguments of
+    :func:`front_observation` and :func:`judge_games` that do not change from step to step."""
+
+    facing: np.ndarray
+    sensor_range: float
+    cos_half: float
+    right_angle: bool
+    pursuers: int
+    front_rule: int
+    width: int
+    height: int
+    capture_distance: float
+    step: np.ndarray
+    bonus: np.ndarray
+    capture: np.ndarray
+    evader: np.ndarray
+    everyone: np.ndarray
+    max_steps: int
+
+
+class Observed(NamedTuple):
+    """An observation of K games (see :class:`StepResult`)."""
+
+    obs: np.ndarray
+    sensed: np.ndarray
+    distance: np.ndarray
 
 
 @dataclass(kw_only=True)
@@ -304,6 +345,28 @@ class Game:
         self._facing_cache = np.zeros(0, dtype=bool)
 
     @property
+    def compiled_rules(self) -> bool:
+        """Whether a compiled round can play this game's rules (:meth:`rules_record`): a bundled front
+        sensor whose walls do not block sight, no tracker, grid observations and discrete actions."""
+        config = self.config
+        return (
+            self._front_rule >= 0
+            and self.tracker is None
+            and config.observation == "grid"
+            and not config.continuous_actions
+        )
+
+    def rules_record(self) -> RulesRecord:
+        """The rules of the next steps, for a compiled round (valid until ``in_play`` is replaced)."""
+        field = self.field_of_view
+        step, bonus, capture, evader = self._rewards
+        return RulesRecord(
+            self._facing(), float(field.sensor_range), float(self._cos_half), bool(self._right_angle),
+            int(self.config.pursuers), int(self._front_rule), int(self.map.width), int(self.map.height),
+            float(self.capture_distance), step, bonus, capture, evader, self._everyone, int(self.max_steps),
+        )  # fmt: skip
+
+    @property
     def shape(self) -> tuple[int, int, int, int]:
         """Per-agent state dimensions ``(W, H, 4, n_z)``."""
         return self.config.shape
@@ -370,7 +433,7 @@ class Game:
         field = self.field_of_view
         obs = None
         if self._front_rule >= 0:  # the common case: the field of view, the readings and the cells in one call
-            seen, pair_distance, distance, to_pursuer, sensed, obs = _front_observation(
+            seen, pair_distance, distance, to_pursuer, sensed, obs = front_observation(
                 poses,
                 self._facing(),
                 field.sensor_range,
@@ -579,10 +642,28 @@ class Game:
         obs, sensed, distance, to_pursuer = self._observe()
         playing = self._everyone if active is None else np.asarray(active, dtype=np.bool_)
         step, bonus, capture, evader = self._rewards
-        rewards, caught, in_play, captured, truncated, terminated, anyone = _judge_games(
+        judged = judge_games(
             to_pursuer, self.capture_distance, before, playing, sensed, step, bonus, capture, evader,
             self.world.steps, self.max_steps,
         )  # fmt: skip
+        return self.judged(before, Observed(obs, sensed, distance), *judged)
+
+    def judged(
+        self,
+        before: np.ndarray,
+        observed: Observed,
+        rewards: np.ndarray,
+        caught: np.ndarray,
+        in_play: np.ndarray,
+        captured: np.ndarray,
+        truncated: np.ndarray,
+        terminated: np.ndarray,
+        anyone: bool,
+    ) -> StepResult:
+        """The end of a :meth:`step` whose physics, observation and rules ran (here, or in a compiled
+        round): the captured evaders leave, and the step's result. ``before`` is ``in_play`` before
+        the step, ``observed`` its observation, the rest what ``judge_games`` returned."""
+        obs, sensed, distance = observed
         if not anyone:  # no capture, no termination: in_play stays, and what is cached from it
             return StepResult(
                 obs=obs, rewards=rewards, captured=captured, truncated=truncated, sensed=sensed, distance=distance,
@@ -764,6 +845,11 @@ class Rollout:
         obs, acting = self.obs, self.acting
         # With every game active, no mask: the same step for fewer calls.
         result = self.game.step(actions, None if self.slots.all_active else self.slots.active)
+        return self.recorded(obs, acting, result)
+
+    def recorded(self, obs: np.ndarray, acting: np.ndarray, result: StepResult) -> RolloutStep:
+        """The end of a :meth:`step` that the game played from ``obs`` with ``acting`` (here, or in a
+        compiled round): the returns, the episodes that ended, and the restarts."""
         done = self.slots.record(result)
         if not len(done):  # most steps: nothing ends, nothing restarts
             self.obs = result.obs

@@ -26,7 +26,8 @@ from ..files import StorageError, storage_error
 from ..maps import Map
 from ..world import resolve_workers
 from . import runs
-from .baselines import Policy, action_buffer, as_actions, team_actions
+from .baselines import Policy, action_buffer, as_actions, random_policy, team_actions
+from .compiled_round import CompiledSteps
 from .config import TrainConfig
 from .evaluate import frozen_team
 from .learner import Learner, Seat, seat_layout
@@ -106,6 +107,8 @@ class Trainer:
         self.env_steps = 0
         self.hash = config_hash(config)
         self._n_workers = resolve_workers(config.workers, config.envs)  # physics threads, chosen once
+        self.last_round_compiled = False
+        """whether the last round played its steps in compiled calls (see :attr:`compiled_round`)"""
 
     def _warm_start(self, source: Path) -> None:
         """Start every learner from ``source``'s final learner of the same name (``init_from``)."""
@@ -235,13 +238,23 @@ class Trainer:
         frozen = [(members, policy, rng) for _, members, policy, rng in self.frozen]
         epsilons = self._epsilons(rollout.slots)  # changes only when episodes end
         chosen = {seat.name: self._choose(seat, rollout, epsilons) for seat in self.seats}
+        compiled = self._compiled_steps(game, rollout)
+        self.last_round_compiled = compiled is not None
+        names = [seat.name for seat in self.seats]
         while not rollout.all_finished:
-            actions[:] = Action.STOP
-            for where, acts in chosen.values():
-                actions[where] = as_actions(acts, actions)
-            if frozen:
-                team_actions(game, rollout.obs, frozen, actions, np.flatnonzero(rollout.slots.active))
-            step = rollout.step(actions)
+            if compiled is not None and rollout.slots.all_active:
+                # many steps in one call, up to the first that ends an episode, which it hands back
+                step = compiled.play(chosen, names, epsilons)
+                self.env_steps += compiled.env_steps
+                if step is None:
+                    continue
+            else:
+                actions[:] = Action.STOP
+                for where, acts in chosen.values():
+                    actions[where] = as_actions(acts, actions)
+                if frozen:
+                    team_actions(game, rollout.obs, frozen, actions, np.flatnonzero(rollout.slots.active))
+                step = rollout.step(actions)
             result = step.result
             ended = step.finished
             if len(ended.games):
@@ -267,6 +280,19 @@ class Trainer:
                     on_episodes(block)
         self.episodes_done += n_episodes
         return rows
+
+    compiled_round = True
+    """Play the steps that :class:`~.compiled_round.CompiledSteps` can in compiled calls (False: every
+    step in Python, one at a time; the results are the same bytes)."""
+
+    def _compiled_steps(self, game: Game, rollout: Rollout) -> CompiledSteps | None:
+        """The round's compiled steps, where every part of the run is one they play."""
+        learners = [self.learners[seat.name] for seat in self.seats]
+        policies = [policy for _, _, policy, _ in self.frozen]
+        if not self.compiled_round or not CompiledSteps.applies(game, learners, policies, random_policy):
+            return None
+        seats = [(np.asarray(seat.agents), self.learners[seat.name]) for seat in self.seats]
+        return CompiledSteps(game, rollout, seats, [(members, rng) for _, members, _, rng in self.frozen])
 
     @staticmethod
     def _next_actions(step: RolloutStep, chosen: tuple[Where, np.ndarray], where: Where) -> np.ndarray:

@@ -11,29 +11,50 @@ This package is the physics layer:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..constants import GAMES_PER_SPACE, N_ACTIONS, ROBOT_RADIUS, SOLVER_ITERATIONS, SUBSTEPS
 from ..maps import Map
+from . import _pymunk
+from ._step import SpacesRecord, step_spaces
 from .space import WALL_QUERY, Drive, SpaceSpec, _Spaces, tile_offsets, wrap_angle
 from .threads import auto_workers, idle_cores, resolve_workers, usable_cores
 
 __all__ = [
     "WALL_QUERY",
     "Drive",
+    "NativePhysics",
     "SpaceSpec",
     "World",
     "auto_workers",
     "idle_cores",
     "resolve_workers",
+    "step_spaces",
     "tile_offsets",
     "usable_cores",
     "wrap_angle",
 ]
 
 _max = np.maximum.reduce  # ndarray.max() goes through a Python wrapper first
+
+
+class NativePhysics(NamedTuple):
+    """Every game of a world as compiled code steps them, many time units in one call
+    (:meth:`World.native_physics`): the arguments of :func:`step_spaces` but the actions."""
+
+    functions: np.ndarray
+    """the native functions' addresses (``NATIVE_FUNCTIONS``)"""
+    spaces: SpacesRecord
+    table: np.ndarray
+    """``(N_ACTIONS, 6)`` each action's control row"""
+    substeps: int
+    dt: float
+    flat: np.ndarray
+    """``(K * R, 3)`` every robot's pose in world coordinates, updated in place by the steps"""
+    robot_offsets: np.ndarray
+    """``(K * R, 3)`` every robot's game origin"""
 
 
 class World:
@@ -215,6 +236,20 @@ class World:
         else:
             self.steps += np.repeat(moving, self._space_sizes)
         return self._publish(poses)
+
+    def native_physics(self) -> NativePhysics:
+        """What compiled code needs to step every game for many time units in one call (see
+        :func:`~pursuit_physics.world._step.step_spaces`); give its poses back with :meth:`adopt_native`."""
+        table, flat, offsets = self._spaces.native()
+        return NativePhysics(
+            _pymunk.NATIVE_FUNCTIONS, self._spaces.arrays.record, table, self.substeps, self.dt, flat, offsets
+        )
+
+    def adopt_native(self, physics: NativePhysics, local: np.ndarray) -> None:
+        """Take the poses that compiled time units of every game left in ``physics.flat`` and
+        ``local`` (``(K * R, 3)`` map coordinates), as :meth:`step` would have (the compiled code
+        counts the steps in :attr:`steps` itself)."""
+        self._publish(self._spaces.adopt(physics.flat, local))
 
     def snapshot(self) -> dict[str, Any]:
         """The state of every game as pymunk exposes it, to :meth:`restore` into a world built with

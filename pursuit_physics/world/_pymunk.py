@@ -96,8 +96,8 @@ ANCHOR_A_OFFSET = _anchor_a_offset()
 
 
 class NativeBodies:
-    """A space's bodies as compiled code reads and writes them: one array of :data:`BODY_FLOATS`
-    floats per body in pymunk's iteration order, and the call data of pymunk's batch iterators
+    """A space's bodies as compiled code reads and writes them: one row of :data:`BODY_FLOATS`
+    floats per body in pymunk's iteration order, at the start of ``rows``, and the call data of pymunk's batch iterators
     pointed at it, so that ``cpSpaceEachBody(space, getter or setter, data)`` fills or applies it.
 
     The call data are numpy arrays laid out as pymunk's ``pmFloatArray`` (``int num, max; double
@@ -106,12 +106,26 @@ class NativeBodies:
     getter grows the array only when it is nearly full, which ``max`` never lets happen.
     """
 
-    def __init__(self, space: pymunk.Space) -> None:
+    def __init__(
+        self,
+        space: pymunk.Space,
+        floats: np.ndarray | None = None,
+        data: np.ndarray | None = None,
+        rows: np.ndarray | None = None,
+    ) -> None:
+        if floats is None or data is None or rows is None:  # arrays of its own
+            floats, data = np.zeros(4, dtype=np.int32), np.zeros(3, dtype=np.uintp)
+            rows = np.zeros((2 * len(space.bodies) + 64, BODY_FLOATS))
         self.space = address(space._space)
-        self.floats = np.zeros(4, dtype=np.int32)  # pmFloatArray: num, max, arr (as two int32)
-        self.data = np.zeros(3, dtype=np.uintp)  # pmBatchedData: intArray (unused), floatArray, fields
+        self.floats = floats  # pmFloatArray: num, max, arr (as two int32): (4,) int32
+        self.data = data  # pmBatchedData: intArray (unused), floatArray, fields: (3,) uintp
         self.data[1] = self.floats.ctypes.data
         self.data.view(np.int32)[4] = _BODY_FIELDS.value
+        self.rows = rows
+        """``(capacity, BODY_FLOATS)``: the memory :attr:`state` always lies at the start of, so that
+        the iterators' array never moves and compiled code can hold it for many steps."""
+        self.floats[1] = rows.size + 3  # room that the getter never fills, so it never reallocates
+        self.floats.view(np.uintp)[1] = rows.ctypes.data
         self.resize(0)  # sets state
         self._space = space
         self._ids = pmb.Buffer()  # pymunk.batch.Buffer never frees its native arrays: one, kept
@@ -124,9 +138,10 @@ class NativeBodies:
 
     def resize(self, n_bodies: int) -> None:
         """Make :attr:`state` hold ``n_bodies`` rows (its values are then zeros until read)."""
-        self.state = np.zeros((n_bodies, BODY_FLOATS))
-        self.floats[1] = n_bodies * BODY_FLOATS + 3  # room that the getter never fills
-        self.floats.view(np.uintp)[1] = self.state.ctypes.data
+        if n_bodies > len(self.rows):
+            raise RuntimeError(f"a space of {n_bodies} bodies outgrew its {len(self.rows)} rows")
+        self.state = self.rows[:n_bodies]
+        self.state[:] = 0.0
 
 
 def space_pointer(space: pymunk.Space) -> Any:

@@ -20,15 +20,46 @@ Arguments shared by the kernels:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .._ccall import call_pd, call_ppp, store_f64
 
-__all__ = ["drive", "read_poses", "set_anchors", "step_space", "substeps", "write_bodies"]
+__all__ = [
+    "SpacesRecord",
+    "drive",
+    "read_poses",
+    "set_anchors",
+    "step_space",
+    "step_spaces",
+    "substeps",
+    "write_bodies",
+]
 
 _STEP, _EACH_BODY, _GET, _SET = range(4)
+
+
+class SpacesRecord(NamedTuple):
+    """Every space of a world as :func:`step_spaces` takes them: the arrays of a
+    :class:`~.space.SpaceArrays` (row ``s`` is space ``s``), by name."""
+
+    pointers: np.ndarray
+    data: np.ndarray
+    floats: np.ndarray
+    state: np.ndarray
+    bodies: np.ndarray
+    n_live: np.ndarray
+    live: np.ndarray
+    robot_rows: np.ndarray
+    control_rows: np.ndarray
+    anchor_radius: np.ndarray
+    pivots: np.ndarray
+    bounds: np.ndarray
+    anchor_offset: int
+
+
 _TWO_PI = 2 * math.pi
 
 
@@ -162,3 +193,74 @@ def step_space(
     )  # fmt: skip
     substeps(functions, space, count, dt)
     return read_poses(functions, space, data, floats, state, robot_rows, live, previous, robot_offsets)
+
+
+@njit(cache=True, nogil=True)
+def _step_one_space(
+    functions: np.ndarray,
+    spaces: SpacesRecord,
+    s: int,
+    table: np.ndarray,
+    choice: np.ndarray,
+    count: int,
+    dt: float,
+    flat: np.ndarray,
+    robot_offsets: np.ndarray,
+    local: np.ndarray,
+) -> None:
+    """:func:`step_space` of space ``s`` of :func:`step_spaces`' arguments, its poses written back."""
+    start, end = spaces.bounds[s], spaces.bounds[s + 1]
+    m, n_bodies = spaces.n_live[s], spaces.bodies[s]
+    new, mapped = step_space(
+        functions, spaces.pointers[s], spaces.data[s], spaces.floats[s], spaces.state[s, :n_bodies],
+        spaces.robot_rows[s, :m], spaces.control_rows[s, :m], spaces.live[s, :m], table,
+        choice[start:end], spaces.anchor_radius[s], spaces.pivots[s], spaces.anchor_offset,
+        count, dt, flat[start:end], robot_offsets[start:end],
+    )  # fmt: skip
+    flat[start:end] = new
+    local[start:end] = mapped
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _step_spaces_threaded(
+    functions: np.ndarray,
+    spaces: SpacesRecord,
+    table: np.ndarray,
+    choice: np.ndarray,
+    count: int,
+    dt: float,
+    flat: np.ndarray,
+    robot_offsets: np.ndarray,
+    local: np.ndarray,
+) -> None:
+    """:func:`step_spaces` with the spaces shared out between numba's threads (each space's rows and
+    poses are its own, so the threads never write the same memory)."""
+    for s in prange(spaces.pointers.shape[0]):
+        _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
+
+
+@njit(cache=True, nogil=True)
+def step_spaces(
+    functions: np.ndarray,
+    spaces: SpacesRecord,
+    table: np.ndarray,
+    choice: np.ndarray,
+    count: int,
+    dt: float,
+    flat: np.ndarray,
+    robot_offsets: np.ndarray,
+    local: np.ndarray,
+    threaded: bool = False,
+) -> None:
+    """One time unit of every space of a world (:class:`~.space.SpaceArrays` as a :class:`SpacesRecord`),
+    one after the other: :func:`step_space` of each, robot ``i`` of the world (game-major) following
+    ``table[choice[i]]``. ``flat`` ``(K * R, 3)``, the poses in world coordinates after the last read,
+    is updated in place, and ``local`` ``(K * R, 3)`` receives them in map coordinates.
+
+    With ``threaded``, numba's threads (as many as ``numba.set_num_threads`` allows) step the spaces
+    at once: a game depends only on its own space, so the results are the same."""
+    if threaded and spaces.pointers.shape[0] > 1:
+        _step_spaces_threaded(functions, spaces, table, choice, count, dt, flat, robot_offsets, local)
+        return
+    for s in range(spaces.pointers.shape[0]):
+        _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)

@@ -186,14 +186,59 @@ class SpaceSpec:
     iterations: int = SOLVER_ITERATIONS
 
 
+class SpaceArrays:
+    """The native state of every space of a world, one row per space, for compiled code that steps
+    them all in one call (:func:`._step.step_spaces`); each :class:`_Space` works on views of its row.
+
+    Args:
+        sizes: games in each space.
+        robots: robots per game.
+    """
+
+    def __init__(self, sizes: list[int], robots: int) -> None:
+        n_spaces, most = len(sizes), max(sizes) * robots
+        self.bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64) * robots
+        """``(S + 1,)`` where each space's robots start in the world's game-major numbering, and the end."""
+        self.pointers = np.zeros(n_spaces, dtype=np.uintp)
+        """each ``cpSpace *``"""
+        self.floats = np.zeros((n_spaces, 4), dtype=np.int32)
+        """each space's batch ``pmFloatArray`` (see :class:`~._pymunk.NativeBodies`)"""
+        self.data = np.zeros((n_spaces, 3), dtype=np.uintp)
+        """each space's batch ``pmBatchedData``"""
+        self.state = np.zeros((n_spaces, 2 * most + 1, _pymunk.BODY_FLOATS))
+        """each space's body rows (angle, x, y, vx, vy, angular velocity), the first ``bodies[s]`` in use"""
+        self.bodies = np.zeros(n_spaces, dtype=np.int64)
+        """bodies in each space"""
+        self.n_live = np.zeros(n_spaces, dtype=np.int64)
+        """robots in each space: the first ``n_live[s]`` entries of the next three are theirs"""
+        self.live = np.zeros((n_spaces, most), dtype=np.int64)
+        """each space's robots in it, by their number in the space (game-major)"""
+        self.robot_rows = np.zeros((n_spaces, most), dtype=np.int64)
+        self.control_rows = np.zeros((n_spaces, most), dtype=np.int64)
+        self.anchor_radius = np.zeros((n_spaces, most))
+        """each robot's pivot anchor radius now, by its number in the space"""
+        self.pivots = np.zeros((n_spaces, most), dtype=np.uintp)
+        """each robot's pivot joint, as a native address"""
+        self.record = _step.SpacesRecord(
+            self.pointers, self.data, self.floats, self.state, self.bodies, self.n_live, self.live,
+            self.robot_rows, self.control_rows, self.anchor_radius, self.pivots, self.bounds,
+            _pymunk.ANCHOR_A_OFFSET,
+        )  # fmt: skip
+        """these arrays as :func:`._step.step_spaces` takes them (they change in place, never replaced)"""
+
+
 class _Space:
     """Some games tiled in one pymunk space: the physics itself (see :class:`World` for the public face).
 
     Robots are numbered game-major: robot ``r`` of game ``g`` is ``g * R + r`` in the flat arrays.
     A robot taken out of its game (:meth:`remove`) leaves the space; its pose stays as it was.
+    Its native state is row ``index`` of ``arrays`` (a one-space :class:`SpaceArrays` when not given).
     """
 
-    def __init__(self, spec: SpaceSpec) -> None:
+    def __init__(self, spec: SpaceSpec, arrays: SpaceArrays | None = None, index: int = 0) -> None:
+        if arrays is None:
+            arrays = SpaceArrays([len(spec.offsets)], spec.robots)
+        self._arrays, self._index = arrays, index
         self.n_games = n = len(spec.offsets)
         self.n_robots = spec.robots
         self.offsets = spec.offsets
@@ -208,7 +253,8 @@ class _Space:
         self.space.iterations = spec.iterations
         self.space.collision_slop = 0.005  # the default (0.1) is a third of a robot at our scale
         self._pointer = _pymunk.space_pointer(self.space)
-        self._bodies = _pymunk.NativeBodies(self.space)
+        self._bodies = _pymunk.NativeBodies(self.space, arrays.floats[index], arrays.data[index], arrays.state[index])
+        arrays.pointers[index] = self._bodies.space
 
         static = self.space.static_body
         for offset in spec.offsets:
@@ -225,12 +271,12 @@ class _Space:
         self.robots: list[pymunk.Body | None] = [None] * (n * r)
         self.controls: list[pymunk.Body | None] = [None] * (n * r)
         self.pivots: list[pymunk.PivotJoint | None] = [None] * (n * r)
-        self._pivots = np.zeros(n * r, dtype=np.uintp)
+        self._pivots = arrays.pivots[index, : n * r]
         """Each robot's pivot joint, as a native address (0 for none yet)."""
         self._parts: list[list[object]] = [[] for _ in range(n * r)]
         self.present = np.zeros(n * r, dtype=bool)
         """``(n * R,)`` the robot is in the space."""
-        self._anchor_radius = np.zeros(n * r)
+        self._anchor_radius = arrays.anchor_radius[index, : n * r]
         self._robot_ids = np.zeros(n * r, dtype=np.uintp)
         self._control_ids = np.zeros(n * r, dtype=np.uintp)
         self._flat_poses = np.zeros((n * r, 3))
@@ -286,9 +332,16 @@ class _Space:
         body_ids = self._bodies.body_ids()
         order = np.argsort(body_ids)
         sorted_ids = body_ids[order]
-        self._live = np.flatnonzero(self.present)
-        self._robot_rows = order[np.searchsorted(sorted_ids, self._robot_ids[self._live])]
-        self._control_rows = order[np.searchsorted(sorted_ids, self._control_ids[self._live])]
+        live = np.flatnonzero(self.present)
+        arrays, s, m = self._arrays, self._index, len(live)
+        arrays.n_live[s], arrays.bodies[s] = m, len(body_ids)
+        # views of the rows the compiled round reads (contiguous, as the kernels take them)
+        self._live = arrays.live[s, :m]
+        self._robot_rows = arrays.robot_rows[s, :m]
+        self._control_rows = arrays.control_rows[s, :m]
+        self._live[:] = live
+        self._robot_rows[:] = order[np.searchsorted(sorted_ids, self._robot_ids[live])]
+        self._control_rows[:] = order[np.searchsorted(sorted_ids, self._control_ids[live])]
         self._bodies.resize(len(body_ids))
 
     def _native(self) -> tuple[Any, ...]:
@@ -418,7 +471,8 @@ class _Spaces:
     """
 
     def __init__(self, specs: list[SpaceSpec], threads: int = 1) -> None:
-        self.spaces = [_Space(spec) for spec in specs]
+        self.arrays = SpaceArrays([len(spec.offsets) for spec in specs], specs[0].robots)
+        self.spaces = [_Space(spec, self.arrays, i) for i, spec in enumerate(specs)]
         self.bounds = [0]
         """Where each space's games start, and the end of the last."""
         for space in self.spaces:
@@ -427,7 +481,23 @@ class _Spaces:
         cuts = np.linspace(0, len(self.spaces), self.threads + 1).round().astype(int)
         self._blocks = [list(range(a, b)) for a, b in pairwise(cuts.tolist())]
         self._pool = physics_pool(self.threads) if self.threads > 1 else None
+        self._robot_offsets = np.concatenate([s._robot_offsets for s in self.spaces])
         self._gather()
+
+    def native(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :func:`._step.step_spaces` steps every space with: the action table, every robot's
+        pose in world coordinates ``(K * R, 3)`` (a copy, for the call to update) and every robot's
+        game origin ``(K * R, 3)``."""
+        flat = np.concatenate([s._flat_poses for s in self.spaces])
+        return self.spaces[0]._action_table, flat, self._robot_offsets
+
+    def adopt(self, flat: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """Take the poses that compiled steps left in :meth:`native`'s ``flat`` and in ``local`` (map
+        coordinates, ``(K * R, 3)``, not written again), as each space's own read would."""
+        for space, start, end in zip(self.spaces, self.arrays.bounds[:-1], self.arrays.bounds[1:], strict=True):
+            space._publish((flat[start:end].copy(), local[start:end]))
+        self._gather()
+        return self.poses
 
     def _gather(self) -> None:
         # Each space makes a new poses array at every read, so one space's array can be handed on as is.

@@ -12,6 +12,7 @@ share a core's resources), so a step with two threads was no faster than with on
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import threading
@@ -21,8 +22,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 from ..constants import GAMES_PER_SPACE
 
+log = logging.getLogger(__name__)
+
 __all__ = [
     "PhysicsThreads",
+    "compiled_threads",
     "auto_workers",
     "idle_cores",
     "idle_share",
@@ -160,3 +164,45 @@ def physics_pool(threads: int) -> PhysicsThreads:
         if _pool is None or _pool.size < threads or _pool._pid != os.getpid():
             _pool = PhysicsThreads(threads - 1)
         return _pool
+
+
+_FAST_LAYERS = ("omp", "tbb")
+"""numba's threading layers whose fork-join costs a few microseconds (measured: OpenMP 2.2 us); its
+own ``workqueue`` costs 37-62 us a step and lost to one thread (../shared/bench/prange_probe.py)."""
+_slow_layer: str | None = None
+
+
+def compiled_threads(threads: int) -> int:
+    """Threads for the spaces of a compiled call (numba's ``prange``), given ``threads`` wanted: set
+    with ``numba.set_num_threads`` for this thread's calls. One where numba cannot run threads
+    (``NUMBA_DISABLE_JIT``), or where its threading layer turned out to be one that costs more
+    than it saves (said once, in one line)."""
+    from numba import config, set_num_threads
+
+    if threads <= 1 or config.DISABLE_JIT or _slow_layer is not None:
+        return 1
+    threads = min(threads, config.NUMBA_NUM_THREADS)
+    set_num_threads(threads)
+    return threads
+
+
+def check_threading_layer() -> bool:
+    """After a compiled call has run threads: whether numba's threading layer is a fast one; if not,
+    say so once and let :func:`compiled_threads` give one thread from then on."""
+    global _slow_layer
+    import numba
+
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no threads were launched
+        return True
+    if layer in _FAST_LAYERS:
+        return True
+    if _slow_layer is None:
+        _slow_layer = layer
+        log.warning(
+            "the physics runs on one core: numba's threading layer here is %r, which costs more than "
+            "it saves; install libgomp (OpenMP) or tbb for one thread per core",
+            layer,
+        )
+    return False

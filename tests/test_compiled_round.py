@@ -1,0 +1,163 @@
+"""The compiled round (learning/compiled_round.py) against the trainer's Python loop: the same bytes.
+
+Each configuration is trained twice from one seed, once with its steps in compiled calls and once
+step by step in Python, and everything a run keeps is compared: the metric rows, every table, every
+generator's state and the env-steps counted.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+import pursuit_physics as pp
+from pursuit_physics.learning import compiled_round
+from pursuit_physics.learning.compiled_round import CompiledSteps, step_budget
+from pursuit_physics.learning.config import TrainConfig
+from pursuit_physics.learning.qlearning import QLearner
+from pursuit_physics.learning.trainer import Trainer
+
+
+def _trained(compiled: bool, rounds: int = 1, **settings) -> tuple[str, int, list[bool]]:
+    """A digest of what a run keeps after ``rounds`` rounds, its env-steps, and for each round
+    whether it ran compiled steps."""
+    config = TrainConfig.make(workers=1, **settings)
+    used = []
+    with Trainer(config) as trainer:
+        trainer.compiled_round = compiled
+        digest = hashlib.sha256()
+        for _ in range(rounds):
+            digest.update(trainer.run_round(config.episodes // rounds).tobytes())
+            used.append(trainer.last_round_compiled)
+        for name, table in sorted(trainer.tables().items()):
+            digest.update(name.encode() + table.tobytes())
+        for name, rng in trainer.generators.items():
+            digest.update(name.encode() + repr(rng.bit_generator.state).encode())
+        return digest.hexdigest(), int(trainer.env_steps), used
+
+
+CASES = {
+    "a lone game, both sides learning": dict(map="small", episodes=40, envs=1, lr=0.1, max_steps=120),
+    "a random evader, three spaces": dict(map="small", evader_policy="random", episodes=150, envs=70, lr=0.1),
+    "SARSA, truncations": dict(map="small", learner="sarsa", episodes=60, envs=8, max_steps=25, lr=0.1),
+    "teams whose evaders leave": dict(map="small", pursuers=2, evaders=2, episodes=40, envs=5, lr=0.1),
+    "shared tables": dict(map="small", pursuers=2, evaders=2, share_tables=True, episodes=40, envs=5),
+    "a random pursuer, the range sensor": dict(
+        map="paper", pursuer_policy="random", sensor="range", episodes=20, envs=6
+    ),
+}
+
+
+@pytest.mark.parametrize("settings", CASES.values(), ids=CASES.keys())
+def test_the_compiled_steps_give_the_python_loops_bytes(settings):
+    compiled, python = _trained(True, rounds=2, **settings), _trained(False, rounds=2, **settings)
+    assert compiled[2] == [True, True] and python[2] == [False, False]
+    assert compiled[:2] == python[:2]
+
+
+def test_a_call_returns_within_its_budget_and_the_budget_changes_nothing(monkeypatch):
+    settings = dict(map="small", episodes=40, envs=4, lr=0.1, max_steps=200)
+    whole = _trained(True, **settings)
+    calls = []
+    play = compiled_round.play_steps
+
+    def counted(*args):
+        played = play(*args)
+        calls.append((args[-2], played.steps))
+        return played
+
+    monkeypatch.setattr(compiled_round, "WORK_PER_CALL", 12)
+    monkeypatch.setattr(compiled_round, "play_steps", counted)
+    assert step_budget(4) == 3 and step_budget(64) == 1
+    assert _trained(True, **settings) == whole
+    assert calls and all(steps <= budget for budget, steps in calls)
+    assert any(steps == budget for budget, steps in calls)  # calls that stopped for the budget
+
+
+class _Wrapped(QLearner):
+    """The bundled Q-learner as a plugin would register it: the same rule, not the same class."""
+
+
+def test_a_bundled_learner_wrapped_as_a_plugin_plays_the_python_loop_with_the_same_bytes():
+    pp.register_learner("wrapped_q_test", _Wrapped, replace=True)
+    settings = dict(map="small", episodes=40, envs=6, lr=0.1, max_steps=100)
+    bundled = _trained(True, **settings)
+    plugin = _trained(True, learner="wrapped_q_test", **settings)
+    assert bundled[2] == [True] and plugin[2] == [False]  # the plugin's steps are Python's
+    assert bundled[:2] == plugin[:2]
+
+
+def test_what_the_compiled_steps_do_not_play_is_named():
+    config = TrainConfig.make(map="small", episodes=4, envs=2, workers=1)
+    with Trainer(config) as trainer:
+        learners = list(trainer.learners.values())
+        from pursuit_physics.env.core import Game
+        from pursuit_physics.learning.baselines import random_policy
+
+        game = Game(trainer.game_config, 2)
+        assert CompiledSteps.applies(game, learners, [], random_policy)
+        assert not CompiledSteps.applies(game, [], [], random_policy)
+        assert not CompiledSteps.applies(game, learners, [object()], random_policy)
+        for settings in (dict(tracker="histogram"), dict(occlusion=True), dict(observation="lidar")):
+            other = TrainConfig.make(map="small", episodes=4, envs=2, **settings).game_config()
+            assert not Game(other, 2).compiled_rules, settings
+    np.testing.assert_equal(step_budget(1), compiled_round.WORK_PER_CALL)
+
+
+@pytest.mark.slow
+def test_the_compiled_steps_run_as_python_under_numba_disable_jit():
+    """NUMBA_DISABLE_JIT=1 runs the same functions as plain Python: the same bytes."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys; sys.path.insert(0, 'tests'); from test_compiled_round import _trained; "
+        "print(_trained(True, map='small', episodes=6, envs=3, lr=0.1, max_steps=40, evader_policy='random'))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    got = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "NUMBA_DISABLE_JIT": flag},
+        ).stdout  # fmt: skip
+        for flag in ("0", "1")
+    ]
+    assert got[0] == got[1] and "[True]" in got[0]
+
+
+def test_the_kernel_cache_is_cleared_when_any_source_changes(tmp_path, monkeypatch):
+    """numba checks a cached kernel against its own file only; a callee's change elsewhere clears it."""
+    from pursuit_physics import _kernel_cache
+
+    package = tmp_path / "pkg"
+    (package / "sub" / "__pycache__").mkdir(parents=True)
+    (package / "__pycache__").mkdir()
+    (package / "caller.py").write_text("# calls callee\n")
+    (package / "sub" / "callee.py").write_text("# v1\n")
+    cached = [
+        package / "__pycache__" / "caller.f-3.py311.nbi",
+        package / "sub" / "__pycache__" / "callee.g-1.py311.nbc",
+    ]
+    monkeypatch.setattr(_kernel_cache, "_PACKAGE", package)
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+
+    def cache_after_check() -> list[bool]:
+        _kernel_cache.check_kernel_cache()
+        return [path.exists() for path in cached]
+
+    for path in cached:
+        path.write_bytes(b"old")
+    assert cache_after_check() == [False, False]  # no stamp yet: made before the check existed
+    for path in cached:
+        path.write_bytes(b"new")
+    assert cache_after_check() == [True, True]  # the same sources: kept
+    (package / "sub" / "callee.py").write_text("# v2\n")
+    assert cache_after_check() == [False, False]  # a callee changed: the caller's cache goes too

@@ -167,10 +167,13 @@ def print_rows(figures: dict) -> None:
 def trainer_native_share(
     config: TrainConfig, episodes: int, run: Path | None = None, at: int = 0, game_map: Map | None = None
 ) -> tuple[float, float]:
-    """Env-steps per second of one round of ``episodes`` episodes and the share of its wall time
-    spent inside the native steps (from ``run``'s checkpoint at episode ``at`` when given)."""
+    """Env-steps per second of one round of ``episodes`` episodes of the trainer's Python loop and
+    the share of its wall time spent inside the native steps (from ``run``'s checkpoint at episode
+    ``at`` when given). The compiled round steps the spaces inside its own call, where they cannot
+    be timed apart, so this measures the loop it replaces: what is left outside the physics."""
     config = dataclasses.replace(config, episodes=max(10**9, at + episodes), checkpoint_every=10**9)
     with Trainer(config, game_map) as trainer:
+        trainer.compiled_round = False
         if run is not None:
             trainer.restore(runs.read_checkpoint(run))
             trainer.episodes_done = at  # the exploration rate of that phase

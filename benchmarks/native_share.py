@@ -9,7 +9,9 @@ long run, where episodes are shorter and exploration rare.
 
     python -m benchmarks.native_share [--envs 64] [--episodes 1000] [--run RUN_DIR --at 70000]
 
-The Python and numpy share is 1 minus the native share; the issue's target is at most a quarter.
+The round is played by the trainer's Python loop (the compiled round steps the spaces inside its
+own call, where they cannot be timed apart): 1 minus the native share is the Python and numpy
+work that the compiled round takes into its call.
 """
 
 from __future__ import annotations

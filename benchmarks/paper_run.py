@@ -1,14 +1,16 @@
 """Benchmark: the paper-scale run, the README's command, timed against its own native floor.
 
 Runs ``pursuit-physics train --map paper --episodes 100000 --envs 64`` (the README's command, in
-this process, through the same entry point), with every native physics step timed: the wall
-time, the native CPU-seconds (spaces stepped in several threads at once add up), and the wall time
-over the native floor on the machine's cores (native CPU-seconds / cores): what the run would take
-if nothing but the physics ran, on every core. It also says how many physics threads the run used
-(``auto`` picks them from the idle cores when the run starts) and how much of the machine's CPU
-time the host stole while it ran.
+this process, through the same entry point) and gives its wall time and the wall time over its
+native floor on the machine's cores: what the run would take if nothing but the physics ran, on
+every core. The trainer's compiled round steps the spaces inside its own call, where they cannot
+be timed apart, so the floor is the run's env-steps times the native CPU-seconds per env-step of a
+sample: the same game's first ``--sample`` episodes played by the Python loop with every native
+step timed (a step's physics costs the same early and late: two robots, ten substeps). It also
+says how many physics threads the run used (``auto`` picks them from the idle cores when the run
+starts) and how much of the machine's CPU time the host stole while it ran.
 
-    python -m benchmarks.paper_run [--episodes 100000] [--workers auto] [--out FOLDER] [--json]
+    python -m benchmarks.paper_run [--episodes 100000] [--workers auto] [--sample 2000] [--out FOLDER] [--json]
 
 The targets: at most 5 minutes on an idle 2-core machine, and at most 1.5 x the floor.
 """
@@ -23,9 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.measures import provenance
+from benchmarks.measures import provenance, trainer_native_share
 from pursuit_physics.cli import main as cli
-from pursuit_physics.learning import runs
+from pursuit_physics.learning import TrainConfig, runs
 from pursuit_physics.world import resolve_workers, testing, usable_cores
 
 
@@ -39,32 +41,40 @@ def cpu_ticks() -> tuple[int, int]:
     return fields[7], sum(fields[:8])
 
 
-def paper_run(episodes: int, workers: str, out: Path) -> dict:
-    """Train the README's paper-scale run into ``out``; its wall time, native seconds and ratios,
-    the physics threads it used and the share of the machine's CPU time the host stole meanwhile
-    (a virtual machine's cores may be busy elsewhere)."""
+def native_seconds_per_step(sample: int) -> float:
+    """Native CPU-seconds per env-step of the paper game's first ``sample`` episodes at K=64."""
+    speed, share = trainer_native_share(TrainConfig.make(map="paper", envs=64, workers=1), sample)
+    return share / speed  # (native s / wall s) / (env-steps / wall s)
+
+
+def paper_run(episodes: int, workers: str, out: Path, sample: int = 2000) -> dict:
+    """Train the README's paper-scale run into ``out``; its wall time, native floor and ratio (see
+    the module), the physics threads it used and the share of the machine's CPU time the host stole
+    meanwhile (a virtual machine's cores may be busy elsewhere)."""
     command = ["train", "--map", "paper", "--episodes", str(episodes), "--envs", "64", "--workers", workers]
     steal0, total0 = cpu_ticks()
-    with testing.native_timer() as spent:
-        start = time.perf_counter()
-        with contextlib.redirect_stdout(sys.stderr):  # --json's standard output holds the JSON alone
-            code = cli([*command, "--out", str(out), "--quiet"])
-        wall = time.perf_counter() - start
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(sys.stderr):  # --json's standard output holds the JSON alone
+        code = cli([*command, "--out", str(out), "--quiet"])
+    wall = time.perf_counter() - start
     steal1, total1 = cpu_ticks()
     if code != 0:
         raise SystemExit(f"the run failed (exit {code})")
+    threads = testing.physics_threads() if workers == "auto" else resolve_workers(workers, 64)
     cores = usable_cores()
-    floor = spent[0] / cores
     rows = runs.read_metrics(out)
+    native = native_seconds_per_step(sample) * int(rows["steps"].sum())
+    floor = native / cores
     return {
         "command": "pursuit-physics " + " ".join(command),
         "episodes": episodes,
-        "threads": testing.physics_threads() if workers == "auto" else resolve_workers(workers, 64),
+        "threads": threads,
         "stolen": round((steal1 - steal0) / max(1, total1 - total0), 3),
         "cores": cores,
         "env_steps": int(rows["steps"].sum()),
         "wall_s": round(wall, 3),
-        "native_cpu_s": round(spent[0], 3),
+        "native_sample_episodes": sample,
+        "native_cpu_s": round(native, 3),
         "native_floor_s": round(floor, 3),
         "wall_over_floor": round(wall / floor, 2),
     }
@@ -74,11 +84,12 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100_000)
     parser.add_argument("--workers", default="auto", help="physics threads (default auto, as the README's command)")
+    parser.add_argument("--sample", type=int, default=2000, help="episodes of the native sample (default 2000)")
     parser.add_argument("--out", type=Path, help="the run folder (default: a temporary one, removed)")
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as scratch:
-        figures = paper_run(args.episodes, args.workers, args.out or Path(scratch) / "run")
+        figures = paper_run(args.episodes, args.workers, args.out or Path(scratch) / "run", args.sample)
     figures["measured"] = provenance()
     if args.json:
         print(json.dumps(figures, indent=2))

@@ -3,10 +3,14 @@
 numba stamps a cached function with its own file's modification time and size, not with the files
 of the functions it calls. A kernel whose callee lives in another file and changed (a ``git pull``
 or an edit of a checkout) would load its old machine code, callee and all, with arguments laid
-out anew: a wrong result or a crash. So at import the package hashes its own sources and, where
-the hash differs from the one its cache was made from, removes the cache (numba compiles again on
-first use, as after an install). It costs a few milliseconds; any error is ignored, since numba then
-still works, as it did before this check.
+out anew: a wrong result or a crash. So at import the package hashes its own sources, and:
+
+- its kernels' cache entries are stamped with that hash too (a cache locator placed before
+  numba's own), so an entry made from other sources, even by a process that had imported them
+  before they changed and saved its entry later, is never loaded: numba compiles again;
+- where the hash differs from the one the cache was last cleaned for, the stale files are removed.
+
+It costs a few milliseconds; any error is ignored, since numba then still works, as it did before.
 """
 
 from __future__ import annotations
@@ -15,8 +19,9 @@ import contextlib
 import hashlib
 import os
 from pathlib import Path
+from typing import Any
 
-__all__ = ["check_kernel_cache"]
+__all__ = ["check_kernel_cache", "stamp_kernels"]
 
 _PACKAGE = Path(__file__).resolve().parent
 _STAMP = "pursuit_physics_sources.sha256"
@@ -41,14 +46,77 @@ def _cache_dirs() -> list[Path]:
     return dirs
 
 
+class _SourcesLocator:
+    """numba's cache locator for a kernel of this package, as numba would pick it, whose source
+    stamp also holds the digest of every source of the package at this process's import."""
+
+    digest = ""
+
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._inner, name)
+
+    def get_source_stamp(self) -> Any:
+        return (self._inner.get_source_stamp(), self.digest)
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> _SourcesLocator | None:
+        if not self_package(py_file):
+            return None
+        for locator_class in _numba_locators:
+            inner = locator_class.from_function(py_func, py_file)
+            if inner is not None:
+                return cls(inner)
+        return None
+
+
+def self_package(py_file: str) -> bool:
+    """Whether ``py_file`` is one of this package's sources."""
+    try:
+        return Path(py_file).resolve().is_relative_to(_PACKAGE)
+    except (OSError, ValueError):
+        return False
+
+
+_numba_locators: list[Any] = []
+
+
+_imported_digest = ""
+"""the digest of the package's sources when this process imported it"""
+
+
+def stamp_kernels() -> None:
+    """Put :class:`_SourcesLocator`, with the digest of the sources imported, before numba's own
+    locators (once: the import's digest is the one this process's kernels come from)."""
+    with contextlib.suppress(OSError, ImportError, AttributeError):  # a numba without these internals
+        _stamp_kernels(_imported_digest or _sources_digest())
+
+
+def _stamp_kernels(digest: str) -> None:
+    from numba.core import caching
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # named so since numba 0.59
+    classes = impl._locator_classes
+    if _SourcesLocator not in classes:
+        _SourcesLocator.digest = digest
+        _numba_locators[:] = list(classes)
+        classes.insert(0, _SourcesLocator)
+
+
 def check_kernel_cache() -> None:
-    """Remove the package's numba cache if its sources changed since it was made (see the module)."""
+    """Note the digest of the package's sources (which :func:`stamp_kernels` gives the kernels),
+    and remove its numba cache if the sources changed since it was last cleaned (see the module)."""
+    global _imported_digest
     with contextlib.suppress(OSError, ValueError, ImportError):
         import fcntl
 
+        digest = _sources_digest()
+        if not _imported_digest:
+            _imported_digest = digest
         stamp_dir = _PACKAGE / "__pycache__"
         stamp_dir.mkdir(exist_ok=True)
-        digest = _sources_digest()
         stamp = stamp_dir / _STAMP
         if stamp.is_file() and stamp.read_text() == digest:
             return

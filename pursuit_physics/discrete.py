@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ._jit import njit
 from .constants import (
     N_HEADINGS,
     QUARTER_TURN,

@@ -17,9 +17,9 @@ from __future__ import annotations
 import ctypes
 
 import numpy as np
-from numba import njit
 
 from ._ccall import double_p, uint32_p
+from ._jit import njit
 
 __all__ = ["bounded", "generator_handle", "uniform"]
 

@@ -180,7 +180,7 @@ def test_the_goal_table_judges_each_target_for_each_thread_count():
 def test_the_paper_run_benchmark_times_the_readme_command_against_its_native_floor(tmp_path):
     from benchmarks.paper_run import paper_run
 
-    figures = paper_run(6, "2", tmp_path / "run")
+    figures = paper_run(6, "2", tmp_path / "run", sample=8)
     assert figures["command"].startswith("pursuit-physics train --map paper --episodes 6 --envs 64")
     assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 7  # the header and every episode
     assert 0 < figures["native_cpu_s"] and figures["wall_over_floor"] > 1.0

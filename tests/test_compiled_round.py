@@ -23,7 +23,7 @@ from pursuit_physics.learning.trainer import Trainer
 def _trained(compiled: bool, rounds: int = 1, **settings) -> tuple[str, int, list[bool]]:
     """A digest of what a run keeps after ``rounds`` rounds, its env-steps, and for each round
     whether it ran compiled steps."""
-    config = TrainConfig.make(workers=1, **settings)
+    config = TrainConfig.make(**{"workers": 1, **settings})
     used = []
     with Trainer(config) as trainer:
         trainer.compiled_round = compiled
@@ -55,6 +55,14 @@ def test_the_compiled_steps_give_the_python_loops_bytes(settings):
     compiled, python = _trained(True, rounds=2, **settings), _trained(False, rounds=2, **settings)
     assert compiled[2] == [True, True] and python[2] == [False, False]
     assert compiled[:2] == python[:2]
+
+
+def test_one_two_and_three_threads_give_the_same_bytes():
+    settings = dict(map="small", evader_policy="random", episodes=200, envs=70, lr=0.1, max_steps=150)
+    one = _trained(True, rounds=2, **settings)
+    for workers in (2, 3):
+        assert _trained(True, rounds=2, workers=workers, **settings) == one
+    assert _trained(False, rounds=2, workers=2, **settings)[:2] == one[:2]
 
 
 def test_a_call_returns_within_its_budget_and_the_budget_changes_nothing(monkeypatch):
@@ -161,3 +169,28 @@ def test_the_kernel_cache_is_cleared_when_any_source_changes(tmp_path, monkeypat
     assert cache_after_check() == [True, True]  # the same sources: kept
     (package / "sub" / "callee.py").write_text("# v2\n")
     assert cache_after_check() == [False, False]  # a callee changed: the caller's cache goes too
+
+
+def test_a_kernels_cache_entry_from_other_sources_is_not_loaded(tmp_path, monkeypatch):
+    """An entry saved by a process whose package sources differed (say, one that imported them
+    before an edit) is stamped with their digest, and a process with other sources compiles anew."""
+    import importlib.util
+
+    from pursuit_physics import _kernel_cache
+
+    module_file = tmp_path / "kernel_module.py"
+    module_file.write_text("from numba import njit\n\n@njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    monkeypatch.setattr(_kernel_cache, "_PACKAGE", tmp_path)
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+
+    def hits_after_a_call(digest: str, name: str) -> int:
+        monkeypatch.setattr(_kernel_cache._SourcesLocator, "digest", digest)
+        spec = importlib.util.spec_from_file_location(name, module_file)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        assert module.twice(3) == 6
+        return sum(module.twice.stats.cache_hits.values())
+
+    assert hits_after_a_call("sources-a", "kernel_a1") == 0  # compiled and saved
+    assert hits_after_a_call("sources-a", "kernel_a2") == 1  # the same sources: loaded
+    assert hits_after_a_call("sources-b", "kernel_b1") == 0  # other sources: compiled again

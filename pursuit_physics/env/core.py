@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
 from ..discrete import _cell, _heading, _sight, observe, sight, view_angles
 from ..maps import Map
@@ -227,7 +227,6 @@ class RulesRecord(NamedTuple):
     bonus: np.ndarray
     capture: np.ndarray
     evader: np.ndarray
-    everyone: np.ndarray
     max_steps: int
 
 
@@ -363,7 +362,7 @@ class Game:
         return RulesRecord(
             self._facing(), float(field.sensor_range), float(self._cos_half), bool(self._right_angle),
             int(self.config.pursuers), int(self._front_rule), int(self.map.width), int(self.map.height),
-            float(self.capture_distance), step, bonus, capture, evader, self._everyone, int(self.max_steps),
+            float(self.capture_distance), step, bonus, capture, evader, int(self.max_steps),
         )  # fmt: skip
 
     @property

@@ -4,7 +4,7 @@ A step of the trainer's Python loop (:meth:`~pursuit_physics.learning.trainer.Tr
 is: the seats' and frozen sides' actions, the physics of every space, the observation, the rules,
 and each seat's update and next choice. Where every part is a bundled one (tabular ``q`` or
 ``sarsa`` seats, a frozen side that is ``random`` or none, a bundled front sensor whose walls do
-not block sight, no tracker, every game in play), :func:`play_steps` runs those steps in one
+not block sight, no tracker), :func:`play_steps` runs those steps in one
 nogil call, through the very kernels the Python loop calls one at a time: the physics'
 :func:`~pursuit_physics.world.step_spaces`, the rules' :func:`~pursuit_physics.env.core.front_observation`
 and :func:`~pursuit_physics.env.core.judge_games`, the learners'
@@ -15,17 +15,20 @@ Python loop's order, so both loops give the same bytes (tested).
 The call returns to Python at the first step in which an episode ends or an evader is caught,
 with that step played up to its rules: Python then finishes it as its own loop does (the evaders
 leave, the episodes are recorded, the games restart, the seats learn and choose). It also returns
-after a budget of steps, so that a Ctrl-C is seen within a fraction of a second.
+after a budget of steps, so that a Ctrl-C is seen within a fraction of a second: at most
+:data:`WORK_PER_CALL` game-steps, and fewer where the last call's steps took longer than
+:data:`CALL_SECONDS` would allow (a map of many walls). Where a call stops changes nothing (tested).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..constants import Action
 from ..draws import bounded, generator_handle
 from ..env.core import Game, Observed, Rollout, RolloutStep, RulesRecord, front_observation, judge_games
@@ -37,7 +40,11 @@ from .qlearning import QLearner, SarsaLearner
 __all__ = ["CompiledSteps", "FrozenRecord", "SeatsRecord", "StepsPlayed", "play_steps", "step_budget"]
 
 WORK_PER_CALL = 8_000
-"""Game-steps one call plays at most (about 0.1 s of work): a Ctrl-C waits for no more than this."""
+"""Game-steps one call plays at most (about 0.1 s of work on the paper's map)."""
+
+CALL_SECONDS = 0.1
+"""Seconds of work one call aims for at most, from the last call's seconds per step: a Ctrl-C
+(seen between calls) waits for no more than about this."""
 
 
 def step_budget(n_games: int) -> int:
@@ -145,6 +152,7 @@ def play_steps(
     frozen: FrozenRecord,
     steps: np.ndarray,
     in_play: np.ndarray,
+    active: np.ndarray,
     obs: np.ndarray,
     returns: np.ndarray,
     epsilons: np.ndarray,
@@ -152,26 +160,36 @@ def play_steps(
     budget: int,
     threaded: bool,
 ) -> StepsPlayed:
-    """Play up to ``budget`` steps of every game (see the module's doc): ``steps`` (each game's
-    step count), ``returns`` (the episodes' returns), the seats' tables and choices, the generators
-    and ``physics.flat`` change in place, and ``local`` ``(K * R, 3)`` receives the last poses in
-    map coordinates; ``in_play`` ``(K, R)`` and each game's ``epsilons`` hold for the whole call,
-    as no step of it ends an episode or catches an evader."""
+    """Play up to ``budget`` steps of the ``active`` games (see the module's doc): ``steps`` (each
+    game's step count), ``returns`` (the episodes' returns), the seats' tables and choices, the
+    generators and ``physics.flat`` change in place, and ``local`` ``(K * R, 3)``, which holds the
+    poses in map coordinates, receives the last ones; ``in_play`` ``(K, R)``, ``active`` ``(K,)``
+    and each game's ``epsilons`` hold for the whole call, as no step of it ends an episode or
+    catches an evader. A space none of whose games is active does not step (as ``World.step``)."""
     n_games, n_robots = in_play.shape
     n_seats = seats.handles.shape[0]
-    # Each seat's batch is the same at every step of the call: nobody leaves or joins.
+    # Who acts is the same at every step of the call: nobody leaves or joins.
+    acting = np.empty((n_games, n_robots), dtype=np.bool_)
+    acting_games = 0
+    for g in range(n_games):
+        any_acting = False
+        for i in range(n_robots):
+            acting[g, i] = active[g] and in_play[g, i]
+            any_acting = any_acting or acting[g, i]
+        if any_acting:
+            acting_games += 1
     batch_games = []
     batch_agents = []
     for s in range(n_seats):
-        games, agents = _batch(in_play, seats.members[s], seats.n_members[s])
+        games, agents = _batch(acting, seats.members[s], seats.n_members[s])
         batch_games.append(games)
         batch_agents.append(agents)
-    acting_games = 0
-    for g in range(n_games):
-        for i in range(n_robots):
-            if in_play[g, i]:
-                acting_games += 1
-                break
+    playing = np.flatnonzero(active)
+    n_spaces = physics.spaces.pointers.shape[0]
+    moving = np.zeros(n_spaces, dtype=np.bool_)
+    for s in range(n_spaces):
+        for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
+            moving[s] = moving[s] or active[g]
     actions = np.empty(n_games * n_robots, dtype=np.int64)
     no_next = np.full(n_games * n_robots, -1, dtype=np.int64)
     before = obs
@@ -184,33 +202,37 @@ def play_steps(
             for i in range(len(games)):
                 actions[games[i] * n_robots + agents[i]] = seats.chosen[s, i]
         for f in range(frozen.handles.shape[0]):
-            for g in range(n_games):
+            for g in playing:
                 for j in range(frozen.n_members[f]):
                     actions[g * n_robots + frozen.members[f, j]] = bounded(frozen.handles[f], 6)
         step_spaces(
             physics.functions, physics.spaces, physics.table, actions, physics.substeps, physics.dt,
-            physics.flat, physics.robot_offsets, local, threaded,
+            physics.flat, physics.robot_offsets, local, moving, threaded,
         )  # fmt: skip
-        for g in range(n_games):
-            steps[g] += 1
+        for s in range(n_spaces):
+            if moving[s]:
+                for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
+                    steps[g] += 1
         poses = local.reshape(n_games, n_robots, 3)
         _, _, distance, to_pursuer, sensed, after = front_observation(
             poses, rules.facing, rules.sensor_range, rules.cos_half, rules.right_angle, rules.pursuers,
             rules.front_rule, rules.width, rules.height,
         )  # fmt: skip
         rewards, caught, now_in_play, captured, truncated, terminated, anyone = judge_games(
-            to_pursuer, rules.capture_distance, in_play, rules.everyone, sensed, rules.step, rules.bonus,
+            to_pursuer, rules.capture_distance, in_play, active, sensed, rules.step, rules.bonus,
             rules.capture, rules.evader, steps, rules.max_steps,
         )  # fmt: skip
         ended = anyone
-        for g in range(n_games):
+        for g in playing:
             ended = ended or captured[g] or truncated[g]
         if ended:  # Python finishes this step, as its own loop does
             return StepsPlayed(
                 True, played, played * acting_games, before, after, sensed, distance, rewards, caught,
                 now_in_play, captured, truncated, terminated, anyone,
             )  # fmt: skip
-        returns += rewards
+        for g in playing:
+            for i in range(n_robots):
+                returns[g, i] += rewards[g, i]
         for s in range(n_seats):
             games, agents = batch_games[s], batch_agents[s]
             n = len(games)
@@ -332,13 +354,17 @@ class CompiledSteps:
             acts = chosen[name][1]
             picks[s, : len(acts)] = acts
         physics = world.native_physics()
-        local = np.empty_like(physics.flat)
-        before = acting = game.in_play  # every game in play: the agents acting are those in the game
+        local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
+        before, acting = game.in_play, rollout.acting
         threaded = self.threads > 1 and compiled_threads(self.threads) > 1
+        start = time.perf_counter()
         played = play_steps(
-            physics, game.rules_record(), self.seats, self.frozen, world.steps, before, rollout.obs,
-            rollout.slots.returns, epsilons, local, self.budget, threaded,
+            physics, game.rules_record(), self.seats, self.frozen, world.steps, before, rollout.slots.active,
+            rollout.obs, rollout.slots.returns, epsilons, local, self.budget, threaded,
         )  # fmt: skip
+        took = time.perf_counter() - start
+        if played.steps > 0 and took > 0.0:  # the next call's budget: about CALL_SECONDS of these steps
+            self.budget = min(step_budget(game.n_games), max(1, int(CALL_SECONDS * played.steps / took)))
         if threaded and not self._layer_checked:
             self._layer_checked = True
             if not check_threading_layer():

@@ -9,8 +9,8 @@ x86-64 CPU (numpy's SIMD kernels, which dispatch per CPU, are not used for the a
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..draws import bounded, uniform
 
 __all__ = ["epsilon_greedy", "greedy_rows", "greedy_states", "td_update"]

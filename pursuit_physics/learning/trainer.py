@@ -242,7 +242,7 @@ class Trainer:
         self.last_round_compiled = compiled is not None
         names = [seat.name for seat in self.seats]
         while not rollout.all_finished:
-            if compiled is not None and rollout.slots.all_active:
+            if compiled is not None:
                 # many steps in one call, up to the first that ends an episode, which it hands back
                 step = compiled.play(chosen, names, epsilons)
                 self.env_steps += compiled.env_steps

@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..maps import Map
 
 __all__ = ["CellMoves", "cell_moves", "segment_distance"]

@@ -10,8 +10,8 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..constants import NOT_SENSED, RANGE_BINS, SENSED
 from .base import Sensor, SensorView
 

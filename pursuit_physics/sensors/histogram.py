@@ -18,8 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..config import ConfigError
 from ..constants import WALL_RADIUS
 from .base import SensorView

@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from .base import SensorView
 from .cells import CellMoves, cell_moves
 from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs

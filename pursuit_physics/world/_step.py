@@ -23,9 +23,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
 
 from .._ccall import call_pd, call_ppp, store_f64
+from .._jit import njit, prange
 
 __all__ = [
     "SpacesRecord",
@@ -232,11 +232,13 @@ def _step_spaces_threaded(
     flat: np.ndarray,
     robot_offsets: np.ndarray,
     local: np.ndarray,
+    moving: np.ndarray,
 ) -> None:
     """:func:`step_spaces` with the spaces shared out between numba's threads (each space's rows and
     poses are its own, so the threads never write the same memory)."""
     for s in prange(spaces.pointers.shape[0]):
-        _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
+        if moving[s]:
+            _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
 
 
 @njit(cache=True, nogil=True)
@@ -250,17 +252,20 @@ def step_spaces(
     flat: np.ndarray,
     robot_offsets: np.ndarray,
     local: np.ndarray,
+    moving: np.ndarray,
     threaded: bool = False,
 ) -> None:
     """One time unit of every space of a world (:class:`~.space.SpaceArrays` as a :class:`SpacesRecord`),
     one after the other: :func:`step_space` of each, robot ``i`` of the world (game-major) following
     ``table[choice[i]]``. ``flat`` ``(K * R, 3)``, the poses in world coordinates after the last read,
-    is updated in place, and ``local`` ``(K * R, 3)`` receives them in map coordinates.
+    is updated in place, and ``local`` ``(K * R, 3)`` receives them in map coordinates. Only the
+    spaces where ``moving[s]`` step; the others' rows of ``flat`` and ``local`` are left as they are.
 
     With ``threaded``, numba's threads (as many as ``numba.set_num_threads`` allows) step the spaces
     at once: a game depends only on its own space, so the results are the same."""
     if threaded and spaces.pointers.shape[0] > 1:
-        _step_spaces_threaded(functions, spaces, table, choice, count, dt, flat, robot_offsets, local)
+        _step_spaces_threaded(functions, spaces, table, choice, count, dt, flat, robot_offsets, local, moving)
         return
     for s in range(spaces.pointers.shape[0]):
-        _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
+        if moving[s]:
+            _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)

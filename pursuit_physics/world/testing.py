@@ -53,9 +53,10 @@ def native_timer() -> Iterator[list[float]]:
 
 
 def physics_threads() -> int:
-    """Threads of the process's physics pool, the calling thread included (1 while no world has
-    asked for more)."""
-    return _threads._pool.size if _threads._pool is not None else 1
+    """The most physics threads this process has run: its physics pool's, the calling thread
+    included, or a compiled call's (1 while no world has asked for more)."""
+    pool = _threads._pool.size if _threads._pool is not None else 1
+    return max(pool, _threads._compiled_most)
 
 
 def local_spaces(world: Any) -> list[Any]:

@@ -172,6 +172,10 @@ own ``workqueue`` costs 37-62 us a step and lost to one thread (../shared/bench/
 _slow_layer: str | None = None
 
 
+_compiled_most = 1
+"""the most threads a compiled call of this process has been given (for the benchmarks)"""
+
+
 def compiled_threads(threads: int) -> int:
     """Threads for the spaces of a compiled call (numba's ``prange``), given ``threads`` wanted: set
     with ``numba.set_num_threads`` for this thread's calls. One where numba cannot run threads
@@ -181,8 +185,10 @@ def compiled_threads(threads: int) -> int:
 
     if threads <= 1 or config.DISABLE_JIT or _slow_layer is not None:
         return 1
+    global _compiled_most
     threads = min(threads, config.NUMBA_NUM_THREADS)
     set_num_threads(threads)
+    _compiled_most = max(_compiled_most, threads)
     return threads
 
 

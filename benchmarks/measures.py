@@ -3,6 +3,7 @@ never another script's module (``lint-imports`` checks it)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import math
@@ -12,6 +13,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +66,10 @@ def pettingzoo_env(map_name: str, seconds: float, **settings: object) -> float:
     env = PursuitEvasionEnv(map=map_name, **settings)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
+    for _ in range(200):  # compiled (or loaded from the cache) before the clock starts
+        if not env.agents:
+            env.reset()
+        env.step({a: int(rng.integers(6)) for a in env.agents})
     steps = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -164,6 +170,18 @@ def print_rows(figures: dict) -> None:
         )
 
 
+@contextlib.contextmanager
+def _python_steps() -> Iterator[None]:
+    """Games step through the world's Python step (whose spaces a native timer times), not in one
+    compiled call, while the block runs."""
+    compiled = Game.compiled_step
+    Game.compiled_step = False
+    try:
+        yield
+    finally:
+        Game.compiled_step = compiled
+
+
 def trainer_native_share(
     config: TrainConfig, episodes: int, run: Path | None = None, at: int = 0, game_map: Map | None = None
 ) -> tuple[float, float]:
@@ -172,7 +190,7 @@ def trainer_native_share(
     ``at`` when given). The compiled round steps the spaces inside its own call, where they cannot
     be timed apart, so this measures the loop it replaces: what is left outside the physics."""
     config = dataclasses.replace(config, episodes=max(10**9, at + episodes), checkpoint_every=10**9)
-    with Trainer(config, game_map) as trainer:
+    with Trainer(config, game_map) as trainer, _python_steps():
         trainer.compiled_round = False
         if run is not None:
             trainer.restore(runs.read_checkpoint(run))

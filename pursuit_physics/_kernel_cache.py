@@ -10,6 +10,11 @@ out anew: a wrong result or a crash. So at import the package hashes its own sou
   before they changed and saved its entry later, is never loaded: numba compiles again;
 - where the hash differs from the one the cache was last cleaned for, the stale files are removed.
 
+- a cache entry of a kernel is saved and loaded under a file lock: numba names a new entry's data
+  file after the entries its index lists, so two processes that compile two signatures of one
+  kernel at once (test processes, a sweep's pool) could both write ``f.1.nbc`` and leave an index
+  that gives one signature the other's machine code (a crash).
+
 It costs a few milliseconds; any error is ignored, since numba then still works, as it did before.
 """
 
@@ -68,8 +73,33 @@ class _SourcesLocator:
         for locator_class in _numba_locators:
             inner = locator_class.from_function(py_func, py_file)
             if inner is not None:
+                _package_cache_paths.add(inner.get_cache_path())
                 return cls(inner)
         return None
+
+
+_package_cache_paths: set[str] = set()
+"""the folders that hold this package's kernels' cache entries"""
+
+
+def _locked(method: Any, exclusive: bool) -> Any:
+    """``method`` of numba's ``IndexDataCacheFile`` under a lock of its folder, for this package's
+    folders (an exclusive one to save, a shared one to load)."""
+    import fcntl
+
+    def run(self: Any, *args: Any) -> Any:
+        folder = getattr(self, "_cache_path", None)
+        if folder not in _package_cache_paths:
+            return method(self, *args)
+        try:
+            lock = open(os.path.join(folder, "pursuit_physics_kernels.lock"), "a")  # noqa: SIM115
+        except OSError:
+            return method(self, *args)
+        with lock:
+            fcntl.flock(lock, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+            return method(self, *args)
+
+    return run
 
 
 def self_package(py_file: str) -> bool:
@@ -103,6 +133,10 @@ def _stamp_kernels(digest: str) -> None:
         _SourcesLocator.digest = digest
         _numba_locators[:] = list(classes)
         classes.insert(0, _SourcesLocator)
+        files = caching.IndexDataCacheFile
+        files.save = _locked(files.save, exclusive=True)
+        files.flush = _locked(files.flush, exclusive=True)
+        files.load = _locked(files.load, exclusive=False)
 
 
 def check_kernel_cache() -> None:

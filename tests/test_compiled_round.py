@@ -194,3 +194,85 @@ def test_a_kernels_cache_entry_from_other_sources_is_not_loaded(tmp_path, monkey
     assert hits_after_a_call("sources-a", "kernel_a1") == 0  # compiled and saved
     assert hits_after_a_call("sources-a", "kernel_a2") == 1  # the same sources: loaded
     assert hits_after_a_call("sources-b", "kernel_b1") == 0  # other sources: compiled again
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_games_compiled_step_gives_the_bytes_of_its_kernels_called_one_by_one(monkeypatch, workers):
+    """Game.step as one compiled call against the world's step, the observation and the rules
+    called from Python: 70 games in three spaces, some out of play, captures and restarts."""
+    import hashlib
+
+    from pursuit_physics.env.core import Game
+
+    def played(compiled: bool) -> str:
+        monkeypatch.setattr(Game, "compiled_step", compiled)
+        game = Game("small", 70, workers=workers, max_steps=60)
+        rng = np.random.default_rng(3)
+        game.reset(rng)
+        digest = hashlib.sha256()
+        for step in range(150):
+            active = rng.random(70) < 0.9 if step % 3 else None
+            result = game.step(rng.integers(0, 6, size=(70, 2)), active)
+            for part in (result.obs, result.rewards, result.in_play, result.captured, result.truncated, result.poses):
+                digest.update(np.ascontiguousarray(part).tobytes())
+            digest.update(game.view.sensed.tobytes())
+            over = np.flatnonzero(result.captured | result.truncated)
+            if len(over):
+                game.reset(rng, over)
+        return digest.hexdigest()
+
+    assert played(True) == played(False)
+
+
+def test_a_kernels_cache_entry_is_saved_under_the_folders_lock(tmp_path, monkeypatch):
+    """Two processes that save entries of one kernel at once would pick the same data file name;
+    a save waits for the folder's lock (held here as another process would hold it)."""
+    import fcntl
+    import threading
+
+    from numba.core import caching
+
+    import pursuit_physics  # noqa: F401  (the package's locator and locks are in place)
+    from pursuit_physics import _kernel_cache
+
+    folder = str(tmp_path)
+    monkeypatch.setattr(_kernel_cache, "_package_cache_paths", {folder})
+    files = caching.IndexDataCacheFile(cache_path=folder, filename_base="kernel", source_stamp=("s",))
+    saved = threading.Event()
+
+    def save() -> None:
+        files.save("signature-b", b"code of b")
+        saved.set()
+
+    with open(tmp_path / "pursuit_physics_kernels.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # another process saving an entry
+        writer = threading.Thread(target=save)
+        writer.start()
+        assert not saved.wait(0.3)  # waits for the lock
+    writer.join(10)
+    assert saved.is_set()
+    files.save("signature-c", b"code of c")
+    assert files.load("signature-b") == b"code of b" and files.load("signature-c") == b"code of c"
+
+
+@pytest.mark.slow
+def test_the_compiled_round_runs_from_a_fresh_cache_and_from_the_cache_it_made(tmp_path):
+    """A cached kernel that calls a parallel one does not start numba's threading layer when it
+    loads (numba issue 8578): the second process, which loads play_steps, had crashed."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys; sys.path.insert(0, 'tests'); from test_compiled_round import _trained; "
+        "print(_trained(True, map='small', episodes=6, envs=3, lr=0.1, max_steps=40, evader_policy='random'))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    got = [
+        subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, env=env)
+        for _ in range(2)
+    ]
+    assert [run.returncode for run in got] == [0, 0], got[-1].stderr[-500:]
+    assert got[0].stdout == got[1].stdout and "[True]" in got[0].stdout

@@ -179,6 +179,8 @@ _BENCH_VALUES = {
     "pettingzoo_over_floor": ("pettingzoo_over_shared_floor", "{:.2f}x"),
     "peak_mb": ("training_peak_rss_mb_k256", "{:.0f} MB"),
     "grid_reference": ("shared_grid_reference_steps_per_s", "{:,} env-steps/s"),
+    "native_share_64": ("trainer_native_share.64.native_share", "{:.0%}"),
+    "native_share_256": ("trainer_native_share.256.native_share", "{:.0%}"),
 }
 
 
@@ -187,7 +189,9 @@ def bench_value(root: Path, folder: str, name: str) -> str:
     if name not in _BENCH_VALUES:
         raise DataError(f"bench figure {name!r}: expected one of {', '.join(_BENCH_VALUES)}")
     key, form = _BENCH_VALUES[name]
-    value = _json(root, f"{folder}/bench.json").get(key)
+    value: Any = _json(root, f"{folder}/bench.json")
+    for part in key.split("."):  # a dotted key reaches into nested records
+        value = value.get(part) if isinstance(value, dict) else None
     if value is None:
         raise DataError(f"{DATA / folder / 'bench.json'}: no {key}")
     return form.format(value)

@@ -23,7 +23,8 @@ from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
 from ..sensors.front import front_reading
 from ..sensors.lidar import lidar_observation
-from ..world import World
+from ..world import NativePhysics, World, step_spaces
+from ..world.threads import compiled_threads
 from .config import GameConfig, Rewards
 
 __all__ = [
@@ -230,6 +231,46 @@ class RulesRecord(NamedTuple):
     max_steps: int
 
 
+@njit(cache=True, nogil=True)
+def play_step(
+    physics: NativePhysics,
+    rules: RulesRecord,
+    actions: np.ndarray,
+    active: np.ndarray,
+    before: np.ndarray,
+    local: np.ndarray,
+    steps: np.ndarray,
+    threaded: bool,
+) -> tuple:
+    """One step of every game with a bundled front sensor in one call (:meth:`Game.step`): the
+    physics of the spaces with an ``active`` game (``actions`` ``(K * R,)``), the observation and
+    the rules; ``local`` ``(K * R, 3)`` receives the poses and ``steps`` counts the step."""
+    n_games, n_robots = before.shape
+    n_spaces = physics.spaces.pointers.shape[0]
+    moving = np.zeros(n_spaces, dtype=np.bool_)
+    for s in range(n_spaces):
+        for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
+            moving[s] = moving[s] or active[g]
+    step_spaces(
+        physics.functions, physics.spaces, physics.table, actions, physics.substeps, physics.dt, physics.flat,
+        physics.robot_offsets, local, moving, threaded,
+    )  # fmt: skip
+    for s in range(n_spaces):
+        if moving[s]:
+            for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
+                steps[g] += 1
+    poses = local.reshape(n_games, n_robots, 3)
+    _, _, distance, to_pursuer, sensed, obs = front_observation(
+        poses, rules.facing, rules.sensor_range, rules.cos_half, rules.right_angle, rules.pursuers,
+        rules.front_rule, rules.width, rules.height,
+    )  # fmt: skip
+    rewards, caught, in_play, captured, truncated, terminated, anyone = judge_games(
+        to_pursuer, rules.capture_distance, before, active, sensed, rules.step, rules.bonus, rules.capture,
+        rules.evader, steps, rules.max_steps,
+    )  # fmt: skip
+    return obs, sensed, distance, rewards, caught, in_play, captured, truncated, terminated, anyone
+
+
 class Observed(NamedTuple):
     """An observation of K games (see :class:`StepResult`)."""
 
@@ -278,6 +319,10 @@ class Game:
             when ``config`` is a map.
     """
 
+    compiled_step = True
+    """Whether :meth:`step` plays a game with :attr:`compiled_rules` in one compiled call
+    (:func:`play_step`); the same bytes as its kernels called one by one (tested)."""
+
     def __init__(
         self,
         config: GameConfig | Map | str | Path,
@@ -316,7 +361,7 @@ class Game:
         bins = int(getattr(self.sensor, "range_bins", 0) or 0)
         self._range_resolution = config.field_of_view.sensor_range / bins if bins > 0 else 0.0
         self.field_of_view = config.field_of_view
-        self.view: SensorView | None = None
+        self._view: SensorView | None = None
         self._lidar_of: SensorView | None = None  # the view the lidar and beliefs below were computed for
         self._beliefs_of: SensorView | None = None
         self._beliefs: dict[str, np.ndarray] = {}
@@ -418,6 +463,19 @@ class Game:
         obs, sensed, distance, _ = self._observe()
         return obs, sensed, distance
 
+    @property
+    def view(self) -> SensorView:
+        """What the sensors saw at the latest observation (:class:`~pursuit_physics.sensors.SensorView`),
+        made again from the current state where a compiled step did not make one."""
+        if self._view is None:
+            self._observe()
+        assert self._view is not None
+        return self._view
+
+    @view.setter
+    def view(self, view: SensorView | None) -> None:
+        self._view = view
+
     def _facing(self) -> np.ndarray:
         """``(K, R, R)`` robot i may sense robot j: opponents, both still in the game. Cached until
         ``in_play`` is replaced (it changes only on captures and resets, never in place)."""
@@ -474,7 +532,7 @@ class Game:
             obs = observe(poses, z, self.map.width, self.map.height)
         elif self.tracker is not None:
             obs[..., 3] = obs[..., 3] * self.tracker.n_values + self._track(view)
-        self.view = view  # the latest observation's, what features() reads
+        self._view = view  # the latest observation's, what features() reads
         return obs, sensed, distance, to_pursuer
 
     def features(self) -> np.ndarray | None:
@@ -483,7 +541,7 @@ class Game:
         n = self.sensor.n_features
         if not n:
             return None
-        if self.view is None:
+        if self._view is None:
             self.observe()
         got = self._call("sensor", "features", self.view)
         shape = (*self.view.sensed.shape, n)
@@ -510,7 +568,7 @@ class Game:
         tracker = self.tracker
         if tracker is None:
             return None
-        if self.view is None or self._track_reset is not None:
+        if self._view is None or self._track_reset is not None:
             self.observe()
         if self._beliefs_of is self.view:
             return self._beliefs
@@ -563,7 +621,7 @@ class Game:
 
     def _vector(self) -> tuple[np.ndarray, np.ndarray]:
         """The lidar observation and readings of the latest observation, computed once."""
-        if self.view is None or self._track_reset is not None:
+        if self._view is None or self._track_reset is not None:
             self.observe()
         if self._lidar_of is not self.view:
             estimates = None
@@ -635,6 +693,8 @@ class Game:
         actions of agents out of the game are ignored.
         """
         before = self.in_play  # replaced below, never changed in place
+        if self.compiled_step and self.compiled_rules:
+            return self._compiled_step(actions, active, before)
         self.world.step(actions, active)
         if self.tracker is not None and self._track_reset is None:
             self._call("tracker", "predict")
@@ -646,6 +706,29 @@ class Game:
             self.world.steps, self.max_steps,
         )  # fmt: skip
         return self.judged(before, Observed(obs, sensed, distance), *judged)
+
+    def _compiled_step(self, actions: np.ndarray, active: np.ndarray | None, before: np.ndarray) -> StepResult:
+        """:meth:`step` as one compiled call (:func:`play_step`): the same bytes."""
+        world = self.world
+        actions = world.checked_actions(actions)
+        playing = self._everyone if active is None else np.asarray(active, dtype=np.bool_).reshape(self.n_games)
+        physics = world.native_physics()
+        local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
+        threaded = world.workers > 1 and len(world._space_starts) > 1 and compiled_threads(world.workers) > 1
+        obs, sensed, distance, *judged = play_step(
+            physics, self.rules_record(), actions.reshape(-1), playing, before, local, world.steps, threaded
+        )
+        world.adopt_native(physics, local)
+        self.forget_view(judged[-1])
+        return self.judged(before, Observed(obs, sensed, distance), *judged)
+
+    def forget_view(self, anyone_caught: bool) -> None:
+        """After compiled steps: the sensors' view is made again when asked for, from the state
+        then, except after a step that caught anyone, where it is made now, from ``in_play``
+        before the captures, as the step of the Python loop made it."""
+        self._view = None
+        if anyone_caught:
+            self._observe()
 
     def judged(
         self,

@@ -196,7 +196,7 @@ def play_steps(
     played = 0
     while True:
         # The actions: the seats' choices, then the frozen sides' draws, the others stopped.
-        actions[:] = Action.STOP
+        actions.fill(Action.STOP)
         for s in range(n_seats):
             games, agents = batch_games[s], batch_agents[s]
             for i in range(len(games)):
@@ -246,7 +246,7 @@ def play_steps(
                 chosen = epsilon_greedy(
                     values, seats.n_actions, seats.strides, transition_next, _entries_1d(epsilons, games), handle
                 )
-                seats.chosen[s, :n] = chosen
+                _put(seats.chosen[s], chosen)
                 td_update(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
                     chosen, seats.lr, seats.gamma,
@@ -256,9 +256,10 @@ def play_steps(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
                     no_next[:n], seats.lr, seats.gamma,
                 )  # fmt: skip
-                seats.chosen[s, :n] = epsilon_greedy(
+                chosen = epsilon_greedy(
                     values, seats.n_actions, seats.strides, transition_next, _entries_1d(epsilons, games), handle
                 )
+                _put(seats.chosen[s], chosen)
         before = after
         played += 1
         if played >= budget:
@@ -266,6 +267,14 @@ def play_steps(
                 False, played, played * acting_games, before, after, sensed, distance, rewards, caught,
                 now_in_play, captured, truncated, terminated, anyone,
             )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _put(row: np.ndarray, values: np.ndarray) -> None:
+    """``row[:len(values)] = values``, element by element: a slice assignment has numba compile
+    its shape-error message, seconds of a first run."""
+    for i in range(len(values)):
+        row[i] = values[i]
 
 
 @njit(cache=True, nogil=True)
@@ -370,7 +379,7 @@ class CompiledSteps:
             if not check_threading_layer():
                 self.threads = 1
         world.adopt_native(physics, local)
-        game.view = None  # the last observation's view is made again when asked for
+        game.forget_view(played.ended and played.anyone)
         for s, name in enumerate(names):
             where, acts = chosen[name]
             chosen[name] = (where, picks[s, : len(acts)].copy())

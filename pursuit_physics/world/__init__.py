@@ -20,7 +20,7 @@ from ..maps import Map
 from . import _pymunk
 from ._step import SpacesRecord, step_spaces
 from .space import WALL_QUERY, Drive, SpaceSpec, _Spaces, tile_offsets, wrap_angle
-from .threads import auto_workers, idle_cores, resolve_workers, usable_cores
+from .threads import auto_workers, idle_cores, launch_compiled_runtime, resolve_workers, usable_cores
 
 __all__ = [
     "WALL_QUERY",
@@ -205,6 +205,23 @@ class World:
                 other games are unaffected (spaces are independent), so results do not change;
                 a trainer's last games of a round no longer pay for the idle ones.
         """
+        actions = self.checked_actions(actions)
+        moving = None
+        if active is not None:
+            active = np.asarray(active, dtype=bool).reshape(self.n_games)
+            moving = np.logical_or.reduceat(active, self._space_starts)
+            if np.logical_and.reduce(moving):
+                moving = None  # every space steps: the same as no mask, for less
+        poses = self._spaces.step(actions, moving)
+        if moving is None:
+            self.steps += 1
+        else:
+            self.steps += np.repeat(moving, self._space_sizes)
+        return self._publish(poses)
+
+    def checked_actions(self, actions: np.ndarray) -> np.ndarray:
+        """``actions`` as :meth:`step` takes them (``(K, R)`` int64 actions or ``(K, R, 2)`` float64
+        commands), or a ValueError that says what is wrong."""
         actions = np.asarray(actions)
         if actions.ndim == 3:
             if actions.shape != (self.n_games, self.n_robots, 2) or actions.dtype.kind != "f":
@@ -224,22 +241,12 @@ class World:
             # One reduction checks both bounds: a negative action viewed as unsigned is huge.
             if _max(actions.view(np.uint64), axis=None) >= N_ACTIONS:
                 raise ValueError(f"actions must be integers in [0, {N_ACTIONS}), got {actions!r}")
-        moving = None
-        if active is not None:
-            active = np.asarray(active, dtype=bool).reshape(self.n_games)
-            moving = np.logical_or.reduceat(active, self._space_starts)
-            if np.logical_and.reduce(moving):
-                moving = None  # every space steps: the same as no mask, for less
-        poses = self._spaces.step(actions, moving)
-        if moving is None:
-            self.steps += 1
-        else:
-            self.steps += np.repeat(moving, self._space_sizes)
-        return self._publish(poses)
+        return actions
 
     def native_physics(self) -> NativePhysics:
         """What compiled code needs to step every game for many time units in one call (see
         :func:`~pursuit_physics.world._step.step_spaces`); give its poses back with :meth:`adopt_native`."""
+        launch_compiled_runtime()  # the physics may run on numba's threads
         table, flat, offsets = self._spaces.native()
         return NativePhysics(
             _pymunk.NATIVE_FUNCTIONS, self._spaces.arrays.record, table, self.substeps, self.dt, flat, offsets

@@ -217,8 +217,11 @@ def _step_one_space(
         choice[start:end], spaces.anchor_radius[s], spaces.pivots[s], spaces.anchor_offset,
         count, dt, flat[start:end], robot_offsets[start:end],
     )  # fmt: skip
-    flat[start:end] = new
-    local[start:end] = mapped
+    # element by element: a slice assignment has numba compile its shape-error message (seconds)
+    for i in range(end - start):
+        for j in range(3):
+            flat[start + i, j] = new[i, j]
+            local[start + i, j] = mapped[i, j]
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -172,6 +172,25 @@ own ``workqueue`` costs 37-62 us a step and lost to one thread (../shared/bench/
 _slow_layer: str | None = None
 
 
+_runtime_launched = False
+
+
+def launch_compiled_runtime() -> None:
+    """Start numba's parallel runtime (its threading layer) if it is not running: a cached kernel
+    that calls a ``parallel=True`` one does not start it when it loads from the cache, and would
+    crash on its first call (numba issue 8578). Cheap after the first call."""
+    global _runtime_launched
+    if _runtime_launched:
+        return
+    from numba import config
+
+    if not config.DISABLE_JIT:
+        from numba.np.ufunc import parallel
+
+        parallel._launch_threads()
+    _runtime_launched = True
+
+
 _compiled_most = 1
 """the most threads a compiled call of this process has been given (for the benchmarks)"""
 

@@ -5,9 +5,8 @@ is: the seats' and frozen sides' actions, the physics of every space, the observ
 and each seat's update and next choice. Where every part is a bundled one (tabular ``q`` or
 ``sarsa`` seats, a frozen side that is ``random`` or none, a bundled front sensor whose walls do
 not block sight, no tracker), :func:`play_steps` runs those steps in one
-nogil call, through the very kernels the Python loop calls one at a time: the physics'
-:func:`~pursuit_physics.world.step_spaces`, the rules' :func:`~pursuit_physics.env.core.front_observation`
-and :func:`~pursuit_physics.env.core.judge_games`, the learners'
+nogil call, through the very kernels the Python loop calls one at a time: the game's step
+:func:`~pursuit_physics.env.core.play_step` (the physics, the observation and the rules), the learners'
 :func:`~pursuit_physics.learning.kernels.td_update` and :func:`~pursuit_physics.learning.kernels.epsilon_greedy`,
 and numpy's own random draws (:mod:`pursuit_physics.draws`). Every generator is drawn from in the
 Python loop's order, so both loops give the same bytes (tested).
@@ -31,8 +30,8 @@ import numpy as np
 from .._jit import njit
 from ..constants import Action
 from ..draws import bounded, generator_handle
-from ..env.core import Game, Observed, Rollout, RolloutStep, RulesRecord, front_observation, judge_games
-from ..world import NativePhysics, step_spaces
+from ..env.core import Game, Observed, Rollout, RolloutStep, RulesRecord, play_step
+from ..world import NativePhysics
 from ..world.threads import check_threading_layer, compiled_threads
 from .kernels import epsilon_greedy, td_update
 from .qlearning import QLearner, SarsaLearner
@@ -185,11 +184,6 @@ def play_steps(
         batch_games.append(games)
         batch_agents.append(agents)
     playing = np.flatnonzero(active)
-    n_spaces = physics.spaces.pointers.shape[0]
-    moving = np.zeros(n_spaces, dtype=np.bool_)
-    for s in range(n_spaces):
-        for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
-            moving[s] = moving[s] or active[g]
     actions = np.empty(n_games * n_robots, dtype=np.int64)
     no_next = np.full(n_games * n_robots, -1, dtype=np.int64)
     before = obs
@@ -205,23 +199,9 @@ def play_steps(
             for g in playing:
                 for j in range(frozen.n_members[f]):
                     actions[g * n_robots + frozen.members[f, j]] = bounded(frozen.handles[f], 6)
-        step_spaces(
-            physics.functions, physics.spaces, physics.table, actions, physics.substeps, physics.dt,
-            physics.flat, physics.robot_offsets, local, moving, threaded,
-        )  # fmt: skip
-        for s in range(n_spaces):
-            if moving[s]:
-                for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
-                    steps[g] += 1
-        poses = local.reshape(n_games, n_robots, 3)
-        _, _, distance, to_pursuer, sensed, after = front_observation(
-            poses, rules.facing, rules.sensor_range, rules.cos_half, rules.right_angle, rules.pursuers,
-            rules.front_rule, rules.width, rules.height,
-        )  # fmt: skip
-        rewards, caught, now_in_play, captured, truncated, terminated, anyone = judge_games(
-            to_pursuer, rules.capture_distance, in_play, active, sensed, rules.step, rules.bonus,
-            rules.capture, rules.evader, steps, rules.max_steps,
-        )  # fmt: skip
+        after, sensed, distance, rewards, caught, now_in_play, captured, truncated, terminated, anyone = play_step(
+            physics, rules, actions, active, in_play, local, steps, threaded
+        )
         ended = anyone
         for g in playing:
             ended = ended or captured[g] or truncated[g]

@@ -14,7 +14,6 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -50,8 +49,8 @@ log = logging.getLogger(__name__)
 _all = np.logical_and.reduce  # the ndarray methods go through a Python wrapper first
 _any = np.logical_or.reduce
 
-Where = tuple[Any, Any]
-"""An index of some agents' entries in a ``(K, R)`` array: ``(games, agents)`` or ``(slice(None), agent)``."""
+Where = tuple[np.ndarray, np.ndarray]
+"""An index of some agents' entries in a ``(K, R)`` array: ``(games, agents)``, two integer arrays."""
 
 
 class Trainer:
@@ -199,17 +198,13 @@ class Trainer:
 
     def _choose(self, seat: Seat, rollout: Rollout, epsilons: np.ndarray) -> tuple[Where, np.ndarray]:
         """A seat's exploring actions for its agents that act next: ``(where, actions)``, where
-        ``where`` indexes their entries in a ``(K, R)`` array, member after member (the order of the
-        seat's batch): ``(games, agents)``, or ``(slice(None), agent)`` when one agent acts in every
-        game (the common case: columns of the step's arrays, not gathers). ``epsilons`` ``(K,)`` is
-        each game's exploration rate."""
+        ``where`` (``(games, agents)``) indexes their entries in a ``(K, R)`` array, member after
+        member (the order of the seat's batch), each member's games in order. ``epsilons`` ``(K,)``
+        is each game's exploration rate."""
         acting = rollout.acting
         if len(seat.agents) == 1:
             agent = seat.agents[0]
-            column = acting[:, agent]
-            if _all(column):
-                return (slice(None), agent), self.learners[seat.name].act(rollout.obs[:, agent], epsilons)
-            games_ = column.nonzero()[0]
+            games_ = acting[:, agent].nonzero()[0]
             agents_ = np.full(len(games_), agent)
         else:
             games = [acting[:, a].nonzero()[0] for a in seat.agents]

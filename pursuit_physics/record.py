@@ -13,7 +13,8 @@ import numpy as np
 
 from .constants import EVADER, PURSUER, TEAMS
 from .env.config import GameConfig
-from .env.core import Game, Rollout
+from .env.core import Game
+from .env.rollout import Rollout
 from .learning import runs
 from .learning.baselines import Choice, Policy, action_buffer, team_actions
 from .learning.config import PICKS, EpisodePicks, RenderConfig, teams_of

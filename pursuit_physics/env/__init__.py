@@ -1,8 +1,9 @@
 """Environments: the PettingZoo ParallelEnv, single-agent Gymnasium wrappers and the batched game core."""
 
 from .config import GameConfig, Rewards, resolve_map
-from .core import Game, Rollout, StepResult
+from .core import Game, StepResult
 from .parallel import PursuitEvasionEnv
+from .rollout import Rollout
 from .single import SingleAgentEnv, random_policy
 from .vector import PursuitEvasionVectorEnv
 

@@ -15,8 +15,9 @@ from gymnasium.vector.utils import batch_space
 from ..constants import ACTION_COMPONENTS, DEFAULT_MAP, N_ACTIONS, TEAMS
 from ..maps import Map
 from .config import GameConfig
-from .core import Game, restart_games
+from .core import Game
 from .parallel import RENDER_FPS, agent_spaces
+from .rollout import restart_games
 
 log = logging.getLogger(__name__)
 

@@ -30,7 +30,8 @@ import numpy as np
 from .._jit import njit
 from ..constants import Action
 from ..draws import bounded, generator_handle
-from ..env.core import Game, Observed, Rollout, RolloutStep, RulesRecord, play_step
+from ..env.core import Game, Observed, RulesRecord, play_step
+from ..env.rollout import Rollout, RolloutStep
 from ..world import NativePhysics
 from ..world.threads import check_threading_layer, compiled_threads
 from .kernels import epsilon_greedy, td_update

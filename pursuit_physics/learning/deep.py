@@ -36,7 +36,7 @@ import numpy as np
 from ..config import ConfigError
 from ..constants import TEAMS
 from ..env.config import resolve_map
-from ..env.core import Finished
+from ..env.rollout import Finished
 from ..files import StorageError, storage_error
 from ..maps import Map
 from ..sensors.lidar import lidar_layout

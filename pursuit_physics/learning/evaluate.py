@@ -18,7 +18,8 @@ import numpy as np
 from ..config import ConfigError
 from ..constants import EVADER, N_ACTIONS, PURSUER, TEAMS
 from ..env.config import GameConfig
-from ..env.core import Game, Rollout, RolloutStep
+from ..env.core import Game
+from ..env.rollout import Rollout, RolloutStep
 from ..files import safe_name
 from ..world import resolve_workers
 from . import runs

@@ -33,7 +33,7 @@ import numpy as np
 from ..config import ConfigError, flat_fields
 from ..constants import Action, agent_names
 from ..env.config import GameConfig
-from ..env.core import Finished
+from ..env.rollout import Finished
 from ..files import atomic_write, storage_error
 from ..maps import MAX_CELLS, Map
 from ..sensors.registry import is_sensor, unknown_sensor

@@ -3,7 +3,7 @@
 Stable-Baselines3 expects its own vector API (``step_async`` / ``step_wait``, same-step autoreset
 with ``terminal_observation`` in the infos), not Gymnasium's next-step autoreset of
 :class:`~pursuit_physics.env.vector.PursuitEvasionVectorEnv`; this adapter drives the one
-episode loop (:class:`~pursuit_physics.env.core.Rollout`) directly, so every game restarts in
+episode loop (:class:`~pursuit_physics.env.rollout.Rollout`) directly, so every game restarts in
 the step its episode ends, as the tabular trainer's do. Imported only by
 :mod:`~pursuit_physics.learning.deep`, after Stable-Baselines3 is known to be installed.
 """
@@ -17,8 +17,9 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ..env.config import GameConfig
-from ..env.core import Finished, Game, Rollout
+from ..env.core import Game
 from ..env.parallel import agent_spaces
+from ..env.rollout import Finished, Rollout
 from .baselines import Policy, action_buffer, as_actions, reads_lidar, team_actions
 
 __all__ = ["GameVecEnv"]

@@ -20,7 +20,8 @@ import numpy as np
 from ..config import ConfigError
 from ..constants import N_ACTIONS, TEAMS, Action
 from ..env.config import resolve_map
-from ..env.core import EpisodeSlots, Game, Rollout, RolloutStep
+from ..env.core import Game
+from ..env.rollout import EpisodeSlots, Rollout, RolloutStep
 from ..files import StorageError, storage_error
 from ..maps import Map
 from ..world import resolve_workers

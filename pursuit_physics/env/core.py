@@ -487,7 +487,7 @@ class Game:
         obs = None
         if self._front_rule >= 0:  # the common case: the field of view, the readings and the cells in one call
             seen, pair_distance, distance, to_pursuer, sensed, obs = front_observation(
-                poses,
+                np.array(poses),  # writable, as the compiled steps' poses are: one compiled signature
                 self._facing(),
                 field.sensor_range,
                 self._cos_half,

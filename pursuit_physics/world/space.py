@@ -345,9 +345,10 @@ class _Space:
         self._bodies.resize(len(body_ids))
 
     def _native(self) -> tuple[Any, ...]:
-        """The arguments every kernel of :mod:`._step` starts with."""
+        """The arguments every kernel of :mod:`._step` starts with (the space's address as a uint64,
+        as the compiled round's records hold it: one compiled signature for both)."""
         bodies = self._bodies
-        return _pymunk.NATIVE_FUNCTIONS, bodies.space, bodies.data, bodies.floats
+        return _pymunk.NATIVE_FUNCTIONS, np.uint64(bodies.space), bodies.data, bodies.floats
 
     def _read(self) -> None:
         self._publish(_step.read_poses(*self._read_arguments()))

@@ -14,6 +14,8 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
+import numpy as np
+
 from . import _pymunk, _step
 from . import space as _space_module
 from . import threads as _threads
@@ -42,7 +44,7 @@ def native_timer() -> Iterator[list[float]]:
         *drive, count, dt, _, _ = arguments  # as _Space.step_arguments makes them
         _step.drive(*drive)
         start = time.perf_counter()
-        _step.substeps(_pymunk.NATIVE_FUNCTIONS, self._bodies.space, count, dt)
+        _step.substeps(_pymunk.NATIVE_FUNCTIONS, np.uint64(self._bodies.space), count, dt)
         took = time.perf_counter() - start
         with lock:
             spent[0] += took

@@ -315,9 +315,11 @@ class Game:
             when ``config`` is a map.
     """
 
-    compiled_step = True
+    compiled_step = False
     """Whether :meth:`step` plays a game with :attr:`compiled_rules` in one compiled call
-    (:func:`play_step`); the same bytes as its kernels called one by one (tested)."""
+    (:func:`play_step`, the compiled round's step) rather than its three kernels called one by one:
+    the same bytes (tested). Off by default: from Python, numba's dispatch of the call's records
+    costs more than the two calls it saves (a PettingZoo-sized step measured about 15% slower)."""
 
     def __init__(
         self,

@@ -8,8 +8,7 @@ out anew: a wrong result or a crash. So at import the package hashes its own sou
 - its kernels' cache entries are stamped with that hash too (a cache locator placed before
   numba's own), so an entry made from other sources, even by a process that had imported them
   before they changed and saved its entry later, is never loaded: numba compiles again;
-- where the hash differs from the one the cache was last cleaned for, the stale files are removed.
-
+- where the hash differs from the one the cache was last cleaned for, the stale files are removed;
 - a cache entry of a kernel is saved and loaded under a file lock: numba names a new entry's data
   file after the entries its index lists, so two processes that compile two signatures of one
   kernel at once (test processes, a sweep's pool) could both write ``f.1.nbc`` and leave an index
@@ -68,7 +67,7 @@ class _SourcesLocator:
 
     @classmethod
     def from_function(cls, py_func: Any, py_file: str) -> _SourcesLocator | None:
-        if not self_package(py_file):
+        if not _in_package(py_file):
             return None
         for locator_class in _numba_locators:
             inner = locator_class.from_function(py_func, py_file)
@@ -102,7 +101,7 @@ def _locked(method: Any, exclusive: bool) -> Any:
     return run
 
 
-def self_package(py_file: str) -> bool:
+def _in_package(py_file: str) -> bool:
     """Whether ``py_file`` is one of this package's sources."""
     try:
         return Path(py_file).resolve().is_relative_to(_PACKAGE)

@@ -8,6 +8,10 @@ generator's state and the env-steps counted.
 from __future__ import annotations
 
 import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -114,31 +118,25 @@ def test_what_the_compiled_steps_do_not_play_is_named():
     np.testing.assert_equal(step_budget(1), compiled_round.WORK_PER_CALL)
 
 
-@pytest.mark.slow
-def test_the_compiled_steps_run_as_python_under_numba_disable_jit():
-    """NUMBA_DISABLE_JIT=1 runs the same functions as plain Python: the same bytes."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
+def _small_run_in_a_process(**environment: str) -> subprocess.CompletedProcess:
+    """A small compiled round (random evader, three games) in a fresh Python process with
+    ``environment`` set; its stdout is what :func:`_trained` returns."""
     code = (
         "import sys; sys.path.insert(0, 'tests'); from test_compiled_round import _trained; "
         "print(_trained(True, map='small', episodes=6, envs=3, lr=0.1, max_steps=40, evader_policy='random'))"
     )
     root = Path(__file__).resolve().parents[1]
-    got = [
-        subprocess.run(
-            [sys.executable, "-c", code],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            check=True,
-            env={**os.environ, "NUMBA_DISABLE_JIT": flag},
-        ).stdout  # fmt: skip
-        for flag in ("0", "1")
-    ]
-    assert got[0] == got[1] and "[True]" in got[0]
+    return subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, env={**os.environ, **environment}
+    )
+
+
+@pytest.mark.slow
+def test_the_compiled_steps_run_as_python_under_numba_disable_jit():
+    """NUMBA_DISABLE_JIT=1 runs the same functions as plain Python: the same bytes."""
+    got = [_small_run_in_a_process(NUMBA_DISABLE_JIT=flag) for flag in ("0", "1")]
+    assert [run.returncode for run in got] == [0, 0], got[-1].stderr[-500:]
+    assert got[0].stdout == got[1].stdout and "[True]" in got[0].stdout
 
 
 def test_the_kernel_cache_is_cleared_when_any_source_changes(tmp_path, monkeypatch):
@@ -200,8 +198,6 @@ def test_a_kernels_cache_entry_from_other_sources_is_not_loaded(tmp_path, monkey
 def test_a_games_compiled_step_gives_the_bytes_of_its_kernels_called_one_by_one(monkeypatch, workers):
     """Game.step as one compiled call against the world's step, the observation and the rules
     called from Python: 70 games in three spaces, some out of play, captures and restarts."""
-    import hashlib
-
     from pursuit_physics.env.core import Game
 
     def played(compiled: bool) -> str:
@@ -259,20 +255,6 @@ def test_a_kernels_cache_entry_is_saved_under_the_folders_lock(tmp_path, monkeyp
 def test_the_compiled_round_runs_from_a_fresh_cache_and_from_the_cache_it_made(tmp_path):
     """A cached kernel that calls a parallel one does not start numba's threading layer when it
     loads (numba issue 8578): the second process, which loads play_steps, had crashed."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    code = (
-        "import sys; sys.path.insert(0, 'tests'); from test_compiled_round import _trained; "
-        "print(_trained(True, map='small', episodes=6, envs=3, lr=0.1, max_steps=40, evader_policy='random'))"
-    )
-    root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    got = [
-        subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, env=env)
-        for _ in range(2)
-    ]
+    got = [_small_run_in_a_process(NUMBA_CACHE_DIR=str(tmp_path / "cache")) for _ in range(2)]
     assert [run.returncode for run in got] == [0, 0], got[-1].stderr[-500:]
     assert got[0].stdout == got[1].stdout and "[True]" in got[0].stdout

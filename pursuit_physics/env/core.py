@@ -24,7 +24,7 @@ from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
 from ..sensors.front import front_reading
 from ..sensors.lidar import lidar_observation
 from ..world import NativePhysics, World, step_spaces
-from ..world.threads import compiled_threads
+from ..world.threads import check_threading_layer, compiled_threads
 from .config import GameConfig, Rewards
 
 __all__ = [
@@ -470,10 +470,6 @@ class Game:
         assert self._view is not None
         return self._view
 
-    @view.setter
-    def view(self, view: SensorView | None) -> None:
-        self._view = view
-
     def _facing(self) -> np.ndarray:
         """``(K, R, R)`` robot i may sense robot j: opponents, both still in the game. Cached until
         ``in_play`` is replaced (it changes only on captures and resets, never in place)."""
@@ -539,8 +535,6 @@ class Game:
         n = self.sensor.n_features
         if not n:
             return None
-        if self._view is None:
-            self.observe()
         got = self._call("sensor", "features", self.view)
         shape = (*self.view.sensed.shape, n)
         if not isinstance(got, np.ndarray) or got.shape != shape or got.dtype.kind not in "fiu":
@@ -712,10 +706,12 @@ class Game:
         playing = self._everyone if active is None else np.asarray(active, dtype=np.bool_).reshape(self.n_games)
         physics = world.native_physics()
         local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
-        threaded = world.workers > 1 and len(world._space_starts) > 1 and compiled_threads(world.workers) > 1
+        threaded = compiled_threads(world.workers) > 1
         obs, sensed, distance, *judged = play_step(
             physics, self.rules_record(), actions.reshape(-1), playing, before, local, world.steps, threaded
         )
+        if threaded:
+            check_threading_layer()
         world.adopt_native(physics, local)
         self.forget_view(judged[-1])
         return self.judged(before, Observed(obs, sensed, distance), *judged)

@@ -223,11 +223,9 @@ def play_steps(
             taken = seats.chosen[s, :n].copy()
             gained = _entries(rewards, games, agents)
             ends = _entries(caught, games, agents)
+            explore = _entries_1d(epsilons, games)
             if seats.on_policy:  # chooses first, then learns from the choice
-                chosen = epsilon_greedy(
-                    values, seats.n_actions, seats.strides, transition_next, _entries_1d(epsilons, games), handle
-                )
-                _put(seats.chosen[s], chosen)
+                chosen = epsilon_greedy(values, seats.n_actions, seats.strides, transition_next, explore, handle)
                 td_update(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
                     chosen, seats.lr, seats.gamma,
@@ -237,10 +235,8 @@ def play_steps(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
                     no_next[:n], seats.lr, seats.gamma,
                 )  # fmt: skip
-                chosen = epsilon_greedy(
-                    values, seats.n_actions, seats.strides, transition_next, _entries_1d(epsilons, games), handle
-                )
-                _put(seats.chosen[s], chosen)
+                chosen = epsilon_greedy(values, seats.n_actions, seats.strides, transition_next, explore, handle)
+            _put(seats.chosen[s], chosen)
         before = after
         played += 1
         if played >= budget:
@@ -316,9 +312,6 @@ class CompiledSteps:
             frozen_members, frozen_counts, np.stack(handles) if handles else np.zeros((0, 3), dtype=np.uint64)
         )
         self.budget = step_budget(game.n_games)
-        self.threads = game.world.workers
-        """threads the physics of a call wants (the world's): numba's, sharing out the spaces"""
-        self._layer_checked = False
 
     @staticmethod
     def applies(game: Game, learners: Sequence[Any], frozen_policies: Sequence[Any], random_policy: Any) -> bool:
@@ -346,7 +339,7 @@ class CompiledSteps:
         physics = world.native_physics()
         local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
         before, acting = game.in_play, rollout.acting
-        threaded = self.threads > 1 and compiled_threads(self.threads) > 1
+        threaded = compiled_threads(world.workers) > 1  # numba's threads share out the spaces
         start = time.perf_counter()
         played = play_steps(
             physics, game.rules_record(), self.seats, self.frozen, world.steps, before, rollout.slots.active,
@@ -355,10 +348,8 @@ class CompiledSteps:
         took = time.perf_counter() - start
         if played.steps > 0 and took > 0.0:  # the next call's budget: about CALL_SECONDS of these steps
             self.budget = min(step_budget(game.n_games), max(1, int(CALL_SECONDS * played.steps / took)))
-        if threaded and not self._layer_checked:
-            self._layer_checked = True
-            if not check_threading_layer():
-                self.threads = 1
+        if threaded:
+            check_threading_layer()
         world.adopt_native(physics, local)
         game.forget_view(played.ended and played.anyone)
         for s, name in enumerate(names):

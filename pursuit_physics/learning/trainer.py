@@ -47,8 +47,7 @@ __all__ = ["Trainer", "train_tabular"]
 
 log = logging.getLogger(__name__)
 
-_all = np.logical_and.reduce  # the ndarray methods go through a Python wrapper first
-_any = np.logical_or.reduce
+_any = np.logical_or.reduce  # the ndarray method goes through a Python wrapper first
 
 Where = tuple[np.ndarray, np.ndarray]
 """An index of some agents' entries in a ``(K, R)`` array: ``(games, agents)``, two integer arrays."""

@@ -211,16 +211,23 @@ def compiled_threads(threads: int) -> int:
     return threads
 
 
+_layer_checked = False
+
+
 def check_threading_layer() -> bool:
     """After a compiled call has run threads: whether numba's threading layer is a fast one; if not,
-    say so once and let :func:`compiled_threads` give one thread from then on."""
-    global _slow_layer
+    say so once and let :func:`compiled_threads` give one thread from then on. The layer is the
+    process's, so it is looked at after the first such call only."""
+    global _slow_layer, _layer_checked
+    if _layer_checked:
+        return _slow_layer is None
     import numba
 
     try:
         layer = numba.threading_layer()
     except ValueError:  # no threads were launched
         return True
+    _layer_checked = True
     if layer in _FAST_LAYERS:
         return True
     if _slow_layer is None:

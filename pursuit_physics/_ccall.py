@@ -10,9 +10,10 @@ so the kernels run the same calls in the same order.
 
 Every address is a ``uintp``; a function's arguments are pointers (``p``) or doubles (``d``), as
 in the names, and so is what it returns: ``call_pd(function, pointer, double)`` calls
-``void function(void *, double)``, ``double_p(function, pointer)`` calls ``double function(void *)``
-and ``uint32_p`` ``uint32_t function(void *)`` (a numpy bit generator's ``next_double`` and
-``next_uint32``).
+``void function(void *, double)``, ``call_pp(function, first, second)`` calls
+``void function(void *, void *)`` (a result the function has is ignored), ``double_p(function,
+pointer)`` calls ``double function(void *)`` and ``uint32_p`` ``uint32_t function(void *)`` (a
+numpy bit generator's ``next_double`` and ``next_uint32``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import Any
 from numba import config, types
 from numba.extending import intrinsic
 
-__all__ = ["call_pd", "call_ppp", "double_p", "store_f64", "uint32_p"]
+__all__ = ["call_pd", "call_pp", "call_ppp", "double_p", "store_f64", "uint32_p"]
 
 _RETURNS = {"v": None, "d": ctypes.c_double, "u": ctypes.c_uint32}
 """What a function returns: nothing, a double or a uint32."""
@@ -39,6 +40,10 @@ if config.DISABLE_JIT:
     def call_pd(function: int, pointer: int, value: float) -> None:
         """``void function(void *pointer, double value)``."""
         _function(int(function), "pd")(int(pointer), float(value))
+
+    def call_pp(function: int, first: int, second: int) -> None:
+        """``void function(void *first, void *second)``."""
+        _function(int(function), "pp")(int(first), int(second))
 
     def call_ppp(function: int, first: int, second: int, third: int) -> None:
         """``void function(void *first, void *second, void *third)``."""
@@ -91,6 +96,9 @@ else:
     def _call_pd(typingctx: Any, function: Any, pointer: Any, value: Any) -> Any:
         return _caller("pd")(typingctx, function, pointer, value)
 
+    def _call_pp(typingctx: Any, function: Any, first: Any, second: Any) -> Any:
+        return _caller("pp")(typingctx, function, first, second)
+
     def _call_ppp(typingctx: Any, function: Any, first: Any, second: Any, third: Any) -> Any:
         return _caller("ppp")(typingctx, function, first, second, third)
 
@@ -111,6 +119,7 @@ else:
         return signature, codegen
 
     call_pd = intrinsic(_call_pd)
+    call_pp = intrinsic(_call_pp)
     call_ppp = intrinsic(_call_ppp)
     double_p = intrinsic(_double_p)
     uint32_p = intrinsic(_uint32_p)

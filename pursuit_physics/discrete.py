@@ -111,7 +111,7 @@ def view_angles(fov: float) -> tuple[float, bool]:
     return float(np.cos(half)), math.isclose(half, math.pi / 2)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _sight(
     poses: np.ndarray,
     facing: np.ndarray,

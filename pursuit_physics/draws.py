@@ -54,10 +54,10 @@ def bounded(handle: np.ndarray, high: int) -> int:
     size=n)`` (numpy's ``buffered_bounded_lemire_uint32``; ``high`` 1 draws nothing, as numpy)."""
     top = np.uint64(high - 1)  # numpy's `rng`: the largest value
     if top == 0:
-        return 0
+        return np.int64(0)  # every return an int64: numba would unify mixed ones as a float
     state, next_uint32 = handle[_STATE], handle[_NEXT_UINT32]
     if top == _LOW_32:
-        return int(uint32_p(next_uint32, state))
+        return np.int64(uint32_p(next_uint32, state))
     span = top + np.uint64(1)
     m = np.uint64(uint32_p(next_uint32, state)) * span
     leftover = m & _LOW_32
@@ -66,4 +66,4 @@ def bounded(handle: np.ndarray, high: int) -> int:
         while leftover < threshold:
             m = np.uint64(uint32_p(next_uint32, state)) * span
             leftover = m & _LOW_32
-    return int(m >> _SHIFT)
+    return np.int64(m >> _SHIFT)

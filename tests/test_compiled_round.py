@@ -258,3 +258,26 @@ def test_the_compiled_round_runs_from_a_fresh_cache_and_from_the_cache_it_made(t
     got = [_small_run_in_a_process(NUMBA_CACHE_DIR=str(tmp_path / "cache")) for _ in range(2)]
     assert [run.returncode for run in got] == [0, 0], got[-1].stderr[-500:]
     assert got[0].stdout == got[1].stdout and "[True]" in got[0].stdout
+
+
+def test_episodes_restart_inside_the_calls_with_the_bytes_of_restarts_in_python(monkeypatch):
+    """The compiled restarts (start poses drawn, the same bodies rebuilt, the episodes reported)
+    leave what the Python loop's restarts leave, and the calls then span many episodes."""
+    settings = dict(map="small", evader_policy="random", episodes=300, envs=6, lr=0.1, max_steps=60)
+    calls = []
+    play = compiled_round.play_steps
+
+    def counted(*args):
+        played = play(*args)
+        calls.append(int(args[4].counters[3]))  # the episodes the call restarted inside it
+        return played
+
+    monkeypatch.setattr(compiled_round, "play_steps", counted)
+    inside = _trained(True, rounds=3, **settings)
+    restarted = sum(calls)
+    calls.clear()
+    monkeypatch.setattr(Trainer, "compiled_restarts", False)
+    handed_back = _trained(True, rounds=3, **settings)
+    assert sum(calls) == 0 and inside == handed_back
+    assert inside[:2] == _trained(False, rounds=3, **settings)[:2]
+    assert restarted > 250  # nearly every episode ended and restarted inside a call

@@ -515,3 +515,54 @@ def test_own_ticks_grow_with_this_process_work():
     while time.process_time() < end:
         pass
     assert _own_ticks() - before >= 10  # 0.3 s of CPU at 100 ticks a second, less rounding
+
+
+def _rebuild_in_place(world: World, poses: np.ndarray, games: np.ndarray) -> None:
+    """``world.set_poses(poses, games)`` done by the compiled rebuild, space by space."""
+    from pursuit_physics.world._step import rebuild_games
+
+    physics = world.native_physics()
+    local = world.poses.reshape(-1, 3).copy()
+    bounds = physics.spaces.bounds // world.n_robots
+    for s in range(len(bounds) - 1):
+        mine = (games >= bounds[s]) & (games < bounds[s + 1])
+        if mine.any():
+            rebuild_games(
+                physics.functions, physics.spaces, s, games[mine] - bounds[s], poses[mine], physics.flat,
+                physics.robot_offsets, local,
+            )  # fmt: skip
+    world.adopt_native(physics, local)
+    world.steps[games] = 0
+
+
+@pytest.mark.parametrize("map_name", ["small", "paper"])
+def test_a_compiled_rebuild_of_games_is_a_placement_with_new_parts_bit_for_bit(map_name):
+    """Restarting games with the same bodies, shapes and joints (the compiled round's restarts)
+    leaves the bytes that new ones leave: through contacts, joint impulses and later restarts."""
+    game_map = load_map(map_name)
+    k = 12
+    worlds = [World(game_map, k, robot_radius=R, games_per_space=5) for _ in range(2)]
+    rng = np.random.default_rng(4)
+    game = Game(game_map, k)
+    start = game.spawn_poses(rng, k)
+    for world in worlds:
+        world.set_poses(start)
+    rebuilt = worlds[1]
+    for step in range(600):
+        actions = rng.integers(6, size=(k, 2))
+        poses = [world.step(actions) for world in worlds]
+        assert np.array_equal(poses[0], poses[1]), f"step {step}"
+        if step % 37 == 36:  # some games of each space restart, the others go on
+            games = np.sort(rng.choice(k, size=int(rng.integers(1, 6)), replace=False))
+            new = game.spawn_poses(rng, len(games))
+            worlds[0].set_poses(new, games)
+            _rebuild_in_place(rebuilt, new, games)
+            assert np.array_equal(worlds[0].poses, rebuilt.poses)
+            assert np.array_equal(worlds[0].velocities, rebuilt.velocities)
+            assert np.array_equal(worlds[0].steps, rebuilt.steps)
+    # the rows the rebuild moved the bodies to are where pymunk's own bookkeeping finds them
+    arrays = rebuilt._spaces.arrays
+    rows = arrays.robot_rows.copy(), arrays.control_rows.copy()
+    for space in rebuilt._spaces.spaces:
+        space._index_rows()
+    assert np.array_equal(rows[0], arrays.robot_rows) and np.array_equal(rows[1], arrays.control_rows)

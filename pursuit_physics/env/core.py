@@ -16,8 +16,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._jit import njit
-from ..constants import EVADER, N_HEADINGS, PURSUER, QUARTER_TURN
+from ..constants import EVADER, PURSUER
 from ..discrete import _cell, _heading, _sight, observe, sight, view_angles
+from ..draws import generator_handle
 from ..maps import Map
 from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
@@ -26,6 +27,7 @@ from ..sensors.lidar import lidar_observation
 from ..world import NativePhysics, World, step_spaces
 from ..world.threads import check_threading_layer, compiled_threads
 from .config import GameConfig, Rewards
+from .spawn import spawn_cells, spawn_poses
 
 __all__ = [
     "Game",
@@ -57,7 +59,7 @@ def _score(
     return _score_games(step, bonus, capture, evader, sensed, captured, everyone)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _score_games(
     step: np.ndarray,
     bonus: np.ndarray,
@@ -227,7 +229,7 @@ class RulesRecord(NamedTuple):
     max_steps: int
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def play_step(
     physics: NativePhysics,
     rules: RulesRecord,
@@ -373,7 +375,7 @@ class Game:
         self._pursuers = config.team_agents(PURSUER)
         self._evaders = config.team_agents(EVADER)
         spawn = [np.array(self.map.spawn[t], dtype=np.float64) + 0.5 for t in ("pursuer", "evader")]
-        self._spawn = [spawn[t] for t in self.teams]
+        self._spawn_cells, self._spawn_counts = spawn_cells([spawn[t] for t in self.teams])
         self.in_play = np.ones((n_games, config.n_agents), dtype=bool)
         self.in_play.flags.writeable = False
         """``(K, R)`` the agents still in their game's current episode (captured evaders are not);
@@ -416,31 +418,27 @@ class Game:
     def spawn_poses(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``(n, R, 3)`` random start poses: centres of spawn cells of each robot's team, random
         headings among the 4, every robot in a cell of its own, no pursuer within capture distance
-        of an evader. Draws cells robot by robot, then headings, and draws again for the games
-        that break a rule."""
-        r = self.config.n_agents
-        poses = np.empty((n, r, 3))
-        todo = np.arange(n)
-        tries = 0
-        while len(todo):
-            tries += 1
-            if tries > SPAWN_TRIES:
-                raise RuntimeError(
-                    f"map {self.map.name}: no start poses found for {self.config.pursuers} pursuer(s) and "
-                    f"{self.config.evaders} evader(s) with capture distance {self.capture_distance:g} "
-                    f"in {SPAWN_TRIES} tries: the spawn cells are too few or too close"
-                )
-            for agent, cells in enumerate(self._spawn):
-                poses[todo, agent, :2] = cells[rng.integers(len(cells), size=len(todo))]
-            poses[todo, :, 2] = rng.integers(N_HEADINGS, size=(len(todo), r)) * QUARTER_TURN
-            xy = poses[todo, :, :2]
-            gaps = np.linalg.norm(xy[:, self._pursuers, None] - xy[:, None, self._evaders], axis=3)
-            bad = (gaps <= self.capture_distance).any(axis=(1, 2))
-            if r > 2:  # two robots in one cell (a pursuer and an evader there are caught already)
-                same = (xy[:, :, None] == xy[:, None, :]).all(axis=3).sum(axis=(1, 2)) > r
-                bad |= same
-            todo = todo[bad]
+        of an evader (:func:`~pursuit_physics.env.spawn.spawn_poses`, drawn from ``rng``)."""
+        poses, found = spawn_poses(generator_handle(rng), *self.spawn_record(), n)
+        if not found:
+            raise RuntimeError(self.spawn_error())
         return poses
+
+    def spawn_record(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int]:
+        """The arguments of :func:`~pursuit_physics.env.spawn.spawn_poses` after the generator and
+        before the count: the robots' spawn cells, the teams, the capture distance and the tries."""
+        return (
+            self._spawn_cells, self._spawn_counts, self._pursuers, self._evaders, float(self.capture_distance),
+            SPAWN_TRIES,
+        )  # fmt: skip
+
+    def spawn_error(self) -> str:
+        """What a spawn that found no start poses says."""
+        return (
+            f"map {self.map.name}: no start poses found for {self.config.pursuers} pursuer(s) and "
+            f"{self.config.evaders} evader(s) with capture distance {self.capture_distance:g} "
+            f"in {SPAWN_TRIES} tries: the spawn cells are too few or too close"
+        )
 
     def reset(self, rng: np.random.Generator, games: np.ndarray | None = None) -> np.ndarray:
         """Start new episodes in ``games`` (default all); return the ``(K, R, 4)`` observations of all games."""

@@ -52,6 +52,15 @@ class EpisodeSlots:
             ended &= self.active
         return ended.nonzero()[0]
 
+    def dealing(self) -> tuple[int, int]:
+        """The next episode to deal and the end of those to deal (for compiled code that deals them)."""
+        return self._next, self._end
+
+    def dealt(self, next_episode: int, finished: int) -> None:
+        """Take the count that compiled code dealing episodes as :meth:`release` does left: the next
+        episode to deal and the episodes finished (``episode_of`` and ``returns`` it changed in place)."""
+        self._next, self.finished = next_episode, finished
+
     def release(self, done: np.ndarray) -> np.ndarray:
         """Close the episodes of the ``done`` games; return those that start a new one (reset them)."""
         self.finished += len(done)

@@ -11,9 +11,15 @@ nogil call, through the very kernels the Python loop calls one at a time: the ga
 and numpy's own random draws (:mod:`pursuit_physics.draws`). Every generator is drawn from in the
 Python loop's order, so both loops give the same bytes (tested).
 
-The call returns to Python at the first step in which an episode ends or an evader is caught,
-with that step played up to its rules: Python then finishes it as its own loop does (the evaders
-leave, the episodes are recorded, the games restart, the seats learn and choose). It also returns
+Episodes end and the next ones start inside the call, as the rollout and the trainer finish such
+a step between calls: the episodes are reported (:attr:`CompiledSteps.finished`, whose metrics
+rows Python writes after the call), the next ones dealt, their start poses drawn from the
+rollout's generator (:func:`~pursuit_physics.env.spawn.spawn_poses`), their robots rebuilt from
+the same bodies, shapes and joints (:func:`~pursuit_physics.world._step.rebuild_games`, the bytes of
+a reset with new ones), observed and given their exploration rates. The call hands a step back to
+Python, played up to its rules, where the step changes who plays (an evader caught in a game that
+goes on, a game left with no episode to play) or reports more episodes than the call holds:
+Python then finishes it as its own loop does. It also returns
 after a budget of steps, so that a Ctrl-C is seen within a fraction of a second: at most
 :data:`WORK_PER_CALL` game-steps, and fewer where the last call's steps took longer than
 :data:`CALL_SECONDS` would allow (a map of many walls). Where a call stops changes nothing (tested).
@@ -22,22 +28,32 @@ after a budget of steps, so that a Ctrl-C is seen within a fraction of a second:
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from .._jit import njit
-from ..constants import Action
+from ..constants import EVADER, N_ACTIONS, Action
 from ..draws import bounded, generator_handle
-from ..env.core import Game, Observed, RulesRecord, play_step
-from ..env.rollout import Rollout, RolloutStep
+from ..env.core import Game, Observed, RulesRecord, front_observation, play_step
+from ..env.rollout import Finished, Rollout, RolloutStep
+from ..env.spawn import spawn_poses
 from ..world import NativePhysics
+from ..world._step import rebuild_games
 from ..world.threads import check_threading_layer, compiled_threads
 from .kernels import epsilon_greedy, td_update
 from .qlearning import QLearner, SarsaLearner
 
-__all__ = ["CompiledSteps", "FrozenRecord", "SeatsRecord", "StepsPlayed", "play_steps", "step_budget"]
+__all__ = [
+    "CompiledSteps",
+    "FrozenRecord",
+    "RestartsRecord",
+    "SeatsRecord",
+    "StepsPlayed",
+    "play_steps",
+    "step_budget",
+]
 
 WORK_PER_CALL = 8_000
 """Game-steps one call plays at most (about 0.1 s of work on the paper's map)."""
@@ -82,11 +98,49 @@ class FrozenRecord(NamedTuple):
     n_members: np.ndarray
     handles: np.ndarray
     """``(sides, 3)`` each side's generator handle"""
+    n_actions: int
+    """the actions they draw from (a variable, not a literal: ``bounded`` compiles once)"""
+
+
+class RestartsRecord(NamedTuple):
+    """What :func:`play_steps` needs to end episodes and start the next ones inside the call, as
+    the rollout and the trainer do between calls, and where it reports the episodes that ended."""
+
+    enabled: bool
+    """restarts happen inside the call (else the call returns at the first step that ends an episode)"""
+    handle: np.ndarray
+    """the rollout's generator (every start state), as a generator handle"""
+    cells: np.ndarray
+    """``(R, most, 2)`` each robot's spawn cells (:meth:`Game.spawn_record` and what follows it)"""
+    n_cells: np.ndarray
+    pursuers: np.ndarray
+    evaders: np.ndarray
+    capture_distance: float
+    tries: int
+    evader_mask: np.ndarray
+    """``(R,)`` which agents are evaders"""
+    schedule: np.ndarray
+    """each episode's exploration rate, from episode ``first`` to the round's last"""
+    first: int
+    episode_of: np.ndarray
+    """``(K,)`` the episode each game plays (the rollout's), changed in place"""
+    counters: np.ndarray
+    """``(4,)`` the next episode to deal, the end of the round's, the episodes finished and the
+    episodes reported in this call; read and written in place"""
+    games: np.ndarray
+    """``(capacity,)`` where each episode reported in the call was played, then its number, returns
+    ``(capacity, R)``, length, whether it ended in a capture and the evaders caught"""
+    episodes: np.ndarray
+    returns: np.ndarray
+    lengths: np.ndarray
+    captured: np.ndarray
+    evaders_captured: np.ndarray
 
 
 class StepsPlayed(NamedTuple):
-    """What :func:`play_steps` did: ``steps`` whole steps and, when ``ended``, one more played up to
-    its rules, whose observation and rules' results follow (those of the last whole step otherwise)."""
+    """What :func:`play_steps` did: ``steps`` whole steps (restarts inside the call included) and,
+    when ``ended``, one more played up to its rules, whose observation and rules' results follow.
+    When not ``ended``, ``obs`` are the observations the seats chose their next actions from."""
 
     ended: bool
     steps: int
@@ -103,9 +157,11 @@ class StepsPlayed(NamedTuple):
     truncated: np.ndarray
     terminated: np.ndarray
     anyone: bool
+    spawn_failed: bool
+    """a restart inside the call found no start poses (the run cannot go on)"""
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _batch(in_play: np.ndarray, members: np.ndarray, n_members: int) -> tuple[np.ndarray, np.ndarray]:
     """A seat's batch: the ``(games, agents)`` in play, member after member (the trainer's ``Where``)."""
     games_count = in_play.shape[0]
@@ -125,7 +181,7 @@ def _batch(in_play: np.ndarray, members: np.ndarray, n_members: int) -> tuple[np
     return games, agents
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _rows(table: np.ndarray, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
     """``table[games, agents]`` of a ``(K, R, D)`` array."""
     out = np.empty((len(games), table.shape[2]), dtype=table.dtype)
@@ -135,7 +191,7 @@ def _rows(table: np.ndarray, games: np.ndarray, agents: np.ndarray) -> np.ndarra
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _entries(table: np.ndarray, games: np.ndarray, agents: np.ndarray) -> np.ndarray:
     """``table[games, agents]`` of a ``(K, R)`` array."""
     out = np.empty(len(games), dtype=table.dtype)
@@ -144,12 +200,75 @@ def _entries(table: np.ndarray, games: np.ndarray, agents: np.ndarray) -> np.nda
     return out
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _games_to_restart(
+    restarts: RestartsRecord, playing: np.ndarray, captured: np.ndarray, truncated: np.ndarray, caught: np.ndarray
+) -> tuple[bool, np.ndarray]:
+    """Whether the call can finish a step that ended episodes, and the games to restart, in order:
+    not where an evader leaves a game that is not over, or an episode ends with none left to deal,
+    or more episodes end than the call can report (Python's part, as the call hands it back)."""
+    n_games, n_robots = caught.shape
+    done = np.empty(n_games, dtype=np.int64)
+    n_done = 0
+    for g in playing:
+        if captured[g] or truncated[g]:
+            done[n_done] = g
+            n_done += 1
+        if not captured[g]:
+            for i in range(n_robots):
+                if caught[g, i]:
+                    return False, done[:0]
+    counters = restarts.counters
+    fits = counters[1] - counters[0] >= n_done and counters[3] + n_done <= len(restarts.games)
+    return fits, done[:n_done]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _deal(
+    restarts: RestartsRecord,
+    done: np.ndarray,
+    playing: np.ndarray,
+    returns: np.ndarray,
+    rewards: np.ndarray,
+    steps: np.ndarray,
+    captured: np.ndarray,
+    now_in_play: np.ndarray,
+    epsilons: np.ndarray,
+) -> None:
+    """The bookkeeping of :meth:`Rollout.recorded` and the trainer for the ``done`` games: the
+    returns, the episodes reported (in game order), the next ones dealt, their step counts and
+    exploration rates."""
+    n_robots = returns.shape[1]
+    counters = restarts.counters
+    for g in playing:
+        for i in range(n_robots):
+            returns[g, i] += rewards[g, i]
+    for j in range(len(done)):
+        g, row = done[j], counters[3] + j
+        restarts.games[row], restarts.episodes[row] = g, restarts.episode_of[g]
+        for i in range(n_robots):
+            restarts.returns[row, i] = returns[g, i]
+            returns[g, i] = 0.0
+        restarts.lengths[row], restarts.captured[row] = steps[g], captured[g]
+        left = 0
+        for i in range(n_robots):
+            left += restarts.evader_mask[i] and not now_in_play[g, i]
+        restarts.evaders_captured[row] = left
+        restarts.episode_of[g] = counters[0] + j
+        epsilons[g] = restarts.schedule[restarts.episode_of[g] - restarts.first]
+        steps[g] = 0
+    counters[0] += len(done)
+    counters[2] += len(done)
+    counters[3] += len(done)
+
+
 @njit(cache=True, nogil=True)
 def play_steps(
     physics: NativePhysics,
     rules: RulesRecord,
     seats: SeatsRecord,
     frozen: FrozenRecord,
+    restarts: RestartsRecord,
     steps: np.ndarray,
     in_play: np.ndarray,
     active: np.ndarray,
@@ -162,91 +281,160 @@ def play_steps(
 ) -> StepsPlayed:
     """Play up to ``budget`` steps of the ``active`` games (see the module's doc): ``steps`` (each
     game's step count), ``returns`` (the episodes' returns), the seats' tables and choices, the
-    generators and ``physics.flat`` change in place, and ``local`` ``(K * R, 3)``, which holds the
-    poses in map coordinates, receives the last ones; ``in_play`` ``(K, R)``, ``active`` ``(K,)``
-    and each game's ``epsilons`` hold for the whole call, as no step of it ends an episode or
-    catches an evader. A space none of whose games is active does not step (as ``World.step``)."""
+    generators, each game's ``epsilons``, ``physics.flat`` and ``restarts``' episodes change in
+    place, and ``local`` ``(K * R, 3)``, which holds the poses in map coordinates, receives the
+    last ones. ``in_play`` ``(K, R)`` and ``active`` ``(K,)`` hold for the whole call: a step that
+    would change them (an evader caught in a game that goes on, a game left with no episode) is
+    handed back, as is every step that ends an episode unless ``restarts.enabled`` and every game
+    is active with all its agents in play. A space none of whose games is active does not step
+    (as ``World.step``)."""
     n_games, n_robots = in_play.shape
     n_seats = seats.handles.shape[0]
     # Who acts is the same at every step of the call: nobody leaves or joins.
     acting = np.empty((n_games, n_robots), dtype=np.bool_)
     acting_games = 0
+    everyone = True
     for g in range(n_games):
         any_acting = False
         for i in range(n_robots):
             acting[g, i] = active[g] and in_play[g, i]
             any_acting = any_acting or acting[g, i]
+            everyone = everyone and acting[g, i]
         if any_acting:
             acting_games += 1
-    batch_games = []
-    batch_agents = []
+    restart_here = restarts.enabled and everyone
+    # each seat's batch, as rows of arrays (a list of arrays costs seconds of compiling)
+    batch_games = np.empty((n_seats, n_games * n_robots), dtype=np.int64)
+    batch_agents = np.empty((n_seats, n_games * n_robots), dtype=np.int64)
+    batch_sizes = np.empty(n_seats, dtype=np.int64)
     for s in range(n_seats):
         games, agents = _batch(acting, seats.members[s], seats.n_members[s])
-        batch_games.append(games)
-        batch_agents.append(agents)
-    playing = np.flatnonzero(active)
+        batch_sizes[s] = len(games)
+        _put(batch_games[s], games)
+        _put(batch_agents[s], agents)
+    n_playing = 0
+    for g in range(n_games):
+        n_playing += active[g]
+    playing = np.empty(n_playing, dtype=np.int64)  # the active games (a loop: flatnonzero compiles slowly)
+    n_playing = 0
+    for g in range(n_games):
+        if active[g]:
+            playing[n_playing] = g
+            n_playing += 1
     actions = np.empty(n_games * n_robots, dtype=np.int64)
     no_next = np.full(n_games * n_robots, -1, dtype=np.int64)
+    restarted = np.empty(n_games, dtype=np.bool_)  # the games the last step restarted
     before = obs
     played = 0
     while True:
         # The actions: the seats' choices, then the frozen sides' draws, the others stopped.
         actions.fill(Action.STOP)
         for s in range(n_seats):
-            games, agents = batch_games[s], batch_agents[s]
+            games, agents = batch_games[s, : batch_sizes[s]], batch_agents[s, : batch_sizes[s]]
             for i in range(len(games)):
                 actions[games[i] * n_robots + agents[i]] = seats.chosen[s, i]
         for f in range(frozen.handles.shape[0]):
             for g in playing:
                 for j in range(frozen.n_members[f]):
-                    actions[g * n_robots + frozen.members[f, j]] = bounded(frozen.handles[f], 6)
+                    actions[g * n_robots + frozen.members[f, j]] = bounded(frozen.handles[f], frozen.n_actions)
         after, sensed, distance, rewards, caught, now_in_play, captured, truncated, terminated, anyone = play_step(
             physics, rules, actions, active, in_play, local, steps, threaded
-        )
+        )  # fmt: skip
         ended = anyone
         for g in playing:
             ended = ended or captured[g] or truncated[g]
-        if ended:  # Python finishes this step, as its own loop does
-            return StepsPlayed(
-                True, played, played * acting_games, before, after, sensed, distance, rewards, caught,
-                now_in_play, captured, truncated, terminated, anyone,
-            )  # fmt: skip
-        for g in playing:
-            for i in range(n_robots):
-                returns[g, i] += rewards[g, i]
+        following = after  # what the seats choose from next: the next observations, or a new episode's
+        if ended:
+            # As the rollout and the trainer finish it between calls (Rollout.recorded): the
+            # episodes reported, the next ones dealt, their games started afresh (start poses
+            # drawn from the rollout's generator, the same bodies rebuilt) and observed.
+            finish, done = _games_to_restart(restarts, playing, captured, truncated, caught)
+            found = True
+            if restart_here and finish:
+                poses, found = spawn_poses(
+                    restarts.handle, restarts.cells, restarts.n_cells, restarts.pursuers, restarts.evaders,
+                    restarts.capture_distance, restarts.tries, len(done),
+                )  # fmt: skip
+            if not (restart_here and finish and found):  # Python finishes this step, as its own loop does
+                return StepsPlayed(
+                    True, played, played * acting_games, before, after, sensed, distance, rewards, caught,
+                    now_in_play, captured, truncated, terminated, anyone, not found,
+                )  # fmt: skip
+            _deal(restarts, done, playing, returns, rewards, steps, captured, now_in_play, epsilons)
+            # each space's games among them (``done`` is in game order), by their numbers in it;
+            # loops and plain slices: array expressions and masks cost seconds of compiling
+            spaces = physics.spaces
+            first = 0
+            for s in range(spaces.pointers.shape[0]):
+                low, high = spaces.bounds[s] // n_robots, spaces.bounds[s + 1] // n_robots
+                last = first
+                while last < len(done) and done[last] < high:
+                    last += 1
+                if last > first:
+                    in_space = np.empty(last - first, dtype=np.int64)
+                    for j in range(last - first):
+                        in_space[j] = done[first + j] - low
+                    rebuild_games(
+                        physics.functions, spaces, s, in_space, poses[first:last], physics.flat,
+                        physics.robot_offsets, local,
+                    )  # fmt: skip
+                first = last
+            fresh = front_observation(
+                local.reshape(n_games, n_robots, 3), rules.facing, rules.sensor_range, rules.cos_half,
+                rules.right_angle, rules.pursuers, rules.front_rule, rules.width, rules.height,
+            )[5]  # fmt: skip
+            following = after.copy()
+            for g in range(n_games):
+                restarted[g] = False
+            for g in done:
+                restarted[g] = True
+                for i in range(n_robots):
+                    for d in range(following.shape[2]):
+                        following[g, i, d] = fresh[g, i, d]
+        else:
+            for g in playing:
+                for i in range(n_robots):
+                    returns[g, i] += rewards[g, i]
         for s in range(n_seats):
-            games, agents = batch_games[s], batch_agents[s]
+            games, agents = batch_games[s, : batch_sizes[s]], batch_agents[s, : batch_sizes[s]]
             n = len(games)
             values, handle = seats.values[s], seats.handles[s]
             transition_obs = _rows(before, games, agents)
             transition_next = _rows(after, games, agents)
+            choose_from = transition_next if not ended else _rows(following, games, agents)
             taken = seats.chosen[s, :n].copy()
             gained = _entries(rewards, games, agents)
-            ends = _entries(caught, games, agents)
+            ends = _entries(terminated, games, agents)
             explore = _entries_1d(epsilons, games)
-            if seats.on_policy:  # chooses first, then learns from the choice
-                chosen = epsilon_greedy(values, seats.n_actions, seats.strides, transition_next, explore, handle)
+            if seats.on_policy:  # chooses first, then learns from the choice (none where an episode ended)
+                chosen = epsilon_greedy(values, seats.n_actions, seats.strides, choose_from, explore, handle)
+                following_actions = chosen
+                if ended:
+                    following_actions = chosen.copy()
+                    for i in range(n):
+                        if restarted[games[i]]:
+                            following_actions[i] = -1
                 td_update(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
-                    chosen, seats.lr, seats.gamma,
+                    following_actions, seats.lr, seats.gamma,
                 )  # fmt: skip
             else:  # the paper's order: learns, then chooses with the updated table
                 td_update(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
                     no_next[:n], seats.lr, seats.gamma,
                 )  # fmt: skip
-                chosen = epsilon_greedy(values, seats.n_actions, seats.strides, transition_next, explore, handle)
+                chosen = epsilon_greedy(values, seats.n_actions, seats.strides, choose_from, explore, handle)
             _put(seats.chosen[s], chosen)
-        before = after
+        before = following
         played += 1
         if played >= budget:
             return StepsPlayed(
-                False, played, played * acting_games, before, after, sensed, distance, rewards, caught,
-                now_in_play, captured, truncated, terminated, anyone,
+                False, played, played * acting_games, before, before, sensed, distance, rewards, caught,
+                now_in_play, captured, truncated, terminated, anyone, False,
             )  # fmt: skip
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _put(row: np.ndarray, values: np.ndarray) -> None:
     """``row[:len(values)] = values``, element by element: a slice assignment has numba compile
     its shape-error message, seconds of a first run."""
@@ -254,7 +442,7 @@ def _put(row: np.ndarray, values: np.ndarray) -> None:
         row[i] = values[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _entries_1d(values: np.ndarray, games: np.ndarray) -> np.ndarray:
     """``values[games]``."""
     out = np.empty(len(games))
@@ -280,6 +468,9 @@ class CompiledSteps:
         rollout: its rollout.
         seats: each learning seat's agents and learner, in the trainer's seat order.
         frozen: each random side's agents and generator, in the trainer's order.
+        schedule: the exploration rate by episode number (the trainer's).
+        restarts: end episodes and start the next ones inside the calls (else each call returns
+            at the first step that ends one, for Python to finish; the same bytes either way).
     """
 
     def __init__(
@@ -288,6 +479,8 @@ class CompiledSteps:
         rollout: Rollout,
         seats: Sequence[tuple[np.ndarray, QLearner]],
         frozen: Sequence[tuple[np.ndarray, np.random.Generator]],
+        schedule: Callable[[np.ndarray], np.ndarray],
+        restarts: bool = True,
     ) -> None:
         self.game, self.rollout = game, rollout
         learners = [learner for _, learner in seats]
@@ -309,9 +502,36 @@ class CompiledSteps:
         handles = [generator_handle(rng) for _, rng in frozen]
         self._generators = [rng for _, rng in frozen]  # kept alive while their handles are in use
         self.frozen = FrozenRecord(
-            frozen_members, frozen_counts, np.stack(handles) if handles else np.zeros((0, 3), dtype=np.uint64)
+            frozen_members,
+            frozen_counts,
+            np.stack(handles) if handles else np.zeros((0, 3), dtype=np.uint64),
+            N_ACTIONS,
         )
+        slots = rollout.slots
+        end = slots.dealing()[1]
+        first_episode = end - slots.n_episodes
+        capacity = 2 * game.n_games + 1024  # a call with more episodes to report hands the step back
+        r = game.config.n_agents
+        self.restarts = RestartsRecord(
+            bool(restarts and rollout.before_restart is None),
+            generator_handle(rollout.rng),
+            *game.spawn_record(),
+            np.asarray(game.teams == EVADER),
+            np.asarray(schedule(np.arange(first_episode, end)), dtype=np.float64),
+            int(first_episode),
+            slots.episode_of,
+            np.zeros(4, dtype=np.int64),
+            np.zeros(capacity, dtype=np.int64),
+            np.zeros(capacity, dtype=np.int64),
+            np.zeros((capacity, r)),
+            np.zeros(capacity, dtype=np.int64),
+            np.zeros(capacity, dtype=np.bool_),
+            np.zeros(capacity, dtype=np.int64),
+        )
+        self._epsilons = np.zeros(game.n_games)
         self.budget = step_budget(game.n_games)
+        self.finished: Finished | None = None
+        """the episodes that ended inside the last call and were restarted there (None: none)"""
 
     @staticmethod
     def applies(game: Game, learners: Sequence[Any], frozen_policies: Sequence[Any], random_policy: Any) -> bool:
@@ -329,8 +549,11 @@ class CompiledSteps:
         self, chosen: dict[str, tuple[Any, np.ndarray]], names: Sequence[str], epsilons: np.ndarray
     ) -> RolloutStep | None:
         """Play steps from the seats' current choices (``chosen`` by seat name, in ``names`` order,
-        updated in place) until the budget is spent (None) or a step ends an episode or catches an
-        evader: that step, finished as :meth:`Rollout.step` finishes one."""
+        updated in place) and each game's exploration rate ``epsilons``, until the budget is spent
+        (None) or a step is one to finish in Python (an evader caught in a game that goes on, an
+        episode that ends with none left to deal, or any episode's end without restarts): that
+        step, finished as :meth:`Rollout.step` finishes one. The episodes that ended and restarted
+        inside the call are in :attr:`finished`."""
         game, rollout, world = self.game, self.rollout, self.game.world
         picks = self.seats.chosen
         for s, name in enumerate(names):
@@ -340,10 +563,14 @@ class CompiledSteps:
         local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
         before, acting = game.in_play, rollout.acting
         threaded = compiled_threads(world.workers) > 1  # numba's threads share out the spaces
+        slots, counters = rollout.slots, self.restarts.counters
+        counters[:2] = slots.dealing()
+        counters[2], counters[3] = slots.finished, 0
+        self._epsilons[:] = epsilons
         start = time.perf_counter()
         played = play_steps(
-            physics, game.rules_record(), self.seats, self.frozen, world.steps, before, rollout.slots.active,
-            rollout.obs, rollout.slots.returns, epsilons, local, self.budget, threaded,
+            physics, game.rules_record(), self.seats, self.frozen, self.restarts, world.steps, before,
+            slots.active, rollout.obs, slots.returns, self._epsilons, local, self.budget, threaded,
         )  # fmt: skip
         took = time.perf_counter() - start
         if played.steps > 0 and took > 0.0:  # the next call's budget: about CALL_SECONDS of these steps
@@ -351,6 +578,17 @@ class CompiledSteps:
         if threaded:
             check_threading_layer()
         world.adopt_native(physics, local)
+        reported = int(counters[3])
+        slots.dealt(int(counters[0]), int(counters[2]))
+        self.finished = None
+        if reported:
+            r = self.restarts
+            self.finished = Finished(
+                r.games[:reported].copy(), r.episodes[:reported].copy(), r.returns[:reported].copy(),
+                r.lengths[:reported].copy(), r.captured[:reported].copy(), r.evaders_captured[:reported].copy(),
+            )  # fmt: skip
+        if played.spawn_failed:
+            raise RuntimeError(game.spawn_error())
         game.forget_view(played.ended and played.anyone)
         for s, name in enumerate(names):
             where, acts = chosen[name]

@@ -21,7 +21,7 @@ from ..config import ConfigError
 from ..constants import N_ACTIONS, TEAMS, Action
 from ..env.config import resolve_map
 from ..env.core import Game
-from ..env.rollout import EpisodeSlots, Rollout, RolloutStep
+from ..env.rollout import EpisodeSlots, Finished, Rollout, RolloutStep
 from ..files import StorageError, storage_error
 from ..maps import Map
 from ..world import resolve_workers
@@ -238,9 +238,13 @@ class Trainer:
         names = [seat.name for seat in self.seats]
         while not rollout.all_finished:
             if compiled is not None:
-                # many steps in one call, up to the first that ends an episode, which it hands back
+                # many steps in one call, episodes ending and restarting inside it, up to the budget
+                # or a step that is Python's to finish, which it hands back
                 step = compiled.play(chosen, names, epsilons)
                 self.env_steps += compiled.env_steps
+                if compiled.finished is not None:
+                    epsilons = self._epsilons(rollout.slots)
+                    self._report(compiled.finished, rows, on_episodes)
                 if step is None:
                     continue
             else:
@@ -266,19 +270,27 @@ class Trainer:
                     chosen[seat.name] = self._choose(seat, rollout, epsilons)
             self.env_steps += np.count_nonzero(_any(step.acting, axis=1))
             if len(ended.games):
-                # Each row goes where its episode began, as one game playing them in turn would list
-                # them: in the order they end, a round's last rows would be its longest episodes
-                # (the games still playing when the others are done), a false rise at every round's end.
-                block = runs.episode_rows(ended.episodes, ended, self.schedule(ended.episodes))
-                rows[ended.episodes - self.episodes_done] = block
-                if on_episodes is not None:
-                    on_episodes(block)
+                self._report(ended, rows, on_episodes)
         self.episodes_done += n_episodes
         return rows
+
+    def _report(self, ended: Finished, rows: np.ndarray, on_episodes: Callable[[np.ndarray], None] | None) -> None:
+        """Put the metrics rows of episodes that ended into the round's ``rows`` and hand them on."""
+        # Each row goes where its episode began, as one game playing them in turn would list
+        # them: in the order they end, a round's last rows would be its longest episodes
+        # (the games still playing when the others are done), a false rise at every round's end.
+        block = runs.episode_rows(ended.episodes, ended, self.schedule(ended.episodes))
+        rows[ended.episodes - self.episodes_done] = block
+        if on_episodes is not None:
+            on_episodes(block)
 
     compiled_round = True
     """Play the steps that :class:`~.compiled_round.CompiledSteps` can in compiled calls (False: every
     step in Python, one at a time; the results are the same bytes)."""
+
+    compiled_restarts = True
+    """End episodes and start the next ones inside the compiled calls (False: each call hands back
+    the first step that ends an episode, for Python to finish; the results are the same bytes)."""
 
     def _compiled_steps(self, game: Game, rollout: Rollout) -> CompiledSteps | None:
         """The round's compiled steps, where every part of the run is one they play."""
@@ -287,7 +299,8 @@ class Trainer:
         if not self.compiled_round or not CompiledSteps.applies(game, learners, policies, random_policy):
             return None
         seats = [(np.asarray(seat.agents), self.learners[seat.name]) for seat in self.seats]
-        return CompiledSteps(game, rollout, seats, [(members, rng) for _, members, _, rng in self.frozen])
+        frozen = [(members, rng) for _, members, _, rng in self.frozen]
+        return CompiledSteps(game, rollout, seats, frozen, self.schedule, self.compiled_restarts)
 
     @staticmethod
     def _next_actions(step: RolloutStep, chosen: tuple[Where, np.ndarray], where: Where) -> np.ndarray:

@@ -11,6 +11,7 @@ suite with the oldest supported release, 7.4).
 
 from __future__ import annotations
 
+import math
 import struct
 from itertools import repeat
 from typing import Any
@@ -23,14 +24,18 @@ from pymunk._chipmunk_cffi import lib as _lib
 
 __all__ = [
     "ANCHOR_A_OFFSET",
+    "BIAS_OFFSET",
     "BODY_FLOATS",
+    "IMPULSE_OFFSET",
     "NATIVE_FUNCTIONS",
     "NativeBodies",
     "address",
+    "body_pointer",
     "constraint_pointer",
     "native_step",
     "remove",
     "segments_clear",
+    "shape_pointer",
     "space_pointer",
     "untrack_new_bodies",
 ]
@@ -62,12 +67,20 @@ NATIVE_FUNCTIONS = np.array(
             "cpSpaceEachBody",
             "pmSpaceBodyGetIteratorFuncBatched",
             "pmSpaceBodySetIteratorFuncBatched",
+            "cpSpaceRemoveBody",
+            "cpSpaceRemoveShape",
+            "cpSpaceRemoveConstraint",
+            "cpSpaceAddBody",
+            "cpSpaceAddShape",
+            "cpSpaceAddConstraint",
         )
     ],
     dtype=np.uintp,
 )
 """Addresses of the native functions the compiled step calls, in this order: ``cpSpaceStep(space,
-dt)``, ``cpSpaceEachBody(space, iterator, data)`` and pymunk's batch getter and setter iterators."""
+dt)``, ``cpSpaceEachBody(space, iterator, data)``, pymunk's batch getter and setter iterators,
+and ``cpSpace{Remove,Add}{Body,Shape,Constraint}(space, part)``, the calls ``Space.remove`` and
+``Space.add`` make."""
 
 
 def _anchor_a_offset() -> int:
@@ -93,6 +106,82 @@ def _anchor_a_offset() -> int:
 
 ANCHOR_A_OFFSET = _anchor_a_offset()
 """Bytes from a pivot joint's start to its first anchor's two doubles (see :func:`_anchor_a_offset`)."""
+
+
+def _impulse_offset() -> int:
+    """Where a pivot joint keeps its accumulated impulse (``jAcc``), in bytes from its start.
+
+    A fresh joint starts from no impulse, and the solver warm-starts each step from the last one's;
+    a joint reused for a new episode (:func:`~._step.rebuild_games`) must start from none too, and
+    Chipmunk has no setter for it. Chipmunk's ``cpPivotJoint`` keeps, after its two anchors, the
+    solver's ``r1``, ``r2`` and ``k`` (a 2 x 2 matrix), then ``jAcc``: 96 bytes after the first
+    anchor. Checked here on a joint that has pulled a body: the impulse pymunk reports is the
+    length of the two doubles there, and is zero once they are.
+    """
+    space = pymunk.Space()
+    control, body = pymunk.Body(body_type=pymunk.Body.KINEMATIC), pymunk.Body(1.0, math.inf)
+    body.position = (0.3, 0.1)
+    joint = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+    joint.error_bias = 0.0
+    space.add(control, body, joint)
+    control.velocity = (1.0, 0.5)
+    space.step(0.1)
+    offset = ANCHOR_A_OFFSET + 96
+    doubles = _ffi.cast("double *", joint._constraint)
+    x, y = doubles[offset // 8], doubles[offset // 8 + 1]
+    found = joint.impulse > 0.0 and math.hypot(x, y) == joint.impulse
+    doubles[offset // 8], doubles[offset // 8 + 1] = 0.0, 0.0
+    if not found or joint.impulse != 0.0:
+        raise RuntimeError("pursuit_physics cannot find where this pymunk keeps a pivot joint's impulse")
+    return offset
+
+
+IMPULSE_OFFSET = _impulse_offset()
+"""Bytes from a pivot joint's start to its accumulated impulse's two doubles (see :func:`_impulse_offset`)."""
+
+
+def _bias_offset() -> int:
+    """Where a body keeps its bias velocity (``v_bias``, then ``w_bias``), in bytes from its start.
+
+    The solver pushes bodies out of contacts through a bias velocity that the next step's
+    position update spends and clears, so between steps a body that touched something carries
+    one; a new body has none, and a body reused for a new episode (:func:`~._step.rebuild_games`)
+    must not either, and Chipmunk has no setter for it. ``cpBody`` keeps, after its torque, the
+    transform (6 doubles) and the user data pointer, then ``v_bias``: 64 bytes after the torque,
+    whose place a pattern finds. Checked here on a body pushed out of a wall: the doubles there
+    are not zero after the contact, and with them cleared the next step moves the body by its
+    velocity alone.
+    """
+
+    def pushed_body() -> tuple[pymunk.Space, pymunk.Segment, pymunk.Body]:
+        space = pymunk.Space()
+        wall = pymunk.Segment(space.static_body, (-5, 0), (5, 0), 0.05)
+        body = pymunk.Body(1.0, math.inf)
+        body.position = (0.0, 0.2)
+        space.add(wall, body, pymunk.Circle(body, 0.3))
+        space.step(0.1)
+        return space, wall, body
+
+    probe = pymunk.Body(1.0, math.inf)
+    pattern = 3.0517578125e-7
+    probe.torque = pattern
+    memory = bytes(_ffi.buffer(_ffi.cast("char *", probe._body), 256))
+    torque = memory.find(struct.pack("=d", pattern))
+    offset = torque + 64
+    space, wall, body = pushed_body()
+    doubles = _ffi.cast("double *", body._body)
+    carried = torque >= 0 and memory.count(struct.pack("=d", pattern)) == 1 and doubles[offset // 8 + 1] != 0.0
+    doubles[offset // 8], doubles[offset // 8 + 1], doubles[offset // 8 + 2] = 0.0, 0.0, 0.0
+    space.remove(wall)
+    before = body.position
+    space.step(0.1)
+    if not carried or body.position != before + body.velocity * 0.1:
+        raise RuntimeError("pursuit_physics cannot find where this pymunk keeps a body's bias velocity")
+    return offset
+
+
+BIAS_OFFSET = _bias_offset()
+"""Bytes from a body's start to its bias velocity's three doubles (see :func:`_bias_offset`)."""
 
 
 class NativeBodies:
@@ -183,3 +272,13 @@ def segments_clear(space: Any, starts: list[list[float]], ends: list[list[float]
 def constraint_pointer(constraint: pymunk.Constraint) -> Any:
     """The native ``cpConstraint*`` of a joint (its :func:`address` is what the compiled step takes)."""
     return constraint._constraint
+
+
+def body_pointer(body: pymunk.Body) -> Any:
+    """The native ``cpBody*`` of a body."""
+    return body._body
+
+
+def shape_pointer(shape: pymunk.Shape) -> Any:
+    """The native ``cpShape*`` of a shape."""
+    return shape._shape

@@ -24,13 +24,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._ccall import call_pd, call_ppp, store_f64
+from .._ccall import call_pd, call_pp, call_ppp, store_f64
 from .._jit import njit, prange
 
 __all__ = [
     "SpacesRecord",
     "drive",
     "read_poses",
+    "rebuild_games",
     "set_anchors",
     "step_space",
     "step_spaces",
@@ -38,7 +39,10 @@ __all__ = [
     "write_bodies",
 ]
 
+# NATIVE_FUNCTIONS' order
 _STEP, _EACH_BODY, _GET, _SET = range(4)
+_REMOVE_BODY, _REMOVE_SHAPE, _REMOVE_CONSTRAINT, _ADD_BODY, _ADD_SHAPE, _ADD_CONSTRAINT = range(4, 10)
+_CONTROL, _BODY, _SHAPE = range(3)  # a robot's parts in SpacesRecord.parts
 
 
 class SpacesRecord(NamedTuple):
@@ -56,20 +60,23 @@ class SpacesRecord(NamedTuple):
     control_rows: np.ndarray
     anchor_radius: np.ndarray
     pivots: np.ndarray
+    parts: np.ndarray
     bounds: np.ndarray
     anchor_offset: int
+    impulse_offset: int
+    bias_offset: int
 
 
 _TWO_PI = 2 * math.pi
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _each_body(functions: np.ndarray, space: int, iterator: int, data: np.ndarray, floats: np.ndarray) -> None:
     floats[0] = 0  # the batch iterators read or write from the array's count on
     call_ppp(functions[_EACH_BODY], space, iterator, data.ctypes.data)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def write_bodies(functions: np.ndarray, space: int, data: np.ndarray, floats: np.ndarray) -> None:
     """Set every body of the space from the rows its ``data`` points at."""
     _each_body(functions, space, functions[_SET], data, floats)
@@ -104,7 +111,7 @@ def read_poses(
     return flat, local
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def set_anchors(
     live: np.ndarray, radius: np.ndarray, anchor_radius: np.ndarray, pivots: np.ndarray, anchor_offset: int
 ) -> None:
@@ -118,7 +125,7 @@ def set_anchors(
             store_f64(pivots[robot] + anchor_offset + 8, -radius[j])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def drive(
     functions: np.ndarray,
     space: int,
@@ -158,7 +165,7 @@ def drive(
     set_anchors(live, radius, anchor_radius, pivots, anchor_offset)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def substeps(functions: np.ndarray, space: int, count: int, dt: float) -> None:
     """``count`` native steps of ``dt``."""
     for _ in range(count):
@@ -195,7 +202,7 @@ def step_space(
     return read_poses(functions, space, data, floats, state, robot_rows, live, previous, robot_offsets)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _step_one_space(
     functions: np.ndarray,
     spaces: SpacesRecord,
@@ -244,7 +251,7 @@ def _step_spaces_threaded(
             _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def step_spaces(
     functions: np.ndarray,
     spaces: SpacesRecord,
@@ -272,3 +279,108 @@ def step_spaces(
     for s in range(spaces.pointers.shape[0]):
         if moving[s]:
             _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _take_out(owners: np.ndarray, n_rows: int, owner: int) -> int:
+    """Chipmunk's ``cpArrayDeleteObj`` on the space's body rows: the last row moves into the one
+    that ``owner`` leaves. Returns the rows left."""
+    for row in range(n_rows):
+        if owners[row] == owner:
+            owners[row] = owners[n_rows - 1]
+            return n_rows - 1
+    raise RuntimeError("a robot's body is not among its space's body rows")
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rebuild_games(
+    functions: np.ndarray,
+    spaces: SpacesRecord,
+    s: int,
+    games: np.ndarray,
+    poses: np.ndarray,
+    flat: np.ndarray,
+    robot_offsets: np.ndarray,
+    local: np.ndarray,
+) -> None:
+    """Start games ``games`` of space ``s`` (their numbers in the space, ascending, every robot of
+    them in it) afresh, their robots at rest at ``poses`` ``(n, R, 3)`` (map coordinates): what
+    ``_Space.set_poses`` does with new bodies, shapes and joints, done with the same ones, so that
+    Chipmunk sees the same calls in the same order and gives the same bytes (tested).
+
+    Each robot's bodies are set to the new pose with no velocity before its parts leave the space
+    (a shape put back takes its bounding box, and the index its margin, from its body then), their
+    bias velocities (what the last contacts left for the next step to spend) and the joint's
+    accumulated impulse and anchor are cleared (new parts have none), and the parts leave
+    and come back in the order of ``Space.remove`` and ``Space.add``: every robot's control body,
+    body, shape and pivot, then the bodies, then the shapes and pivots. Chipmunk then gives the
+    shapes the same new hash ids and its arrays the same order as new parts would get; the body
+    rows follow that order (``cpArrayDeleteObj`` moves the last row into the one left). The
+    space's poses are then read, as a placement reads them: ``flat`` and ``local`` receive them."""
+    n_robots = poses.shape[1]
+    start, end = spaces.bounds[s], spaces.bounds[s + 1]
+    m, n_bodies = spaces.n_live[s], spaces.bodies[s]
+    pointer, state = spaces.pointers[s], spaces.state[s, :n_bodies]
+    live, robot_rows, control_rows = spaces.live[s, :m], spaces.robot_rows[s, :m], spaces.control_rows[s, :m]
+    slot = np.empty(end - start, dtype=np.int64)  # each robot's place among the live ones
+    for i in range(end - start):
+        slot[i] = -1
+    for j in range(m):
+        slot[live[j]] = j
+    for i in range(len(games)):
+        for agent in range(n_robots):
+            robot = games[i] * n_robots + agent
+            if slot[robot] < 0:
+                raise RuntimeError("rebuild_games needs every robot of its games in the space")
+            x = poses[i, agent, 0] + robot_offsets[start + robot, 0]
+            y = poses[i, agent, 1] + robot_offsets[start + robot, 1]
+            for row in (robot_rows[slot[robot]], control_rows[slot[robot]]):
+                state[row, 0], state[row, 1], state[row, 2] = poses[i, agent, 2], x, y
+                state[row, 3], state[row, 4], state[row, 5] = 0.0, 0.0, 0.0
+    write_bodies(functions, pointer, spaces.data[s], spaces.floats[s])
+    # Chipmunk's array of the space's moving bodies, as rows: robot j's body is 2j, its control 2j + 1
+    # (the static bodies come after them).
+    n_rows = 2 * m
+    owners = np.empty(n_rows, dtype=np.int64)
+    for j in range(m):
+        owners[robot_rows[j]] = 2 * j
+        owners[control_rows[j]] = 2 * j + 1
+    parts, pivots = spaces.parts[s], spaces.pivots[s]
+    for i in range(len(games)):
+        first = games[i] * n_robots
+        for robot in range(first, first + n_robots):
+            for body in (parts[robot, _CONTROL], parts[robot, _BODY]):
+                for k in range(3):  # v_bias (x, y) and w_bias
+                    store_f64(body + spaces.bias_offset + 8 * k, 0.0)
+            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _CONTROL])
+            n_rows = _take_out(owners, n_rows, 2 * slot[robot] + 1)
+            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _BODY])
+            n_rows = _take_out(owners, n_rows, 2 * slot[robot])
+            call_pp(functions[_REMOVE_SHAPE], pointer, parts[robot, _SHAPE])
+            call_pp(functions[_REMOVE_CONSTRAINT], pointer, pivots[robot])
+        for robot in range(first, first + n_robots):
+            call_pp(functions[_ADD_BODY], pointer, parts[robot, _CONTROL])
+            owners[n_rows] = 2 * slot[robot] + 1
+            call_pp(functions[_ADD_BODY], pointer, parts[robot, _BODY])
+            owners[n_rows + 1] = 2 * slot[robot]
+            n_rows += 2
+        for robot in range(first, first + n_robots):
+            for offset in (spaces.anchor_offset, spaces.impulse_offset):
+                store_f64(pivots[robot] + offset, 0.0)
+                store_f64(pivots[robot] + offset + 8, 0.0)
+            spaces.anchor_radius[s, robot] = 0.0
+            call_pp(functions[_ADD_SHAPE], pointer, parts[robot, _SHAPE])
+            call_pp(functions[_ADD_CONSTRAINT], pointer, pivots[robot])
+    for row in range(n_rows):
+        if owners[row] % 2 == 0:
+            robot_rows[owners[row] // 2] = row
+        else:
+            control_rows[owners[row] // 2] = row
+    new, mapped = read_poses(
+        functions, pointer, spaces.data[s], spaces.floats[s], state, robot_rows, live, flat[start:end],
+        robot_offsets[start:end],
+    )  # fmt: skip
+    for i in range(end - start):
+        for j in range(3):
+            flat[start + i, j] = new[i, j]
+            local[start + i, j] = mapped[i, j]

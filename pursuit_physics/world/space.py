@@ -219,10 +219,13 @@ class SpaceArrays:
         """each robot's pivot anchor radius now, by its number in the space"""
         self.pivots = np.zeros((n_spaces, most), dtype=np.uintp)
         """each robot's pivot joint, as a native address"""
+        self.parts = np.zeros((n_spaces, most, 3), dtype=np.uintp)
+        """each robot's control body, body and shape, as native addresses (with its pivot, the parts
+        :func:`._step.rebuild_games` takes out of the space and puts back)"""
         self.record = _step.SpacesRecord(
             self.pointers, self.data, self.floats, self.state, self.bodies, self.n_live, self.live,
-            self.robot_rows, self.control_rows, self.anchor_radius, self.pivots, self.bounds,
-            _pymunk.ANCHOR_A_OFFSET,
+            self.robot_rows, self.control_rows, self.anchor_radius, self.pivots, self.parts, self.bounds,
+            _pymunk.ANCHOR_A_OFFSET, _pymunk.IMPULSE_OFFSET, _pymunk.BIAS_OFFSET,
         )  # fmt: skip
         """these arrays as :func:`._step.step_spaces` takes them (they change in place, never replaced)"""
 
@@ -273,6 +276,8 @@ class _Space:
         self.pivots: list[pymunk.PivotJoint | None] = [None] * (n * r)
         self._pivots = arrays.pivots[index, : n * r]
         """Each robot's pivot joint, as a native address (0 for none yet)."""
+        self._native_parts = arrays.parts[index, : n * r]
+        """Each robot's control body, body and shape, as native addresses (0 for none yet)."""
         self._parts: list[list[object]] = [[] for _ in range(n * r)]
         self.present = np.zeros(n * r, dtype=bool)
         """``(n * R,)`` the robot is in the space."""
@@ -318,6 +323,11 @@ class _Space:
             parts += self._parts[i]
             self.robots[i], self.controls[i], self.pivots[i] = body, control, pivot
             self._pivots[i] = _pymunk.address(_pymunk.constraint_pointer(pivot))
+            self._native_parts[i] = [
+                _pymunk.address(_pymunk.body_pointer(control)),
+                _pymunk.address(_pymunk.body_pointer(body)),
+                _pymunk.address(_pymunk.shape_pointer(shape)),
+            ]
             self._robot_ids[i], self._control_ids[i] = body.id, control.id
         # One add for the whole game, in robot order: the bodies' iteration order, and so the
         # solver's, is then the same whatever the game's history.

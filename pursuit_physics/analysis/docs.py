@@ -177,10 +177,12 @@ def bench_trainer(root: Path, folder: str, envs: str, workers: str) -> str:
 _BENCH_VALUES = {
     "pettingzoo_us": ("pettingzoo_us_per_step", "{:.0f} us"),
     "pettingzoo_over_floor": ("pettingzoo_over_shared_floor", "{:.2f}x"),
+    "pettingzoo_over_own_floor": ("pettingzoo_over_body_by_body", "{:.2f}x"),
     "peak_mb": ("training_peak_rss_mb_k256", "{:.0f} MB"),
     "grid_reference": ("shared_grid_reference_steps_per_s", "{:,} env-steps/s"),
     "native_share_64": ("trainer_native_share.64.native_share", "{:.0%}"),
     "native_share_256": ("trainer_native_share.256.native_share", "{:.0%}"),
+    "k256_over_native": ("trainer_k256_over_native_physics", "{:.2f}x"),
 }
 
 

@@ -281,3 +281,18 @@ def test_episodes_restart_inside_the_calls_with_the_bytes_of_restarts_in_python(
     assert sum(calls) == 0 and inside == handed_back
     assert inside[:2] == _trained(False, rounds=3, **settings)[:2]
     assert restarted > 250  # nearly every episode ended and restarted inside a call
+
+
+def test_auto_threads_follow_the_idle_cores_call_by_call_with_the_same_bytes(monkeypatch):
+    """With ``--workers auto`` each call takes its thread count from the cores idle now."""
+    from pursuit_physics.world import threads
+
+    settings = dict(map="small", evader_policy="random", episodes=200, envs=70, lr=0.1, max_steps=150)
+    fixed = _trained(True, rounds=2, **settings)
+    counts = iter([1, 2, 3, 1, 2] * 1000)
+    monkeypatch.setattr(threads.IdleGauge, "threads", lambda self: next(counts))
+    given = []
+    compiled = compiled_round.compiled_threads
+    monkeypatch.setattr(compiled_round, "compiled_threads", lambda n: given.append(n) or compiled(n))
+    assert _trained(True, rounds=2, **{**settings, "workers": "auto"}) == fixed
+    assert given[:5] == [1, 2, 3, 1, 2]  # each call's own count (three spaces here)

@@ -507,6 +507,35 @@ def test_auto_gives_an_idle_machine_one_thread_per_core(monkeypatch):
     assert threads.auto_workers(256) == 1
 
 
+def test_the_idle_gauge_gives_each_call_the_cores_idle_since_the_last(monkeypatch):
+    from pursuit_physics.world import threads
+
+    # reading after reading of 2 cores: the machine's (idle, total) ticks and this process's own
+    readings = iter(
+        [
+            ((0, 0), 0),  # the first reading: the count chosen at the start
+            ((0, 20), 20),  # every tick this process's: the machine is ours, both cores
+            ((0, 40), 30),  # half the ticks another program's: one core
+            ((0, 40), 30),  # no tick since: as before
+            ((20, 60), 30),  # the other program gone, this process idle: both again
+            ((20, 80), 30),  # both cores another program's: one thread, never none
+            ((20, 80), 30),  # the next gauge's first reading
+        ]
+    )
+    current = {}
+
+    def own():  # read first, as a reading does
+        current["reading"] = next(readings)
+        return current["reading"][1]
+
+    monkeypatch.setattr(threads, "_own_ticks", own)
+    monkeypatch.setattr(threads, "_machine_ticks", lambda: current["reading"][0])
+    monkeypatch.setattr(threads.os, "cpu_count", lambda: 2)
+    gauge = threads.IdleGauge(most=2, first=1)
+    assert [gauge.threads() for _ in range(6)] == [1, 2, 1, 1, 2, 1]
+    assert threads.IdleGauge(most=8, first=20).threads() == 8  # never more than the most
+
+
 def test_own_ticks_grow_with_this_process_work():
     from pursuit_physics.world.threads import _own_ticks
 

@@ -41,7 +41,7 @@ from ..env.rollout import Finished, Rollout, RolloutStep
 from ..env.spawn import spawn_poses
 from ..world import NativePhysics
 from ..world._step import rebuild_games
-from ..world.threads import check_threading_layer, compiled_threads
+from ..world.threads import IdleGauge, check_threading_layer, compiled_threads
 from .kernels import epsilon_greedy, td_update
 from .qlearning import QLearner, SarsaLearner
 
@@ -471,6 +471,8 @@ class CompiledSteps:
         schedule: the exploration rate by episode number (the trainer's).
         restarts: end episodes and start the next ones inside the calls (else each call returns
             at the first step that ends one, for Python to finish; the same bytes either way).
+        gauge: where each call's thread count comes from (``--workers auto``: the cores idle
+            now); None: the world's ``workers``. Any count gives the same bytes.
     """
 
     def __init__(
@@ -481,8 +483,9 @@ class CompiledSteps:
         frozen: Sequence[tuple[np.ndarray, np.random.Generator]],
         schedule: Callable[[np.ndarray], np.ndarray],
         restarts: bool = True,
+        gauge: IdleGauge | None = None,
     ) -> None:
-        self.game, self.rollout = game, rollout
+        self.game, self.rollout, self.gauge = game, rollout, gauge
         learners = [learner for _, learner in seats]
         first = learners[0]
         members, n_members = _padded([np.asarray(m) for m, _ in seats])
@@ -562,7 +565,9 @@ class CompiledSteps:
         physics = world.native_physics()
         local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
         before, acting = game.in_play, rollout.acting
-        threaded = compiled_threads(world.workers) > 1  # numba's threads share out the spaces
+        n_spaces = physics.spaces.pointers.shape[0]
+        wanted = world.workers if self.gauge is None else min(self.gauge.threads(), n_spaces)
+        threaded = compiled_threads(wanted) > 1  # numba's threads share out the spaces
         slots, counters = rollout.slots, self.restarts.counters
         counters[:2] = slots.dealing()
         counters[2], counters[3] = slots.finished, 0

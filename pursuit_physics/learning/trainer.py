@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from ..config import ConfigError
-from ..constants import N_ACTIONS, TEAMS, Action
+from ..constants import GAMES_PER_SPACE, N_ACTIONS, TEAMS, Action
 from ..env.config import resolve_map
 from ..env.core import Game
 from ..env.rollout import EpisodeSlots, Finished, Rollout, RolloutStep
 from ..files import StorageError, storage_error
 from ..maps import Map
 from ..world import resolve_workers
+from ..world.threads import IdleGauge, usable_cores
 from . import runs
 from .baselines import Policy, action_buffer, as_actions, random_policy, team_actions
 from .compiled_round import CompiledSteps
@@ -105,7 +106,12 @@ class Trainer:
         self.episodes_done = 0
         self.env_steps = 0
         self.hash = config_hash(config)
-        self._n_workers = resolve_workers(config.workers, config.envs)  # physics threads, chosen once
+        self._n_workers = resolve_workers(config.workers, config.envs)  # the world's physics threads
+        self._gauge = None
+        """with ``--workers auto``, each compiled call's threads: the cores idle now"""
+        if config.workers == "auto":
+            spaces = -(-config.envs // GAMES_PER_SPACE)
+            self._gauge = IdleGauge(min(usable_cores(), spaces), self._n_workers)
         self.last_round_compiled = False
         """whether the last round played its steps in compiled calls (see :attr:`compiled_round`)"""
 
@@ -300,7 +306,7 @@ class Trainer:
             return None
         seats = [(np.asarray(seat.agents), self.learners[seat.name]) for seat in self.seats]
         frozen = [(members, rng) for _, members, _, rng in self.frozen]
-        return CompiledSteps(game, rollout, seats, frozen, self.schedule, self.compiled_restarts)
+        return CompiledSteps(game, rollout, seats, frozen, self.schedule, self.compiled_restarts, self._gauge)
 
     @staticmethod
     def _next_actions(step: RolloutStep, chosen: tuple[Where, np.ndarray], where: Where) -> np.ndarray:

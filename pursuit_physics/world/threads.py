@@ -25,6 +25,7 @@ from ..constants import GAMES_PER_SPACE
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "IdleGauge",
     "PhysicsThreads",
     "compiled_threads",
     "auto_workers",
@@ -80,24 +81,60 @@ def idle_share(before: tuple[int, int, int], after: tuple[int, int, int], cores:
     return min(float(cores), cores * idle / total)
 
 
+def _tick_sample() -> tuple[int, int, int]:
+    """``(idle, total, own)`` clock ticks now (see :func:`idle_share`)."""
+    own = _own_ticks()
+    idle, total = _machine_ticks()
+    return idle, total, own
+
+
 def idle_cores(seconds: float = 0.1) -> float:
     """How many cores other processes left idle over the next ``seconds`` (from ``/proc/stat``, less
     this process's own load; elsewhere from the one-minute load average, which lags and counts
     this process too)."""
-
-    def sample() -> tuple[int, int, int]:
-        own = _own_ticks()
-        idle, total = _machine_ticks()
-        return idle, total, own
-
     try:
-        before = sample()
+        before = _tick_sample()
         time.sleep(seconds)
-        after = sample()
+        after = _tick_sample()
     except (OSError, ValueError, IndexError):
-        busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
-        return max(0.0, (os.cpu_count() or 1) - busy)
+        return _idle_from_load()
     return idle_share(before, after, os.cpu_count() or 1)
+
+
+def _idle_from_load() -> float:
+    busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    return max(0.0, (os.cpu_count() or 1) - busy)
+
+
+class IdleGauge:
+    """The threads a run of compiled calls should use now: one per core that other processes left
+    idle since the last reading (about the last call's length), at most ``most``. What ``"auto"``
+    means call by call, so that a run whose machine gets busy, or idle, follows it: a parallel
+    region waits for its slowest thread, and a thread whose core another program holds slows
+    every step. A reading is two small file reads, no waiting; the first one is the
+    ``first`` given (the count chosen when the run started).
+
+    Args:
+        most: the most threads to give (the cores usable, at most one per space).
+        first: the threads the first reading gives.
+    """
+
+    def __init__(self, most: int, first: int) -> None:
+        self.most = max(1, int(most))
+        self._first = max(1, min(self.most, int(first)))
+        self._last: tuple[int, int, int] | None = None
+
+    def threads(self) -> int:
+        """The threads for the next call (see the class)."""
+        try:
+            now = _tick_sample()
+        except (OSError, ValueError, IndexError):
+            return max(1, min(self.most, int(_idle_from_load() + 0.5)))
+        last, self._last = self._last, now
+        if last is None or now[1] <= last[1]:  # the first reading, or no tick yet: the count so far
+            return self._first
+        self._first = max(1, min(self.most, int(idle_share(last, now, os.cpu_count() or 1) + 0.5)))
+        return self._first
 
 
 def resolve_workers(setting: int | str, n_games: int) -> int:

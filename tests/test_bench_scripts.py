@@ -185,3 +185,14 @@ def test_the_paper_run_benchmark_times_the_readme_command_against_its_native_flo
     assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 7  # the header and every episode
     assert 0 < figures["native_cpu_s"] and figures["wall_over_floor"] > 1.0
     assert figures["env_steps"] > 0 and figures["threads"] == 2 and 0.0 <= figures["stolen"] <= 1.0
+
+
+def test_the_first_command_benchmark_runs_the_readmes_first_command_without_the_install():
+    from benchmarks.first_command import readme_first_command
+
+    commands = readme_first_command()
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    first_line = readme.split("```bash\n", 1)[1].splitlines()[0]
+    assert first_line.startswith("pip install . && ")
+    assert [" ".join(c) for c in commands] == [part.strip() for part in first_line.split("&&")[1:]]
+    assert commands[0][:2] == ["pursuit-physics", "train"]

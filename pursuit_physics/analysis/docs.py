@@ -164,6 +164,18 @@ def paper_run_figure(root: Path, folder: str, field: str, name: str = "paper_run
     return values[field]()
 
 
+def first_command_figure(root: Path, folder: str, field: str) -> str:
+    """One figure of ``docs/data/FOLDER/first_command.json`` (``benchmarks.first_command --json``):
+    ``compile``, ``warm`` or ``cold`` (the range over its rounds, in seconds, and the median)."""
+    run = _json(root, f"{folder}/first_command.json")
+    if field not in ("compile", "warm", "cold"):
+        raise DataError(f"first-command figure {field!r}: expected one of compile, warm, cold")
+    values = [r[f"{field}_s"] for r in run.get("rounds", [])]
+    if not values:
+        raise DataError(f"{DATA / folder / 'first_command.json'}: no rounds")
+    return f"{min(values):.0f}-{max(values):.0f} s (median {run[f'{field}_s_median']:.0f} s)"
+
+
 def bench_trainer(root: Path, folder: str, envs: str, workers: str) -> str:
     """The trainer's speed over the grid reference at K = ``envs`` with ``workers`` threads, from
     ``docs/data/FOLDER/bench.json`` (``1.02x``)."""
@@ -250,6 +262,7 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "bench-table": bench_table,
     "measured": measured,
     "paper-run": paper_run_figure,
+    "first-command": first_command_figure,
 }
 """Generators by name: each takes the repository's root and the marker's arguments."""
 

@@ -296,3 +296,28 @@ def test_auto_threads_follow_the_idle_cores_call_by_call_with_the_same_bytes(mon
     monkeypatch.setattr(compiled_round, "compiled_threads", lambda n: given.append(n) or compiled(n))
     assert _trained(True, rounds=2, **{**settings, "workers": "auto"}) == fixed
     assert given[:5] == [1, 2, 3, 1, 2]  # each call's own count (three spaces here)
+
+
+def test_games_whose_episodes_ran_out_are_parked_inside_the_calls(monkeypatch):
+    """A round's last episodes: their games leave the physics inside the call (Game.park's calls,
+    through Chipmunk), with the bytes of the Python loop, team games included."""
+    parked = []
+    play = compiled_round.play_steps
+
+    def counted(*args):
+        active = args[7]
+        before = int(active.sum())
+        played = play(*args)
+        parked.append(before - int(active.sum()))
+        return played
+
+    monkeypatch.setattr(compiled_round, "play_steps", counted)
+    for settings, parks in (
+        (dict(map="small", evader_policy="random", episodes=90, envs=40, lr=0.1, max_steps=80), True),
+        # a team game's episodes mostly end after an evader left, a step Python finishes
+        (dict(map="small", pursuers=2, evaders=2, episodes=30, envs=12, lr=0.1, max_steps=30), False),
+    ):
+        parked.clear()
+        inside = _trained(True, rounds=3, **settings)
+        assert not parks or sum(parked) > 0, settings  # some games were parked inside a call
+        assert inside[:2] == _trained(False, rounds=3, **settings)[:2]

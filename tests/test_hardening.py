@@ -17,6 +17,7 @@ import pytest
 from pursuit_physics.cli import build_parser, main
 from pursuit_physics.learning import runs
 from pursuit_physics.learning.qlearning import EpsilonSchedule
+from pursuit_physics.learning.trainer import Trainer
 from tests.conftest import fill_disk_at_checkpoint
 
 TINY = ["--map", "small", "--episodes", "6", "--envs", "2", "--max-steps", "30", "--checkpoint-every", "3", "--quiet"]
@@ -283,6 +284,9 @@ def test_metrics_epsilon_is_the_one_each_episode_was_played_with(tmp_path, monke
         return real_act(self, obs, epsilon)
 
     monkeypatch.setattr(QLearner, "act", recording_act)
+    # the Python loop, where every choice goes through act (the compiled round chooses inside its
+    # calls, with the same bytes: test_compiled_round.py)
+    monkeypatch.setattr(Trainer, "compiled_round", False)
     run = tmp_path / "run"
     episodes = 24
     assert (

@@ -16,10 +16,11 @@ a step between calls: the episodes are reported (:attr:`CompiledSteps.finished`,
 rows Python writes after the call), the next ones dealt, their start poses drawn from the
 rollout's generator (:func:`~pursuit_physics.env.spawn.spawn_poses`), their robots rebuilt from
 the same bodies, shapes and joints (:func:`~pursuit_physics.world._step.rebuild_games`, the bytes of
-a reset with new ones), observed and given their exploration rates. The call hands a step back to
-Python, played up to its rules, where the step changes who plays (an evader caught in a game that
-goes on, a game left with no episode to play) or reports more episodes than the call holds:
-Python then finishes it as its own loop does. It also returns
+a reset with new ones), observed and given their exploration rates; a game left with no episode
+to play is parked (:func:`~pursuit_physics.world._step.park_games`, :meth:`Game.park`'s calls),
+and the seats' batches drop it. The call hands a step back to Python, played up to its rules,
+where an evader is caught in a game that goes on or the step reports more episodes than the call
+holds: Python then finishes it as its own loop does. It also returns
 after a budget of steps, so that a Ctrl-C is seen within a fraction of a second: at most
 :data:`WORK_PER_CALL` game-steps, and fewer where the last call's steps took longer than
 :data:`CALL_SECONDS` would allow (a map of many walls). Where a call stops changes nothing (tested).
@@ -40,7 +41,7 @@ from ..env.core import Game, Observed, RulesRecord, front_observation, play_step
 from ..env.rollout import Finished, Rollout, RolloutStep
 from ..env.spawn import spawn_poses
 from ..world import NativePhysics
-from ..world._step import rebuild_games
+from ..world._step import park_games, rebuild_games
 from ..world.threads import IdleGauge, check_threading_layer, compiled_threads
 from .kernels import epsilon_greedy, td_update
 from .qlearning import QLearner, SarsaLearner
@@ -204,9 +205,10 @@ def _entries(table: np.ndarray, games: np.ndarray, agents: np.ndarray) -> np.nda
 def _games_to_restart(
     restarts: RestartsRecord, playing: np.ndarray, captured: np.ndarray, truncated: np.ndarray, caught: np.ndarray
 ) -> tuple[bool, np.ndarray]:
-    """Whether the call can finish a step that ended episodes, and the games to restart, in order:
-    not where an evader leaves a game that is not over, or an episode ends with none left to deal,
-    or more episodes end than the call can report (Python's part, as the call hands it back)."""
+    """Whether the call can finish a step that ended episodes, and the games whose episodes ended,
+    in order (the first as many as there are episodes left to deal restart, the others are
+    parked): not where an evader leaves a game that is not over, or more episodes end than the
+    call can report (Python's part, as the call hands it back)."""
     n_games, n_robots = caught.shape
     done = np.empty(n_games, dtype=np.int64)
     n_done = 0
@@ -219,8 +221,7 @@ def _games_to_restart(
                 if caught[g, i]:
                     return False, done[:0]
     counters = restarts.counters
-    fits = counters[1] - counters[0] >= n_done and counters[3] + n_done <= len(restarts.games)
-    return fits, done[:n_done]
+    return counters[3] + n_done <= len(restarts.games), done[:n_done]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -234,10 +235,11 @@ def _deal(
     captured: np.ndarray,
     now_in_play: np.ndarray,
     epsilons: np.ndarray,
+    n_restart: int,
 ) -> None:
     """The bookkeeping of :meth:`Rollout.recorded` and the trainer for the ``done`` games: the
-    returns, the episodes reported (in game order), the next ones dealt, their step counts and
-    exploration rates."""
+    returns, the episodes reported (in game order), and for the first ``n_restart`` of them the
+    next episodes dealt, their step counts and exploration rates."""
     n_robots = returns.shape[1]
     counters = restarts.counters
     for g in playing:
@@ -254,12 +256,70 @@ def _deal(
         for i in range(n_robots):
             left += restarts.evader_mask[i] and not now_in_play[g, i]
         restarts.evaders_captured[row] = left
-        restarts.episode_of[g] = counters[0] + j
-        epsilons[g] = restarts.schedule[restarts.episode_of[g] - restarts.first]
-        steps[g] = 0
-    counters[0] += len(done)
+        if j < n_restart:
+            restarts.episode_of[g] = counters[0] + j
+            epsilons[g] = restarts.schedule[restarts.episode_of[g] - restarts.first]
+            steps[g] = 0
+    counters[0] += n_restart
     counters[2] += len(done)
     counters[3] += len(done)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _acting(active: np.ndarray, in_play: np.ndarray, acting: np.ndarray) -> np.ndarray:
+    """``acting`` set to who acts: the agents in play of the active games."""
+    for g in range(in_play.shape[0]):
+        for i in range(in_play.shape[1]):
+            acting[g, i] = active[g] and in_play[g, i]
+    return acting
+
+
+@njit(cache=True, nogil=True)
+def _group(
+    active: np.ndarray,
+    in_play: np.ndarray,
+    acting: np.ndarray,
+    seats: SeatsRecord,
+    batch_games: np.ndarray,
+    batch_agents: np.ndarray,
+    batch_sizes: np.ndarray,
+) -> int:
+    """Each seat's batch of who acts, into the batch arrays (a seat's row, its size); returns the
+    games in which anyone acts."""
+    _acting(active, in_play, acting)
+    for s in range(seats.handles.shape[0]):
+        games, agents = _batch(acting, seats.members[s], seats.n_members[s])
+        batch_sizes[s] = len(games)
+        _put(batch_games[s], games)
+        _put(batch_agents[s], agents)
+    acting_games = 0
+    for g in range(acting.shape[0]):
+        anyone = False
+        for i in range(acting.shape[1]):
+            anyone = anyone or acting[g, i]
+        acting_games += anyone
+    return acting_games
+
+
+@njit(cache=True, nogil=True)
+def _park(physics: NativePhysics, games: np.ndarray, n_robots: int, active: np.ndarray, local: np.ndarray) -> None:
+    """Take the robots of ``games`` (in game order) out of the physics and out of play, space by
+    space, as :meth:`Game.park` does."""
+    spaces = physics.spaces
+    first = 0
+    for s in range(spaces.pointers.shape[0]):
+        low, high = spaces.bounds[s] // n_robots, spaces.bounds[s + 1] // n_robots
+        last = first
+        while last < len(games) and games[last] < high:
+            last += 1
+        if last > first:
+            in_space = np.empty(last - first, dtype=np.int64)
+            for j in range(last - first):
+                in_space[j] = games[first + j] - low
+            park_games(physics.functions, spaces, s, in_space, n_robots, physics.flat, physics.robot_offsets, local)
+        first = last
+    for g in games:
+        active[g] = False
 
 
 @njit(cache=True, nogil=True)
@@ -290,28 +350,20 @@ def play_steps(
     (as ``World.step``)."""
     n_games, n_robots = in_play.shape
     n_seats = seats.handles.shape[0]
-    # Who acts is the same at every step of the call: nobody leaves or joins.
-    acting = np.empty((n_games, n_robots), dtype=np.bool_)
-    acting_games = 0
-    everyone = True
+    # Who acts changes only where games are parked (their episodes ran out): nobody else leaves.
+    everyone = True  # every active game's agents all in play (restarts keep it so)
     for g in range(n_games):
-        any_acting = False
         for i in range(n_robots):
-            acting[g, i] = active[g] and in_play[g, i]
-            any_acting = any_acting or acting[g, i]
-            everyone = everyone and acting[g, i]
-        if any_acting:
-            acting_games += 1
+            everyone = everyone and (in_play[g, i] or not active[g])
     restart_here = restarts.enabled and everyone
+    acting = np.empty((n_games, n_robots), dtype=np.bool_)
     # each seat's batch, as rows of arrays (a list of arrays costs seconds of compiling)
     batch_games = np.empty((n_seats, n_games * n_robots), dtype=np.int64)
     batch_agents = np.empty((n_seats, n_games * n_robots), dtype=np.int64)
     batch_sizes = np.empty(n_seats, dtype=np.int64)
-    for s in range(n_seats):
-        games, agents = _batch(acting, seats.members[s], seats.n_members[s])
-        batch_sizes[s] = len(games)
-        _put(batch_games[s], games)
-        _put(batch_agents[s], agents)
+    acting_games = _group(active, in_play, acting, seats, batch_games, batch_agents, batch_sizes)
+    old_games = np.empty(n_games * n_robots, dtype=np.int64)  # a seat's batch before a parking
+    old_agents = np.empty(n_games * n_robots, dtype=np.int64)
     n_playing = 0
     for g in range(n_games):
         n_playing += active[g]
@@ -321,6 +373,8 @@ def play_steps(
         if active[g]:
             playing[n_playing] = g
             n_playing += 1
+    next_of = np.empty(n_games * n_robots, dtype=np.int64)  # a SARSA seat's next actions, by agent
+    env_steps = 0
     actions = np.empty(n_games * n_robots, dtype=np.int64)
     no_next = np.full(n_games * n_robots, -1, dtype=np.int64)
     restarted = np.empty(n_games, dtype=np.bool_)  # the games the last step restarted
@@ -344,23 +398,29 @@ def play_steps(
         for g in playing:
             ended = ended or captured[g] or truncated[g]
         following = after  # what the seats choose from next: the next observations, or a new episode's
+        env_steps += acting_games
+        parked = False
         if ended:
             # As the rollout and the trainer finish it between calls (Rollout.recorded): the
             # episodes reported, the next ones dealt, their games started afresh (start poses
             # drawn from the rollout's generator, the same bodies rebuilt) and observed.
             finish, done = _games_to_restart(restarts, playing, captured, truncated, caught)
+            n_restart = min(len(done), restarts.counters[1] - restarts.counters[0])  # the rest are parked
             found = True
             if restart_here and finish:
                 poses, found = spawn_poses(
                     restarts.handle, restarts.cells, restarts.n_cells, restarts.pursuers, restarts.evaders,
-                    restarts.capture_distance, restarts.tries, len(done),
+                    restarts.capture_distance, restarts.tries, n_restart,
                 )  # fmt: skip
             if not (restart_here and finish and found):  # Python finishes this step, as its own loop does
                 return StepsPlayed(
-                    True, played, played * acting_games, before, after, sensed, distance, rewards, caught,
+                    True, played, env_steps - acting_games, before, after, sensed, distance, rewards, caught,
                     now_in_play, captured, truncated, terminated, anyone, not found,
                 )  # fmt: skip
-            _deal(restarts, done, playing, returns, rewards, steps, captured, now_in_play, epsilons)
+            _deal(restarts, done, playing, returns, rewards, steps, captured, now_in_play, epsilons, n_restart)
+            parked = n_restart < len(done)
+            if parked:  # no episode left for these: their robots leave the physics (Game.park)
+                _park(physics, done[n_restart:], n_robots, active, local)
             # each space's games among them (``done`` is in game order), by their numbers in it;
             # loops and plain slices: array expressions and masks cost seconds of compiling
             spaces = physics.spaces
@@ -368,7 +428,7 @@ def play_steps(
             for s in range(spaces.pointers.shape[0]):
                 low, high = spaces.bounds[s] // n_robots, spaces.bounds[s + 1] // n_robots
                 last = first
-                while last < len(done) and done[last] < high:
+                while last < n_restart and done[last] < high:
                     last += 1
                 if last > first:
                     in_space = np.empty(last - first, dtype=np.int64)
@@ -386,34 +446,55 @@ def play_steps(
             following = after.copy()
             for g in range(n_games):
                 restarted[g] = False
-            for g in done:
-                restarted[g] = True
-                for i in range(n_robots):
-                    for d in range(following.shape[2]):
-                        following[g, i, d] = fresh[g, i, d]
+            for j in range(len(done)):
+                g = done[j]
+                restarted[g] = True  # the episode ended: no next action in it
+                if j < n_restart:
+                    for i in range(n_robots):
+                        for d in range(following.shape[2]):
+                            following[g, i, d] = fresh[g, i, d]
         else:
             for g in playing:
                 for i in range(n_robots):
                     returns[g, i] += rewards[g, i]
+        if parked:  # the batches the seats choose for from now on, without the parked games
+            for i in range(len(playing)):
+                playing[i] = -1
+            n_playing = 0
+            for g in range(n_games):
+                if active[g]:
+                    playing[n_playing] = g
+                    n_playing += 1
+            playing = playing[:n_playing]
         for s in range(n_seats):
-            games, agents = batch_games[s, : batch_sizes[s]], batch_agents[s, : batch_sizes[s]]
-            n = len(games)
+            n = batch_sizes[s]
+            games, agents = old_games[:n], old_agents[:n]  # the batch that played this step
+            for i in range(n):
+                games[i], agents[i] = batch_games[s, i], batch_agents[s, i]
+            if parked:
+                new_games, new_agents = _batch(_acting(active, in_play, acting), seats.members[s], seats.n_members[s])
+                batch_sizes[s] = len(new_games)
+                _put(batch_games[s], new_games)
+                _put(batch_agents[s], new_agents)
+            else:
+                new_games, new_agents = games, agents
             values, handle = seats.values[s], seats.handles[s]
             transition_obs = _rows(before, games, agents)
             transition_next = _rows(after, games, agents)
-            choose_from = transition_next if not ended else _rows(following, games, agents)
+            choose_from = transition_next if not ended else _rows(following, new_games, new_agents)
             taken = seats.chosen[s, :n].copy()
             gained = _entries(rewards, games, agents)
             ends = _entries(terminated, games, agents)
-            explore = _entries_1d(epsilons, games)
+            explore = _entries_1d(epsilons, new_games)
             if seats.on_policy:  # chooses first, then learns from the choice (none where an episode ended)
                 chosen = epsilon_greedy(values, seats.n_actions, seats.strides, choose_from, explore, handle)
                 following_actions = chosen
                 if ended:
-                    following_actions = chosen.copy()
+                    for i in range(len(new_games)):
+                        next_of[new_games[i] * n_robots + new_agents[i]] = chosen[i]
+                    following_actions = np.empty(n, dtype=np.int64)
                     for i in range(n):
-                        if restarted[games[i]]:
-                            following_actions[i] = -1
+                        following_actions[i] = -1 if restarted[games[i]] else next_of[games[i] * n_robots + agents[i]]
                 td_update(
                     values, seats.n_actions, seats.strides, transition_obs, taken, gained, transition_next, ends,
                     following_actions, seats.lr, seats.gamma,
@@ -425,11 +506,13 @@ def play_steps(
                 )  # fmt: skip
                 chosen = epsilon_greedy(values, seats.n_actions, seats.strides, choose_from, explore, handle)
             _put(seats.chosen[s], chosen)
+        if parked:
+            acting_games = _group(active, in_play, acting, seats, batch_games, batch_agents, batch_sizes)
         before = following
         played += 1
-        if played >= budget:
+        if played >= budget or len(playing) == 0:  # the budget spent, or every game parked
             return StepsPlayed(
-                False, played, played * acting_games, before, before, sensed, distance, rewards, caught,
+                False, played, env_steps, before, before, sensed, distance, rewards, caught,
                 now_in_play, captured, truncated, terminated, anyone, False,
             )  # fmt: skip
 
@@ -486,6 +569,7 @@ class CompiledSteps:
         gauge: IdleGauge | None = None,
     ) -> None:
         self.game, self.rollout, self.gauge = game, rollout, gauge
+        self._members = [np.asarray(m) for m, _ in seats]
         learners = [learner for _, learner in seats]
         first = learners[0]
         members, n_members = _padded([np.asarray(m) for m, _ in seats])
@@ -569,6 +653,7 @@ class CompiledSteps:
         wanted = world.workers if self.gauge is None else min(self.gauge.threads(), n_spaces)
         threaded = compiled_threads(wanted) > 1  # numba's threads share out the spaces
         slots, counters = rollout.slots, self.restarts.counters
+        active_before = np.count_nonzero(slots.active)
         counters[:2] = slots.dealing()
         counters[2], counters[3] = slots.finished, 0
         self._epsilons[:] = epsilons
@@ -583,6 +668,15 @@ class CompiledSteps:
         if threaded:
             check_threading_layer()
         world.adopt_native(physics, local)
+        if np.count_nonzero(slots.active) < active_before:  # games were parked inside the call
+            slots.all_active = False
+            acting = acting_now = rollout.acting  # who acted in the call's last step, too
+            for s, name in enumerate(names):  # each seat's batch is theirs from now on (Trainer._choose's form)
+                members = self._members[s]
+                games_ = [np.flatnonzero(acting_now[:, a]) for a in members]
+                agents_ = [np.full(len(g), a) for g, a in zip(games_, members, strict=True)]
+                where = (np.concatenate(games_), np.concatenate(agents_))
+                chosen[name] = (where, chosen[name][1][: len(where[0])])
         reported = int(counters[3])
         slots.dealt(int(counters[0]), int(counters[2]))
         self.finished = None
@@ -596,8 +690,8 @@ class CompiledSteps:
             raise RuntimeError(game.spawn_error())
         game.forget_view(played.ended and played.anyone)
         for s, name in enumerate(names):
-            where, acts = chosen[name]
-            chosen[name] = (where, picks[s, : len(acts)].copy())
+            where, _ = chosen[name]
+            chosen[name] = (where, picks[s, : len(where[0])].copy())
         self.env_steps = played.env_steps
         if not played.ended:
             rollout.obs = played.obs

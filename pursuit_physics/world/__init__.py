@@ -257,6 +257,9 @@ class World:
         ``local`` (``(K * R, 3)`` map coordinates), as :meth:`step` would have (the compiled code
         counts the steps in :attr:`steps` itself)."""
         self._publish(self._spaces.adopt(physics.flat, local))
+        r = self.n_robots
+        for space, first in zip(self._spaces.spaces, self._space_starts, strict=True):
+            self.present[first : first + space.n_games] = space.present.reshape(-1, r)
 
     def snapshot(self) -> dict[str, Any]:
         """The state of every game as pymunk exposes it, to :meth:`restore` into a world built with

@@ -30,6 +30,7 @@ from .._jit import njit, prange
 __all__ = [
     "SpacesRecord",
     "drive",
+    "park_games",
     "read_poses",
     "rebuild_games",
     "set_anchors",
@@ -379,6 +380,72 @@ def rebuild_games(
     new, mapped = read_poses(
         functions, pointer, spaces.data[s], spaces.floats[s], state, robot_rows, live, flat[start:end],
         robot_offsets[start:end],
+    )  # fmt: skip
+    for i in range(end - start):
+        for j in range(3):
+            flat[start + i, j] = new[i, j]
+            local[start + i, j] = mapped[i, j]
+
+
+@njit(cache=True, nogil=True)
+def park_games(
+    functions: np.ndarray,
+    spaces: SpacesRecord,
+    s: int,
+    games: np.ndarray,
+    n_robots: int,
+    flat: np.ndarray,
+    robot_offsets: np.ndarray,
+    local: np.ndarray,
+) -> None:
+    """Take every robot (``n_robots`` a game) of games ``games`` of space ``s`` (their numbers in the space, ascending,
+    every robot of them in it) out of the space: what ``_Space.remove`` does for a parked game,
+    through the same Chipmunk calls in the same order (each robot's control body, body, shape and
+    pivot). The live robots, their body rows and the space's body count follow, and the poses are
+    read, the parked robots keeping theirs (``flat`` and ``local`` receive them)."""
+    start, end = spaces.bounds[s], spaces.bounds[s + 1]
+    m, n_bodies = spaces.n_live[s], spaces.bodies[s]
+    pointer = spaces.pointers[s]
+    live, robot_rows, control_rows = spaces.live[s, :m], spaces.robot_rows[s, :m], spaces.control_rows[s, :m]
+    # Chipmunk's array of moving bodies, as rows: each row's owner is robot * 2 (its body) or
+    # robot * 2 + 1 (its control body); the static bodies come after them
+    n_rows = 2 * m
+    owners = np.empty(n_rows, dtype=np.int64)
+    for j in range(m):
+        owners[robot_rows[j]] = 2 * live[j]
+        owners[control_rows[j]] = 2 * live[j] + 1
+    gone = np.empty(end - start, dtype=np.bool_)
+    for i in range(end - start):
+        gone[i] = False
+    parts, pivots = spaces.parts[s], spaces.pivots[s]
+    for i in range(len(games)):
+        for robot in range(games[i] * n_robots, (games[i] + 1) * n_robots):
+            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _CONTROL])
+            n_rows = _take_out(owners, n_rows, 2 * robot + 1)
+            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _BODY])
+            n_rows = _take_out(owners, n_rows, 2 * robot)
+            call_pp(functions[_REMOVE_SHAPE], pointer, parts[robot, _SHAPE])
+            call_pp(functions[_REMOVE_CONSTRAINT], pointer, pivots[robot])
+            gone[robot] = True
+    kept = 0
+    for j in range(m):
+        if not gone[live[j]]:
+            spaces.live[s, kept] = live[j]
+            kept += 1
+    spaces.n_live[s] = kept
+    spaces.bodies[s] = n_bodies - (2 * m - n_rows)
+    slot = np.empty(end - start, dtype=np.int64)
+    for j in range(kept):
+        slot[spaces.live[s, j]] = j
+    for row in range(n_rows):
+        j = slot[owners[row] // 2]
+        if owners[row] % 2 == 0:
+            spaces.robot_rows[s, j] = row
+        else:
+            spaces.control_rows[s, j] = row
+    new, mapped = read_poses(
+        functions, pointer, spaces.data[s], spaces.floats[s], spaces.state[s, : spaces.bodies[s]],
+        spaces.robot_rows[s, :kept], spaces.live[s, :kept], flat[start:end], robot_offsets[start:end],
     )  # fmt: skip
     for i in range(end - start):
         for j in range(3):

@@ -354,6 +354,25 @@ class _Space:
         self._control_rows[:] = order[np.searchsorted(sorted_ids, self._control_ids[live])]
         self._bodies.resize(len(body_ids))
 
+    def adopt_rows(self) -> None:
+        """Take the live robots and body rows that compiled code left in the space's row of the
+        arrays (a robot parked there, :func:`._step.park_games`), as :meth:`_index_rows` would."""
+        arrays, s = self._arrays, self._index
+        m = int(arrays.n_live[s])
+        if m == len(self._live):
+            return
+        self._live = arrays.live[s, :m]
+        self._robot_rows = arrays.robot_rows[s, :m]
+        self._control_rows = arrays.control_rows[s, :m]
+        present = np.zeros_like(self.present)
+        present[self._live] = True
+        gone = np.flatnonzero(self.present & ~present).tolist()
+        # pymunk's own lists of the space's parts: they left through Chipmunk already, so pymunk only
+        # forgets them (it removes natively what Chipmunk still holds, and that is none of them)
+        _pymunk.remove(self.space, *(p for i in gone for p in self._parts[i]))
+        self.present[:] = present
+        self._bodies.state = self._bodies.rows[: int(arrays.bodies[s])]
+
     def _native(self) -> tuple[Any, ...]:
         """The arguments every kernel of :mod:`._step` starts with (the space's address as a uint64,
         as the compiled round's records hold it: one compiled signature for both)."""
@@ -504,8 +523,10 @@ class _Spaces:
 
     def adopt(self, flat: np.ndarray, local: np.ndarray) -> np.ndarray:
         """Take the poses that compiled steps left in :meth:`native`'s ``flat`` and in ``local`` (map
-        coordinates, ``(K * R, 3)``, not written again), as each space's own read would."""
+        coordinates, ``(K * R, 3)``, not written again), as each space's own read would, and the
+        robots they took out of the spaces."""
         for space, start, end in zip(self.spaces, self.arrays.bounds[:-1], self.arrays.bounds[1:], strict=True):
+            space.adopt_rows()
             space._publish((flat[start:end].copy(), local[start:end]))
         self._gather()
         return self.poses

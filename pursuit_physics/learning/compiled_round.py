@@ -292,13 +292,32 @@ def _group(
         batch_sizes[s] = len(games)
         _put(batch_games[s], games)
         _put(batch_agents[s], agents)
-    acting_games = 0
+    return _acting_games(acting)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _acting_games(acting: np.ndarray) -> int:
+    """The games in which anyone acts."""
+    count = 0
     for g in range(acting.shape[0]):
         anyone = False
         for i in range(acting.shape[1]):
             anyone = anyone or acting[g, i]
-        acting_games += anyone
-    return acting_games
+        count += anyone
+    return count
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _of_space(games: np.ndarray, first: int, low: int, high: int) -> tuple[np.ndarray, int]:
+    """The games of ``games`` (in game order, from index ``first`` on) that space ``[low, high)``
+    holds, by their numbers in it, and the index after them."""
+    last = first
+    while last < len(games) and games[last] < high:
+        last += 1
+    in_space = np.empty(last - first, dtype=np.int64)
+    for j in range(last - first):
+        in_space[j] = games[first + j] - low
+    return in_space, last
 
 
 @njit(cache=True, nogil=True)
@@ -308,14 +327,8 @@ def _park(physics: NativePhysics, games: np.ndarray, n_robots: int, active: np.n
     spaces = physics.spaces
     first = 0
     for s in range(spaces.pointers.shape[0]):
-        low, high = spaces.bounds[s] // n_robots, spaces.bounds[s + 1] // n_robots
-        last = first
-        while last < len(games) and games[last] < high:
-            last += 1
+        in_space, last = _of_space(games, first, spaces.bounds[s] // n_robots, spaces.bounds[s + 1] // n_robots)
         if last > first:
-            in_space = np.empty(last - first, dtype=np.int64)
-            for j in range(last - first):
-                in_space[j] = games[first + j] - low
             park_games(physics.functions, spaces, s, in_space, n_robots, physics.flat, physics.robot_offsets, local)
         first = last
     for g in games:
@@ -427,13 +440,8 @@ def play_steps(
             first = 0
             for s in range(spaces.pointers.shape[0]):
                 low, high = spaces.bounds[s] // n_robots, spaces.bounds[s + 1] // n_robots
-                last = first
-                while last < n_restart and done[last] < high:
-                    last += 1
+                in_space, last = _of_space(done[:n_restart], first, low, high)
                 if last > first:
-                    in_space = np.empty(last - first, dtype=np.int64)
-                    for j in range(last - first):
-                        in_space[j] = done[first + j] - low
                     rebuild_games(
                         physics.functions, spaces, s, in_space, poses[first:last], physics.flat,
                         physics.robot_offsets, local,
@@ -458,8 +466,6 @@ def play_steps(
                 for i in range(n_robots):
                     returns[g, i] += rewards[g, i]
         if parked:  # the batches the seats choose for from now on, without the parked games
-            for i in range(len(playing)):
-                playing[i] = -1
             n_playing = 0
             for g in range(n_games):
                 if active[g]:
@@ -506,8 +512,8 @@ def play_steps(
                 )  # fmt: skip
                 chosen = epsilon_greedy(values, seats.n_actions, seats.strides, choose_from, explore, handle)
             _put(seats.chosen[s], chosen)
-        if parked:
-            acting_games = _group(active, in_play, acting, seats, batch_games, batch_agents, batch_sizes)
+        if parked:  # the seats' batches are the new ones already: only the count is left
+            acting_games = _acting_games(_acting(active, in_play, acting))
         before = following
         played += 1
         if played >= budget or len(playing) == 0:  # the budget spent, or every game parked

@@ -283,6 +283,66 @@ def step_spaces(
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _owners(live: np.ndarray, robot_rows: np.ndarray, control_rows: np.ndarray) -> np.ndarray:
+    """Chipmunk's array of a space's moving bodies, as rows: each row's owner is ``robot * 2`` (the
+    robot's body) or ``robot * 2 + 1`` (its control body); the static bodies come after them."""
+    owners = np.empty(2 * len(live), dtype=np.int64)
+    for j in range(len(live)):
+        owners[robot_rows[j]] = 2 * live[j]
+        owners[control_rows[j]] = 2 * live[j] + 1
+    return owners
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _remove_robot(
+    functions: np.ndarray, pointer: int, parts: np.ndarray, pivots: np.ndarray, robot: int, owners: np.ndarray,
+    n_rows: int,
+) -> int:  # fmt: skip
+    """Take robot ``robot``'s parts out of the space as ``Space.remove`` does (control body, body,
+    shape, pivot); returns the moving-body rows left."""
+    call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _CONTROL])
+    n_rows = _take_out(owners, n_rows, 2 * robot + 1)
+    call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _BODY])
+    n_rows = _take_out(owners, n_rows, 2 * robot)
+    call_pp(functions[_REMOVE_SHAPE], pointer, parts[robot, _SHAPE])
+    call_pp(functions[_REMOVE_CONSTRAINT], pointer, pivots[robot])
+    return n_rows
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _read_rows(
+    functions: np.ndarray,
+    spaces: SpacesRecord,
+    s: int,
+    owners: np.ndarray,
+    n_rows: int,
+    flat: np.ndarray,
+    robot_offsets: np.ndarray,
+    local: np.ndarray,
+) -> None:
+    """Each live robot's body rows from the rows' ``owners``, then the space's poses read into
+    ``flat`` and ``local`` (the absent robots keep theirs), as a placement or removal reads them."""
+    start, end, m = spaces.bounds[s], spaces.bounds[s + 1], spaces.n_live[s]
+    live, robot_rows, control_rows = spaces.live[s, :m], spaces.robot_rows[s, :m], spaces.control_rows[s, :m]
+    slot = np.empty(end - start, dtype=np.int64)  # each robot's place among the live ones
+    for j in range(m):
+        slot[live[j]] = j
+    for row in range(n_rows):
+        if owners[row] % 2 == 0:
+            robot_rows[slot[owners[row] // 2]] = row
+        else:
+            control_rows[slot[owners[row] // 2]] = row
+    new, mapped = read_poses(
+        functions, spaces.pointers[s], spaces.data[s], spaces.floats[s], spaces.state[s, : spaces.bodies[s]],
+        robot_rows, live, flat[start:end], robot_offsets[start:end],
+    )  # fmt: skip
+    for i in range(end - start):
+        for j in range(3):
+            flat[start + i, j] = new[i, j]
+            local[start + i, j] = mapped[i, j]
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _take_out(owners: np.ndarray, n_rows: int, owner: int) -> int:
     """Chipmunk's ``cpArrayDeleteObj`` on the space's body rows: the last row moves into the one
     that ``owner`` leaves. Returns the rows left."""
@@ -339,13 +399,7 @@ def rebuild_games(
                 state[row, 0], state[row, 1], state[row, 2] = poses[i, agent, 2], x, y
                 state[row, 3], state[row, 4], state[row, 5] = 0.0, 0.0, 0.0
     write_bodies(functions, pointer, spaces.data[s], spaces.floats[s])
-    # Chipmunk's array of the space's moving bodies, as rows: robot j's body is 2j, its control 2j + 1
-    # (the static bodies come after them).
-    n_rows = 2 * m
-    owners = np.empty(n_rows, dtype=np.int64)
-    for j in range(m):
-        owners[robot_rows[j]] = 2 * j
-        owners[control_rows[j]] = 2 * j + 1
+    owners, n_rows = _owners(live, robot_rows, control_rows), 2 * m
     parts, pivots = spaces.parts[s], spaces.pivots[s]
     for i in range(len(games)):
         first = games[i] * n_robots
@@ -353,17 +407,12 @@ def rebuild_games(
             for body in (parts[robot, _CONTROL], parts[robot, _BODY]):
                 for k in range(3):  # v_bias (x, y) and w_bias
                     store_f64(body + spaces.bias_offset + 8 * k, 0.0)
-            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _CONTROL])
-            n_rows = _take_out(owners, n_rows, 2 * slot[robot] + 1)
-            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _BODY])
-            n_rows = _take_out(owners, n_rows, 2 * slot[robot])
-            call_pp(functions[_REMOVE_SHAPE], pointer, parts[robot, _SHAPE])
-            call_pp(functions[_REMOVE_CONSTRAINT], pointer, pivots[robot])
+            n_rows = _remove_robot(functions, pointer, parts, pivots, robot, owners, n_rows)
         for robot in range(first, first + n_robots):
             call_pp(functions[_ADD_BODY], pointer, parts[robot, _CONTROL])
-            owners[n_rows] = 2 * slot[robot] + 1
+            owners[n_rows] = 2 * robot + 1
             call_pp(functions[_ADD_BODY], pointer, parts[robot, _BODY])
-            owners[n_rows + 1] = 2 * slot[robot]
+            owners[n_rows + 1] = 2 * robot
             n_rows += 2
         for robot in range(first, first + n_robots):
             for offset in (spaces.anchor_offset, spaces.impulse_offset):
@@ -372,19 +421,7 @@ def rebuild_games(
             spaces.anchor_radius[s, robot] = 0.0
             call_pp(functions[_ADD_SHAPE], pointer, parts[robot, _SHAPE])
             call_pp(functions[_ADD_CONSTRAINT], pointer, pivots[robot])
-    for row in range(n_rows):
-        if owners[row] % 2 == 0:
-            robot_rows[owners[row] // 2] = row
-        else:
-            control_rows[owners[row] // 2] = row
-    new, mapped = read_poses(
-        functions, pointer, spaces.data[s], spaces.floats[s], state, robot_rows, live, flat[start:end],
-        robot_offsets[start:end],
-    )  # fmt: skip
-    for i in range(end - start):
-        for j in range(3):
-            flat[start + i, j] = new[i, j]
-            local[start + i, j] = mapped[i, j]
+    _read_rows(functions, spaces, s, owners, n_rows, flat, robot_offsets, local)
 
 
 @njit(cache=True, nogil=True)
@@ -407,25 +444,14 @@ def park_games(
     m, n_bodies = spaces.n_live[s], spaces.bodies[s]
     pointer = spaces.pointers[s]
     live, robot_rows, control_rows = spaces.live[s, :m], spaces.robot_rows[s, :m], spaces.control_rows[s, :m]
-    # Chipmunk's array of moving bodies, as rows: each row's owner is robot * 2 (its body) or
-    # robot * 2 + 1 (its control body); the static bodies come after them
-    n_rows = 2 * m
-    owners = np.empty(n_rows, dtype=np.int64)
-    for j in range(m):
-        owners[robot_rows[j]] = 2 * live[j]
-        owners[control_rows[j]] = 2 * live[j] + 1
+    owners, n_rows = _owners(live, robot_rows, control_rows), 2 * m
     gone = np.empty(end - start, dtype=np.bool_)
     for i in range(end - start):
         gone[i] = False
     parts, pivots = spaces.parts[s], spaces.pivots[s]
     for i in range(len(games)):
         for robot in range(games[i] * n_robots, (games[i] + 1) * n_robots):
-            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _CONTROL])
-            n_rows = _take_out(owners, n_rows, 2 * robot + 1)
-            call_pp(functions[_REMOVE_BODY], pointer, parts[robot, _BODY])
-            n_rows = _take_out(owners, n_rows, 2 * robot)
-            call_pp(functions[_REMOVE_SHAPE], pointer, parts[robot, _SHAPE])
-            call_pp(functions[_REMOVE_CONSTRAINT], pointer, pivots[robot])
+            n_rows = _remove_robot(functions, pointer, parts, pivots, robot, owners, n_rows)
             gone[robot] = True
     kept = 0
     for j in range(m):
@@ -434,20 +460,4 @@ def park_games(
             kept += 1
     spaces.n_live[s] = kept
     spaces.bodies[s] = n_bodies - (2 * m - n_rows)
-    slot = np.empty(end - start, dtype=np.int64)
-    for j in range(kept):
-        slot[spaces.live[s, j]] = j
-    for row in range(n_rows):
-        j = slot[owners[row] // 2]
-        if owners[row] % 2 == 0:
-            spaces.robot_rows[s, j] = row
-        else:
-            spaces.control_rows[s, j] = row
-    new, mapped = read_poses(
-        functions, pointer, spaces.data[s], spaces.floats[s], spaces.state[s, : spaces.bodies[s]],
-        spaces.robot_rows[s, :kept], spaces.live[s, :kept], flat[start:end], robot_offsets[start:end],
-    )  # fmt: skip
-    for i in range(end - start):
-        for j in range(3):
-            flat[start + i, j] = new[i, j]
-            local[start + i, j] = mapped[i, j]
+    _read_rows(functions, spaces, s, owners, n_rows, flat, robot_offsets, local)

@@ -22,6 +22,7 @@ from pursuit_physics.learning.compiled_round import CompiledSteps, step_budget
 from pursuit_physics.learning.config import TrainConfig
 from pursuit_physics.learning.qlearning import QLearner
 from pursuit_physics.learning.trainer import Trainer
+from pursuit_physics.sensors import HistogramTracker
 
 
 def _trained(compiled: bool, rounds: int = 1, **settings) -> tuple[str, int, list[bool]]:
@@ -51,6 +52,11 @@ CASES = {
     "a random pursuer, the range sensor": dict(
         map="paper", pursuer_policy="random", sensor="range", episodes=20, envs=6
     ),
+    "the histogram tracker": dict(map="small", tracker="histogram", episodes=60, envs=8, lr=0.1, max_steps=120),
+    "the histogram tracker, range, SARSA": dict(
+        map="small", tracker="histogram", sensor="range", learner="sarsa", episodes=40, envs=6, max_steps=60
+    ),
+    "the oracle tracker, two pursuers": dict(map="small", tracker="oracle", pursuers=2, episodes=40, envs=5, lr=0.1),
 }
 
 
@@ -61,8 +67,10 @@ def test_the_compiled_steps_give_the_python_loops_bytes(settings):
     assert compiled[:2] == python[:2]
 
 
-def test_one_two_and_three_threads_give_the_same_bytes():
-    settings = dict(map="small", evader_policy="random", episodes=200, envs=70, lr=0.1, max_steps=150)
+@pytest.mark.parametrize("tracker", ["none", "histogram"])
+def test_one_two_and_three_threads_give_the_same_bytes(tracker):
+    """The physics' spaces and a tracker's games are shared out over the threads."""
+    settings = dict(map="small", evader_policy="random", episodes=200, envs=70, lr=0.1, max_steps=150, tracker=tracker)
     one = _trained(True, rounds=2, **settings)
     for workers in (2, 3):
         assert _trained(True, rounds=2, workers=workers, **settings) == one
@@ -112,9 +120,15 @@ def test_what_the_compiled_steps_do_not_play_is_named():
         assert CompiledSteps.applies(game, learners, [], random_policy)
         assert not CompiledSteps.applies(game, [], [], random_policy)
         assert not CompiledSteps.applies(game, learners, [object()], random_policy)
-        for settings in (dict(tracker="histogram"), dict(occlusion=True), dict(observation="lidar")):
+        for settings in (dict(tracker="kalman"), dict(occlusion=True), dict(observation="lidar")):
             other = TrainConfig.make(map="small", episodes=4, envs=2, **settings).game_config()
             assert not Game(other, 2).compiled_rules, settings
+        for tracker in ("histogram", "oracle"):  # the bundled trackers with compiled steps
+            assert Game(TrainConfig.make(map="small", tracker=tracker).game_config(), 2).compiled_rules
+        # a plugin's tracker, even one that only inherits a bundled one, runs its own Python methods
+        pp.register_tracker("inherited_histogram_test", type("Inherited", (HistogramTracker,), {}), replace=True)
+        plugin = TrainConfig.make(map="small", tracker="inherited_histogram_test").game_config()
+        assert not Game(plugin, 2).compiled_rules
     np.testing.assert_equal(step_budget(1), compiled_round.WORK_PER_CALL)
 
 
@@ -195,14 +209,15 @@ def test_a_kernels_cache_entry_from_other_sources_is_not_loaded(tmp_path, monkey
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_a_games_compiled_step_gives_the_bytes_of_its_kernels_called_one_by_one(monkeypatch, workers):
-    """Game.step as one compiled call against the world's step, the observation and the rules
-    called from Python: 70 games in three spaces, some out of play, captures and restarts."""
+@pytest.mark.parametrize("tracker", ["none", "histogram", "oracle"])
+def test_a_games_compiled_step_gives_the_bytes_of_its_kernels_called_one_by_one(monkeypatch, workers, tracker):
+    """Game.step as one compiled call against the world's step, the tracker, the observation and
+    the rules called from Python: 70 games in three spaces, some out of play, captures and restarts."""
     from pursuit_physics.env.core import Game
 
     def played(compiled: bool) -> str:
         monkeypatch.setattr(Game, "compiled_step", compiled)
-        game = Game("small", 70, workers=workers, max_steps=60)
+        game = Game("small", 70, workers=workers, max_steps=60, tracker=tracker)
         rng = np.random.default_rng(3)
         game.reset(rng)
         digest = hashlib.sha256()
@@ -212,6 +227,8 @@ def test_a_games_compiled_step_gives_the_bytes_of_its_kernels_called_one_by_one(
             for part in (result.obs, result.rewards, result.in_play, result.captured, result.truncated, result.poses):
                 digest.update(np.ascontiguousarray(part).tobytes())
             digest.update(game.view.sensed.tobytes())
+            if game.tracker is not None:
+                digest.update(game.tracker.belief().tobytes())
             over = np.flatnonzero(result.captured | result.truncated)
             if len(over):
                 game.reset(rng, over)
@@ -269,7 +286,7 @@ def test_episodes_restart_inside_the_calls_with_the_bytes_of_restarts_in_python(
 
     def counted(*args):
         played = play(*args)
-        calls.append(int(args[4].counters[3]))  # the episodes the call restarted inside it
+        calls.append(int(args[5].counters[3]))  # the episodes the call restarted inside it
         return played
 
     monkeypatch.setattr(compiled_round, "play_steps", counted)
@@ -305,7 +322,7 @@ def test_games_whose_episodes_ran_out_are_parked_inside_the_calls(monkeypatch):
     play = compiled_round.play_steps
 
     def counted(*args):
-        active = args[7]
+        active = args[8]
         before = int(active.sum())
         played = play(*args)
         parked.append(before - int(active.sum()))

@@ -186,7 +186,7 @@ def bench_trainer(root: Path, folder: str, envs: str, workers: str) -> str:
     raise DataError(f"{DATA / folder / 'bench.json'}: no trainer row at K={envs} with {workers} thread(s)")
 
 
-_BENCH_VALUES = {
+_BENCH_VALUES: dict[str, tuple[str, str | Callable[[Any], str]]] = {
     "pettingzoo_us": ("pettingzoo_us_per_step", "{:.0f} us"),
     "pettingzoo_over_floor": ("pettingzoo_over_shared_floor", "{:.2f}x"),
     "pettingzoo_over_own_floor": ("pettingzoo_over_body_by_body", "{:.2f}x"),
@@ -195,6 +195,9 @@ _BENCH_VALUES = {
     "native_share_64": ("trainer_native_share.64.native_share", "{:.0%}"),
     "native_share_256": ("trainer_native_share.256.native_share", "{:.0%}"),
     "k256_over_native": ("trainer_k256_over_native_physics", "{:.2f}x"),
+    "histogram_us_k64": ("tracking.trackers.tracker=histogram.us_per_game_step_k64", "{:.2f} us"),
+    # the trainer's env-steps/s of 64 games as microseconds per game-step
+    "no_tracker_us_k64": ("tracking.trainer_k64_no_tracker_steps_per_s", lambda v: f"{1e6 / v:.1f} us"),
 }
 
 
@@ -204,11 +207,15 @@ def bench_value(root: Path, folder: str, name: str) -> str:
         raise DataError(f"bench figure {name!r}: expected one of {', '.join(_BENCH_VALUES)}")
     key, form = _BENCH_VALUES[name]
     value: Any = _json(root, f"{folder}/bench.json")
-    for part in key.split("."):  # a dotted key reaches into nested records
-        value = value.get(part) if isinstance(value, dict) else None
+    for part in key.split("."):  # a dotted key reaches into nested records; "field=value", a list's record
+        if isinstance(value, list) and "=" in part:
+            field, _, wanted = part.partition("=")
+            value = next((item for item in value if isinstance(item, dict) and str(item.get(field)) == wanted), None)
+        else:
+            value = value.get(part) if isinstance(value, dict) else None
     if value is None:
         raise DataError(f"{DATA / folder / 'bench.json'}: no {key}")
-    return form.format(value)
+    return form(value) if callable(form) else form.format(value)
 
 
 _TRACKER_LABELS = {"none": "none (the paper's state)", "oracle": "oracle (the true bearing)"}

@@ -22,8 +22,10 @@ from ..draws import generator_handle
 from ..maps import Map
 from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
+from ..sensors.compiled import track_measure, track_predict
 from ..sensors.front import front_reading
 from ..sensors.lidar import lidar_observation
+from ..sensors.tracker import NO_TRACKER, NoTracker, TrackerRecord
 from ..world import NativePhysics, World, step_spaces
 from ..world.threads import check_threading_layer, compiled_threads
 from .config import GameConfig, Rewards
@@ -233,6 +235,7 @@ class RulesRecord(NamedTuple):
 def play_step(
     physics: NativePhysics,
     rules: RulesRecord,
+    tracker: TrackerRecord | NoTracker,
     actions: np.ndarray,
     active: np.ndarray,
     before: np.ndarray,
@@ -241,8 +244,9 @@ def play_step(
     threaded: bool,
 ) -> tuple:
     """One step of every game with a bundled front sensor in one call (:meth:`Game.step`): the
-    physics of the spaces with an ``active`` game (``actions`` ``(K * R,)``), the observation and
-    the rules; ``local`` ``(K * R, 3)`` receives the poses and ``steps`` counts the step."""
+    physics of the spaces with an ``active`` game (``actions`` ``(K * R,)``), the tracker's
+    predict (:meth:`Game.tracker_record`), the observation with the tracker's readings, and the
+    rules; ``local`` ``(K * R, 3)`` receives the poses and ``steps`` counts the step."""
     n_games, n_robots = before.shape
     n_spaces = physics.spaces.pointers.shape[0]
     moving = np.zeros(n_spaces, dtype=np.bool_)
@@ -257,11 +261,13 @@ def play_step(
         if moving[s]:
             for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
                 steps[g] += 1
+    track_predict(tracker, threaded)
     poses = local.reshape(n_games, n_robots, 3)
-    _, _, distance, to_pursuer, sensed, obs = front_observation(
+    seen, pair_distance, distance, to_pursuer, sensed, obs = front_observation(
         poses, rules.facing, rules.sensor_range, rules.cos_half, rules.right_angle, rules.pursuers,
         rules.front_rule, rules.width, rules.height,
     )  # fmt: skip
+    track_measure(tracker, poses, seen, pair_distance, before, np.arange(n_games), obs, threaded)
     rewards, caught, in_play, captured, truncated, terminated, anyone = judge_games(
         to_pursuer, rules.capture_distance, before, active, sensed, rules.step, rules.bonus, rules.capture,
         rules.evader, steps, rules.max_steps,
@@ -391,14 +397,25 @@ class Game:
     @property
     def compiled_rules(self) -> bool:
         """Whether a compiled round can play this game's rules (:meth:`rules_record`): a bundled front
-        sensor whose walls do not block sight, no tracker, grid observations and discrete actions."""
+        sensor whose walls do not block sight, no tracker or a bundled one with compiled steps
+        (:meth:`tracker_record`: ``histogram``, ``oracle``), grid observations and discrete actions."""
         config = self.config
+        tracker = self.tracker
         return (
             self._front_rule >= 0
-            and self.tracker is None
+            and (tracker is None or (is_bundled(tracker) and tracker.compiled_kind != NO_TRACKER))
             and config.observation == "grid"
             and not config.continuous_actions
         )
+
+    def tracker_record(self) -> TrackerRecord | NoTracker:
+        """The tracker as compiled steps take it, its arrays its own (:meth:`Tracker.compiled`), or
+        :class:`NoTracker`; valid after the first observation, until the next reset of all games."""
+        if self.tracker is None:
+            return NoTracker()
+        if self._track_reset is not None:
+            raise RuntimeError("a game's tracker is taken into compiled steps only once it has observed")
+        return self.tracker.compiled()
 
     def rules_record(self) -> RulesRecord:
         """The rules of the next steps, for a compiled round (valid until ``in_play`` is replaced)."""
@@ -683,7 +700,7 @@ class Game:
         actions of agents out of the game are ignored.
         """
         before = self.in_play  # replaced below, never changed in place
-        if self.compiled_step and self.compiled_rules:
+        if self.compiled_step and self.compiled_rules and self._track_reset is None:
             return self._compiled_step(actions, active, before)
         self.world.step(actions, active)
         if self.tracker is not None and self._track_reset is None:
@@ -706,8 +723,9 @@ class Game:
         local = world.poses.reshape(-1, 3).copy()  # the spaces that do not step keep these
         threaded = compiled_threads(world.workers) > 1
         obs, sensed, distance, *judged = play_step(
-            physics, self.rules_record(), actions.reshape(-1), playing, before, local, world.steps, threaded
-        )
+            physics, self.rules_record(), self.tracker_record(), actions.reshape(-1), playing, before, local,
+            world.steps, threaded,
+        )  # fmt: skip
         if threaded:
             check_threading_layer()
         world.adopt_native(physics, local)

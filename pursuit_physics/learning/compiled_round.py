@@ -4,9 +4,10 @@ A step of the trainer's Python loop (:meth:`~pursuit_physics.learning.trainer.Tr
 is: the seats' and frozen sides' actions, the physics of every space, the observation, the rules,
 and each seat's update and next choice. Where every part is a bundled one (tabular ``q`` or
 ``sarsa`` seats, a frozen side that is ``random`` or none, a bundled front sensor whose walls do
-not block sight, no tracker), :func:`play_steps` runs those steps in one
-nogil call, through the very kernels the Python loop calls one at a time: the game's step
-:func:`~pursuit_physics.env.core.play_step` (the physics, the observation and the rules), the learners'
+not block sight, no tracker or a bundled one with compiled steps: ``histogram``, ``oracle``),
+:func:`play_steps` runs those steps in one nogil call, through the very kernels the Python loop
+calls one at a time: the game's step :func:`~pursuit_physics.env.core.play_step` (the physics,
+the tracker's predict and measure, the observation and the rules), the learners'
 :func:`~pursuit_physics.learning.kernels.td_update` and :func:`~pursuit_physics.learning.kernels.epsilon_greedy`,
 and numpy's own random draws (:mod:`pursuit_physics.draws`). Every generator is drawn from in the
 Python loop's order, so both loops give the same bytes (tested).
@@ -40,6 +41,8 @@ from ..draws import bounded, generator_handle
 from ..env.core import Game, Observed, RulesRecord, front_observation, play_step
 from ..env.rollout import Finished, Rollout, RolloutStep
 from ..env.spawn import spawn_poses
+from ..sensors.compiled import track_measure, track_reset
+from ..sensors.tracker import NoTracker, TrackerRecord
 from ..world import NativePhysics
 from ..world._step import park_games, rebuild_games
 from ..world.threads import IdleGauge, check_threading_layer, compiled_threads
@@ -339,6 +342,7 @@ def _park(physics: NativePhysics, games: np.ndarray, n_robots: int, active: np.n
 def play_steps(
     physics: NativePhysics,
     rules: RulesRecord,
+    tracker: TrackerRecord | NoTracker,
     seats: SeatsRecord,
     frozen: FrozenRecord,
     restarts: RestartsRecord,
@@ -405,7 +409,7 @@ def play_steps(
                 for j in range(frozen.n_members[f]):
                     actions[g * n_robots + frozen.members[f, j]] = bounded(frozen.handles[f], frozen.n_actions)
         after, sensed, distance, rewards, caught, now_in_play, captured, truncated, terminated, anyone = play_step(
-            physics, rules, actions, active, in_play, local, steps, threaded
+            physics, rules, tracker, actions, active, in_play, local, steps, threaded
         )  # fmt: skip
         ended = anyone
         for g in playing:
@@ -447,10 +451,15 @@ def play_steps(
                         physics.robot_offsets, local,
                     )  # fmt: skip
                 first = last
-            fresh = front_observation(
-                local.reshape(n_games, n_robots, 3), rules.facing, rules.sensor_range, rules.cos_half,
-                rules.right_angle, rules.pursuers, rules.front_rule, rules.width, rules.height,
-            )[5]  # fmt: skip
+            poses_now = local.reshape(n_games, n_robots, 3)
+            seen, pair_distance, _, _, _, fresh = front_observation(
+                poses_now, rules.facing, rules.sensor_range, rules.cos_half, rules.right_angle, rules.pursuers,
+                rules.front_rule, rules.width, rules.height,
+            )  # fmt: skip
+            # the tracker starts over in the restarted games and measures them (its other games'
+            # beliefs, measured again from the same view, would not change: Tracker.measure)
+            track_reset(tracker, done[:n_restart])
+            track_measure(tracker, poses_now, seen, pair_distance, in_play, done[:n_restart], fresh, threaded)
             following = after.copy()
             for g in range(n_games):
                 restarted[g] = False
@@ -622,6 +631,7 @@ class CompiledSteps:
             np.zeros(capacity, dtype=np.int64),
         )
         self._epsilons = np.zeros(game.n_games)
+        self.tracker = game.tracker_record()
         self.budget = step_budget(game.n_games)
         self.finished: Finished | None = None
         """the episodes that ended inside the last call and were restarted there (None: none)"""
@@ -630,7 +640,8 @@ class CompiledSteps:
     def applies(game: Game, learners: Sequence[Any], frozen_policies: Sequence[Any], random_policy: Any) -> bool:
         """Whether every part of a round is one that :func:`play_steps` plays: bundled tabular
         learners of one kind and settings (not subclasses, which may change any method), frozen
-        sides that play ``random_policy``, and rules that compile (:attr:`Game.compiled_rules`)."""
+        sides that play ``random_policy``, and rules that compile (:attr:`Game.compiled_rules`: a
+        bundled tracker with compiled steps, or none)."""
         kinds = {type(learner) for learner in learners}
         if not learners or len(kinds) != 1 or not kinds <= {QLearner, SarsaLearner}:
             return False
@@ -665,7 +676,7 @@ class CompiledSteps:
         self._epsilons[:] = epsilons
         start = time.perf_counter()
         played = play_steps(
-            physics, game.rules_record(), self.seats, self.frozen, self.restarts, world.steps, before,
+            physics, game.rules_record(), self.tracker, self.seats, self.frozen, self.restarts, world.steps, before,
             slots.active, rollout.obs, slots.returns, self._epsilons, local, self.budget, threaded,
         )  # fmt: skip
         took = time.perf_counter() - start

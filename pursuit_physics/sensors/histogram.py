@@ -24,7 +24,16 @@ from ..config import ConfigError
 from ..constants import WALL_RADIUS
 from .base import SensorView
 from .cells import CellMoves, cell_moves, segment_distance
-from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs
+from .tracker import (
+    CONFIDENT_RADIUS,
+    HISTOGRAM,
+    Tracker,
+    TrackerRecord,
+    bearing_readings,
+    opponent_pairs,
+    tracker_record,
+    usable_pairs,
+)
 
 __all__ = ["HistogramTracker"]
 
@@ -48,6 +57,8 @@ class HistogramTracker(Tracker):
     probability at least a half.
     """
 
+    compiled_kind = HISTOGRAM
+
     def __init__(self) -> None:
         self._moves: CellMoves | None = None
         self._prior = np.zeros((0, 0, 0))
@@ -60,6 +71,7 @@ class HistogramTracker(Tracker):
             self._moves = cell_moves(view.map, view.robot_radius, view.max_speed)
             self.pairs = opponent_pairs(view.teams)
             self._walls = np.ascontiguousarray(np.asarray(view.map.walls, dtype=np.float64).reshape(-1, 4))
+            self._field, self._resolution = view.field_of_view, float(view.range_resolution)
             shape = (view.poses.shape[0], len(self.pairs), len(self._moves.cells))
             need = 16 * shape[0] * shape[1] * shape[2]  # the prior and the posterior, float64
             if need > MAX_BELIEF_BYTES:
@@ -79,24 +91,23 @@ class HistogramTracker(Tracker):
         self._prior[games] = 1.0 / self._prior.shape[2]
 
     def predict(self) -> None:
-        moves = self._moves
         k, p, c = self._post.shape
+        moves = self._moves
         _predict(
             self._post.reshape(k * p, c), moves.neighbours, self._move, self._stay, LEAK, self._prior.reshape(k * p, c)
         )
 
     def measure(self, view: SensorView) -> np.ndarray:
         field = view.field_of_view
-        observers, targets = self.pairs[:, 0], self.pairs[:, 1]
-        seen = view.seen[:, observers, targets]
-        usable = view.in_play[:, observers] & view.in_play[:, targets]
+        usable = usable_pairs(view.in_play, self.pairs)
         _update(
             self._prior,
             self._post,
-            np.ascontiguousarray(view.poses[:, observers]),
-            seen,
+            np.ascontiguousarray(view.poses, dtype=np.float64),
+            self.pairs,
+            np.ascontiguousarray(view.seen, dtype=np.bool_),
             usable,
-            np.ascontiguousarray(view.distance[:, observers, targets]),
+            np.ascontiguousarray(view.distance, dtype=np.float64),
             view.range_resolution,
             self._moves.cells,
             self._walls,
@@ -108,8 +119,21 @@ class HistogramTracker(Tracker):
             CONFIDENT_RADIUS,
             self._mode,
             self._confident,
+            np.arange(self._post.shape[0], dtype=np.int64),
         )
         return bearing_readings(view.poses, self.pairs, self._mode, self._confident, usable, self.sectors)
+
+    def compiled(self) -> TrackerRecord:
+        moves = self._moves
+        if moves is None:
+            raise RuntimeError("the histogram tracker has no beliefs before its first reset")
+        field = self._field
+        return tracker_record(
+            HISTOGRAM, self.n_values, self.sectors, self.pairs, self._mode, self._confident, self._prior,
+            self._post, moves.neighbours, self._move, self._stay, moves.cells, self._walls, LEAK,
+            1.0 / self._prior.shape[2], self._resolution, field.sensor_range, field.fov, field.occlusion,
+            WALL_RADIUS + SIGHT_SLACK, MARGIN, CONFIDENT_RADIUS,
+        )  # fmt: skip
 
     def point_estimate(self) -> tuple[np.ndarray, np.ndarray]:
         return self._mode, self._confident
@@ -160,7 +184,8 @@ def _predict(
 def _update(
     prior: np.ndarray,
     post: np.ndarray,
-    observers: np.ndarray,
+    poses: np.ndarray,
+    pairs: np.ndarray,
     seen: np.ndarray,
     usable: np.ndarray,
     distance: np.ndarray,
@@ -175,30 +200,34 @@ def _update(
     confident_radius: float,
     mode: np.ndarray,
     confident: np.ndarray,
+    games: np.ndarray,
 ) -> None:
-    """``post = prior * likelihood``, normalized, for every game and pair; also each belief's mode
-    (a cell centre) and whether its mass within ``confident_radius`` of the mode reaches a half."""
-    games, pairs, n_cells = prior.shape
+    """``post = prior * likelihood``, normalized, for each of ``games`` and every pair; also each
+    belief's mode (a cell centre) and whether its mass within ``confident_radius`` of the mode
+    reaches a half. ``poses`` ``(K, R, 3)``, ``seen`` and ``distance`` ``(K, R, R)`` are the
+    step's view, ``usable`` ``(K, P)`` which pairs count."""
+    n_pairs, n_cells = prior.shape[1], prior.shape[2]
     whole_circle = fov >= 2.0 * math.pi - 1e-9
     convex = fov <= math.pi + 1e-9
     near = np.empty(walls.shape[0], dtype=np.int64)
     kept = np.empty(n_cells, dtype=np.bool_)
-    for k in range(games):
-        for p in range(pairs):
+    for k in games:
+        for p in range(n_pairs):
+            observer, target = pairs[p, 0], pairs[p, 1]
             if not usable[k, p]:  # an opponent out of the game: nothing to learn, nothing to read
                 for c in range(n_cells):
                     post[k, p, c] = prior[k, p, c]
                 confident[k, p] = False
                 continue
-            ox, oy, theta = observers[k, p, 0], observers[k, p, 1], observers[k, p, 2]
+            ox, oy, theta = poses[k, observer, 0], poses[k, observer, 1], poses[k, observer, 2]
             # the field's two edges: inside is left of the right edge and right of the left edge
             ax_, ay_ = math.cos(theta + fov / 2), math.sin(theta + fov / 2)
             bx_, by_ = math.cos(theta - fov / 2), math.sin(theta - fov / 2)
-            is_seen = seen[k, p]
+            is_seen = seen[k, observer, target]
             # the distance bin the sensor reads (all of its range when it reads none)
             low, high = 0.0, sensor_range
             if is_seen and resolution > 0.0:
-                b = math.floor(distance[k, p] / resolution)
+                b = math.floor(distance[k, observer, target] / resolution)
                 low, high = b * resolution, (b + 1) * resolution
             n_near = 0
             if occlusion and not is_seen:

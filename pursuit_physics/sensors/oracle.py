@@ -6,7 +6,7 @@ import numpy as np
 
 from ..discrete import cells
 from .base import SensorView
-from .tracker import Tracker, bearing_readings, opponent_pairs
+from .tracker import ORACLE, Tracker, TrackerRecord, bearing_readings, opponent_pairs, tracker_record, usable_pairs
 
 __all__ = ["OracleTracker"]
 
@@ -18,25 +18,33 @@ class OracleTracker(Tracker):
     tracker could at best give a learner.
     """
 
+    compiled_kind = ORACLE
+
     def __init__(self) -> None:
         self._positions = np.zeros((0, 0, 2))
+        self._confident = np.ones((0, 0), dtype=bool)
 
     def reset(self, view: SensorView, games: np.ndarray) -> None:
         self.pairs = opponent_pairs(view.teams)
         self._size = (view.map.width, view.map.height)
+        shape = (view.poses.shape[0], len(self.pairs))
+        if self._positions.shape[:2] != shape:  # written in place from now on (compiled steps share it)
+            self._positions = np.zeros((*shape, 2))
+            self._confident = np.ones(shape, dtype=bool)
 
     def predict(self) -> None:
         return None
 
     def measure(self, view: SensorView) -> np.ndarray:
-        observers, targets = self.pairs[:, 0], self.pairs[:, 1]
-        usable = view.in_play[:, observers] & view.in_play[:, targets]
-        self._positions = view.poses[:, targets, :2].copy()
-        confident = np.ones(usable.shape, dtype=bool)
-        return bearing_readings(view.poses, self.pairs, self._positions, confident, usable, self.sectors)
+        usable = usable_pairs(view.in_play, self.pairs)
+        self._positions[...] = view.poses[:, self.pairs[:, 1], :2]
+        return bearing_readings(view.poses, self.pairs, self._positions, self._confident, usable, self.sectors)
+
+    def compiled(self) -> TrackerRecord:
+        return tracker_record(ORACLE, self.n_values, self.sectors, self.pairs, self._positions, self._confident)
 
     def point_estimate(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._positions, np.ones(self._positions.shape[:2], dtype=bool)
+        return self._positions, self._confident
 
     def belief(self) -> np.ndarray:
         k, p = self._positions.shape[:2]

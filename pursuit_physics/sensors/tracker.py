@@ -18,13 +18,28 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from .._jit import njit
 from .base import Sensor, SensorView
 
-__all__ = ["CONFIDENT_RADIUS", "SECTORS", "Tracker", "bearing_readings", "opponent_pairs"]
+__all__ = [
+    "CONFIDENT_RADIUS",
+    "HISTOGRAM",
+    "NO_TRACKER",
+    "ORACLE",
+    "SECTORS",
+    "NoTracker",
+    "Tracker",
+    "TrackerRecord",
+    "bearing_readings",
+    "opponent_pairs",
+    "tracker_record",
+    "read_bearings",
+    "usable_pairs",
+]
 
 SECTORS = 4
 """Bearing sectors of the bundled trackers' readings: ahead, left, behind, right (a tracker class
@@ -32,6 +47,102 @@ sets its own with :attr:`Tracker.sectors`; the environments page compares 4 with
 CONFIDENT_RADIUS = 1.5
 """A belief is confident when the opponent is within this many cells of the estimate with
 probability at least a half (the capture distance: close enough to act on)."""
+
+
+NO_TRACKER, HISTOGRAM, ORACLE = 0, 1, 2
+"""The kinds of :class:`TrackerRecord`: the bundled trackers that compiled steps play."""
+
+
+class TrackerRecord(NamedTuple):
+    """A bundled tracker as compiled steps take it (:meth:`Tracker.compiled`): its state arrays,
+    shared with the tracker (the compiled steps update them in place), and its settings. One type
+    for every kind, so that one compiled round plays them all; the fields a kind does not use are
+    the tracker's own, unread."""
+
+    kind: int
+    """:data:`HISTOGRAM` or :data:`ORACLE`"""
+    n_values: int
+    sectors: int
+    pairs: np.ndarray
+    """``(P, 2)`` the ``(observer, opponent)`` pairs"""
+    estimates: np.ndarray
+    """``(K, P, 2)`` each pair's point estimate, read out by :func:`read_bearings`"""
+    confident: np.ndarray
+    """``(K, P)`` each estimate's confidence bit"""
+    prior: np.ndarray
+    """``(K, P, C)`` the histogram's predicted belief"""
+    post: np.ndarray
+    """``(K, P, C)`` the histogram's belief after the step's measure"""
+    neighbours: np.ndarray
+    """``(C, N)`` the cells each cell reaches in a step, padded with -1 (:class:`~.cells.CellMoves`)"""
+    move: np.ndarray
+    stay: np.ndarray
+    cells: np.ndarray
+    walls: np.ndarray
+    leak: float
+    uniform: float
+    """a belief's share of each cell when it starts over"""
+    resolution: float
+    sensor_range: float
+    fov: float
+    occlusion: bool
+    sight_clearance: float
+    margin: float
+    confident_radius: float
+
+
+def tracker_record(
+    kind: int,
+    n_values: int,
+    sectors: int,
+    pairs: np.ndarray,
+    estimates: np.ndarray,
+    confident: np.ndarray,
+    prior: np.ndarray | None = None,
+    post: np.ndarray | None = None,
+    neighbours: np.ndarray | None = None,
+    move: np.ndarray | None = None,
+    stay: np.ndarray | None = None,
+    cells: np.ndarray | None = None,
+    walls: np.ndarray | None = None,
+    leak: float = 0.0,
+    uniform: float = 0.0,
+    resolution: float = 0.0,
+    sensor_range: float = 0.0,
+    fov: float = 0.0,
+    occlusion: bool = False,
+    sight_clearance: float = 0.0,
+    margin: float = 0.0,
+    confident_radius: float = 0.0,
+) -> TrackerRecord:
+    """A :class:`TrackerRecord` whose fields have one type whatever the kind (one compiled round):
+    the state arrays are the tracker's own (C-ordered and writable: updated in place), the others
+    copied where they are not of that form, the missing ones empty."""
+
+    def state(array: np.ndarray, dtype: type) -> np.ndarray:
+        if array.dtype != dtype or not (array.flags.c_contiguous and array.flags.writeable):
+            raise TypeError(f"a tracker's state must be a writable C-ordered {np.dtype(dtype)} array")
+        return array
+
+    def setting(array: np.ndarray | None, dtype: type, ndim: int) -> np.ndarray:
+        if array is None:
+            return np.zeros((0,) * ndim, dtype=dtype)
+        return np.require(array, dtype=dtype, requirements=("C", "W"))
+
+    return TrackerRecord(
+        int(kind), int(n_values), int(sectors), setting(pairs, np.int64, 2), state(estimates, np.float64),
+        state(confident, np.bool_), state(prior, np.float64) if prior is not None else np.zeros((0, 0, 0)),
+        state(post, np.float64) if post is not None else np.zeros((0, 0, 0)), setting(neighbours, np.int64, 2),
+        setting(move, np.float64, 1), setting(stay, np.float64, 1), setting(cells, np.int64, 2),
+        setting(walls, np.float64, 2), float(leak), float(uniform), float(resolution), float(sensor_range),
+        float(fov), bool(occlusion), float(sight_clearance), float(margin), float(confident_radius),
+    )  # fmt: skip
+
+
+class NoTracker(NamedTuple):
+    """The tracker record of a game without one (a type of its own: compiled without tracker code)."""
+
+    kind: int = NO_TRACKER
 
 
 def opponent_pairs(teams: np.ndarray) -> np.ndarray:
@@ -61,26 +172,67 @@ def bearing_readings(
             pairs the nearest estimate is read, and a robot with none reads sector 0, not confident.
         sectors: how many equal bearing sectors, sector 0 centred on the heading, counter-clockwise.
     """
-    observers = pairs[:, 0]
-    mine = poses[:, observers]  # (K, P, 3)
-    dx = estimates[..., 0] - mine[..., 0]
-    dy = estimates[..., 1] - mine[..., 1]
-    bearing = np.arctan2(dy, dx) - mine[..., 2]
-    width = 2 * math.pi / sectors
-    sector = np.floor(np.mod(bearing + width / 2, 2 * math.pi) / width).astype(np.int64) % sectors
-    reading = sector * 2 + (confident & usable)
-    k, r = poses.shape[:2]
+    k, r = np.shape(poses)[:2]
     out = np.zeros((k, r), dtype=np.int64)
-    if len(pairs) == r:  # one opponent each (one against one): no choosing
-        out[:, observers] = np.where(usable, reading, 0)
-        return out
-    # several opponents: the nearest usable estimate of each robot
-    distance = np.where(usable, np.hypot(dx, dy), np.inf)
-    best = np.full((k, r), np.inf)
-    for p, i in enumerate(observers):
-        better = distance[:, p] < best[:, i]
-        best[:, i] = np.where(better, distance[:, p], best[:, i])
-        out[:, i] = np.where(better, reading[:, p], out[:, i])
+    read_bearings(
+        np.ascontiguousarray(poses, dtype=np.float64),
+        np.ascontiguousarray(pairs, dtype=np.int64),
+        np.ascontiguousarray(estimates, dtype=np.float64),
+        np.ascontiguousarray(confident, dtype=np.bool_),
+        np.ascontiguousarray(usable, dtype=np.bool_),
+        int(sectors),
+        np.arange(k, dtype=np.int64),
+        out,
+    )
+    return out
+
+
+@njit(cache=True, nogil=True)
+def read_bearings(
+    poses: np.ndarray,
+    pairs: np.ndarray,
+    estimates: np.ndarray,
+    confident: np.ndarray,
+    usable: np.ndarray,
+    sectors: int,
+    games: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`bearing_readings` of ``games`` into ``out`` ``(K, R)`` (its other rows untouched):
+    the kernel that the trackers' Python steps and the compiled round both call."""
+    n_robots = poses.shape[1]
+    n_pairs = pairs.shape[0]
+    width = 2 * math.pi / sectors
+    whole = 2 * math.pi
+    single = n_pairs == n_robots  # one opponent each (one against one): no choosing
+    best = np.empty(n_robots)
+    for k in games:
+        for i in range(n_robots):
+            out[k, i] = 0
+            best[i] = np.inf
+        for p in range(n_pairs):
+            i = pairs[p, 0]
+            dx = estimates[k, p, 0] - poses[k, i, 0]
+            dy = estimates[k, p, 1] - poses[k, i, 1]
+            bearing = math.atan2(dy, dx) - poses[k, i, 2]
+            sector = np.int64(math.floor(((bearing + width / 2) % whole) / width)) % sectors
+            reading = sector * 2 + np.int64(confident[k, p] and usable[k, p])
+            if single:
+                out[k, i] = reading if usable[k, p] else 0
+            else:  # several opponents: the nearest usable estimate of each robot
+                distance = math.hypot(dx, dy) if usable[k, p] else np.inf
+                if distance < best[i]:
+                    best[i] = distance
+                    out[k, i] = reading
+
+
+@njit(cache=True, nogil=True)
+def usable_pairs(in_play: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """``(K, P)`` each pair counts: its observer and its opponent both in the game."""
+    out = np.empty((in_play.shape[0], pairs.shape[0]), dtype=np.bool_)
+    for k in range(in_play.shape[0]):
+        for p in range(pairs.shape[0]):
+            out[k, p] = in_play[k, pairs[p, 0]] and in_play[k, pairs[p, 1]]
     return out
 
 
@@ -97,6 +249,9 @@ class Tracker(Sensor):
     not compound.
     """
 
+    compiled_kind: ClassVar[int] = NO_TRACKER
+    """A bundled tracker that compiled steps play (:meth:`compiled`): its :class:`TrackerRecord`
+    kind (a plugin's class keeps :data:`NO_TRACKER`: its Python methods are called)."""
     sectors: ClassVar[int] = SECTORS
     """Bearing sectors of the reading (see :func:`bearing_readings`); a subclass that changes it sets
     ``n_values = 2 * sectors`` too."""
@@ -120,6 +275,11 @@ class Tracker(Sensor):
         and is 0 on cells where no robot's centre can be. A plugin's belief is checked where it is
         used (the envs' infos, videos): one that is not finite, has a negative value, does not sum
         to 1 (within 1e-4) or puts mass on a wall cell is a one-line error naming the tracker."""
+
+    def compiled(self) -> TrackerRecord:
+        """This tracker's state and settings as compiled steps take them (after its first
+        :meth:`reset`), for a class whose :attr:`compiled_kind` is a kind."""
+        raise NotImplementedError(f"{type(self).__name__} has no compiled steps")
 
     def point_estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(positions (K, P, 2), confident (K, P))``: each pair's estimated opponent position and

@@ -250,6 +250,12 @@ def main() -> None:
         default=Path(__file__).resolve().parent,
         help="folder of the reference scripts grid_reference.py and pymunk_floor.py (default: these benchmarks')",
     )
+    parser.add_argument(
+        "--tracking-rounds",
+        type=int,
+        default=3,
+        help="rounds of the (f) trainer rows, each setting once a round; each row is the median",
+    )
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args()
     settings = [w if w == "auto" else int(w) for w in args.workers.split(",")]
@@ -276,7 +282,7 @@ def main() -> None:
                 rows.append({"envs": k, "workers": w, "competing_load": busy, "steps_per_s": round(speed)})
     shares = {k: trainer_native_share(TrainConfig.make(map=args.map, envs=k, workers=1), 1000) for k in (64, 256)}
 
-    tracking = tracking_figures(args.map, args.seconds)
+    tracking = tracking_figures(args.map, args.seconds, args.tracking_rounds)
     rss = training_peak_rss_mb(args.map, 256, 512)
     rss_split = training_peak_rss_mb(args.map, 256, 512, 2)
     reference = shared_grid["env_steps_per_s"] if shared_grid else grid

@@ -10,7 +10,8 @@ step timed (a step's physics costs the same early and late: two robots, ten subs
 says how many physics threads the run used (``auto`` picks them from the idle cores when the run
 starts) and how much of the machine's CPU time the host stole while it ran.
 
-    python -m benchmarks.paper_run [--episodes 100000] [--workers auto] [--sample 2000] [--out FOLDER] [--json]
+    python -m benchmarks.paper_run [--episodes 100000] [--workers auto] [--sample 2000] [--tracker none]
+        [--out FOLDER] [--json]
 
 The targets: at most 5 minutes on an idle 2-core machine, and at most 1.5 x the floor.
 """
@@ -41,17 +42,21 @@ def cpu_ticks() -> tuple[int, int]:
     return fields[7], sum(fields[:8])
 
 
-def native_seconds_per_step(sample: int) -> float:
+def native_seconds_per_step(sample: int, tracker: str = "none") -> float:
     """Native CPU-seconds per env-step of the paper game's first ``sample`` episodes at K=64."""
-    speed, share = trainer_native_share(TrainConfig.make(map="paper", envs=64, workers=1), sample)
+    config = TrainConfig.make(map="paper", envs=64, workers=1, tracker=tracker)
+    speed, share = trainer_native_share(config, sample)
     return share / speed  # (native s / wall s) / (env-steps / wall s)
 
 
-def paper_run(episodes: int, workers: str, out: Path, sample: int = 2000) -> dict:
-    """Train the README's paper-scale run into ``out``; its wall time, native floor and ratio (see
-    the module), the physics threads it used and the share of the machine's CPU time the host stole
-    meanwhile (a virtual machine's cores may be busy elsewhere)."""
+def paper_run(episodes: int, workers: str, out: Path, sample: int = 2000, tracker: str = "none") -> dict:
+    """Train the README's paper-scale run into ``out`` (with ``tracker``: the paper page's tracker
+    arm's training); its wall time, native floor and ratio (see the module), the physics threads it
+    used and the share of the machine's CPU time the host stole meanwhile (a virtual machine's cores
+    may be busy elsewhere)."""
     command = ["train", "--map", "paper", "--episodes", str(episodes), "--envs", "64", "--workers", workers]
+    if tracker != "none":
+        command += ["--tracker", tracker]
     steal0, total0 = cpu_ticks()
     start = time.perf_counter()
     with contextlib.redirect_stdout(sys.stderr):  # --json's standard output holds the JSON alone
@@ -63,10 +68,11 @@ def paper_run(episodes: int, workers: str, out: Path, sample: int = 2000) -> dic
     threads = testing.physics_threads() if workers == "auto" else resolve_workers(workers, 64)
     cores = usable_cores()
     rows = runs.read_metrics(out)
-    native = native_seconds_per_step(sample) * int(rows["steps"].sum())
+    native = native_seconds_per_step(sample, tracker) * int(rows["steps"].sum())
     floor = native / cores
     return {
         "command": "pursuit-physics " + " ".join(command),
+        "tracker": tracker,
         "episodes": episodes,
         "threads": threads,
         "stolen": round((steal1 - steal0) / max(1, total1 - total0), 3),
@@ -85,11 +91,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=100_000)
     parser.add_argument("--workers", default="auto", help="physics threads (default auto, as the README's command)")
     parser.add_argument("--sample", type=int, default=2000, help="episodes of the native sample (default 2000)")
+    parser.add_argument("--tracker", default="none", help="the run's tracker (default none, as the README's command)")
     parser.add_argument("--out", type=Path, help="the run folder (default: a temporary one, removed)")
     parser.add_argument("--json", action="store_true", help="print machine-readable figures")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as scratch:
-        figures = paper_run(args.episodes, args.workers, args.out or Path(scratch) / "run", args.sample)
+        figures = paper_run(args.episodes, args.workers, args.out or Path(scratch) / "run", args.sample, args.tracker)
     figures["measured"] = provenance()
     if args.json:
         print(json.dumps(figures, indent=2))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -185,6 +186,20 @@ def test_the_paper_run_benchmark_times_the_readme_command_against_its_native_flo
     assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 7  # the header and every episode
     assert 0 < figures["native_cpu_s"] and figures["wall_over_floor"] > 1.0
     assert figures["env_steps"] > 0 and figures["threads"] == 2 and 0.0 <= figures["stolen"] <= 1.0
+
+
+def test_the_paper_run_benchmark_times_a_tracker_arm_apart_from_the_targets(tmp_path):
+    from benchmarks.paper_run import paper_run
+    from pursuit_physics.analysis import docs
+
+    figures = paper_run(4, "1", tmp_path / "run", sample=4, tracker="histogram")
+    assert figures["command"].endswith("--workers 1 --tracker histogram") and figures["tracker"] == "histogram"
+    assert figures["env_steps"] > 0 and figures["native_floor_s"] > 0
+    folder = tmp_path / "docs" / "data" / "bench"
+    folder.mkdir(parents=True)
+    (folder / "bench.json").write_text(json.dumps({"goals": []}))
+    (folder / "paper_run_histogram.json").write_text(json.dumps(figures))
+    assert "paper-scale" not in docs.bench_table(tmp_path, "bench")  # timed, not judged against the goals
 
 
 def test_the_first_command_benchmark_runs_the_readmes_first_command_without_the_install():

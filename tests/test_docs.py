@@ -96,3 +96,36 @@ def test_the_arms_table_is_made_from_per_trial_figures(copy):
     assert "| median steps, training episodes 40-100% | 85 | 73.0 (34.9 to 111.1) |" in text
     assert "| captured, training episodes 40-100% | 96% | 99.0% (99.0 to 99.0) |" in text
     assert docs.check(copy) == []
+
+
+def test_the_paper_table_is_made_from_a_sweeps_summary_and_the_grid_runs(copy):
+    import json
+
+    def row(metric, mean, low, high, **more):
+        return {"metric": metric, "mean": mean, "ci": [low, high], **more}
+
+    training = [
+        row("median_steps_early", 492.2, 479.3, 505.1),
+        row("median_steps_late", 182.8, 168.4, 197.2),
+        row("capture_rate_early", 0.686, 0.680, 0.693),
+        row("capture_rate_late", 0.883, 0.845, 0.922),
+    ]
+    metrics = [row("capture_rate", 0.302, 0.157, 0.447, pursuer="learned", evader="learned")]
+    summary = {"settings": [{"seeds": [0, 1, 2], "training": training, "metrics": metrics}]}
+    folder = copy / "docs" / "data" / "paper-sweep"
+    folder.mkdir(parents=True)
+    (folder / "summary.json").write_text(json.dumps(summary))
+    for seed, late in enumerate((100.0, 112.0)):
+        grid = {"median_steps_early": 420.0, "median_steps_late": late, "capture_early": 0.72, "capture_late": 0.93}
+        (folder / f"grid-{seed}.json").write_text("training...\n" + json.dumps(grid) + "\n")
+    page = copy / "docs" / "seeds.md"
+    page.write_text("# Seeds\n\n<!-- data: paper-table paper-sweep -->\n| stale |\n<!-- /data -->\n")
+    assert any("docs/seeds.md:3: paper-table paper-sweep: differs" in p for p in docs.check(copy))
+    docs.write(copy)
+    text = page.read_text()
+    assert "| | paper's logged run | plain grid, no physics (2 seeds) | ours, physics (3 seeds) |" in text
+    assert "| median steps, episodes 40k-100k | 85 | 106.0 (29.8 to 182.2) | 182.8 (168.4 to 197.2) |" in text
+    assert "| eval, learned pursuer vs learned evader: captured | | | 30.2% (15.7 to 44.7) |" in text
+    assert docs.check(copy) == []
+    (folder / "grid-1.json").write_text("not json")
+    assert any("grid-1.json: not an output of grid_paper_run" in p for p in docs.check(copy))

@@ -391,6 +391,23 @@ def test_a_long_lived_env_keeps_only_its_current_robots():
     assert circles() == before
 
 
+def test_the_space_steps_named_arguments_are_its_kernels_parameters_in_order():
+    """``step_space(*StepArguments(...))``: the record's fields are the kernel's parameters, by name
+    and in order, and those before ``count`` are ``drive``'s, so a swap cannot pass unnoticed."""
+    import inspect
+
+    from pursuit_physics.world import _step
+
+    def parameters(kernel) -> list[str]:
+        return list(inspect.signature(getattr(kernel, "py_func", kernel)).parameters)
+
+    assert list(_step.StepArguments._fields) == parameters(_step.step_space)
+    arguments = World(load_map("small"), 2)._spaces.spaces[0].step_arguments(np.zeros((2, 2), dtype=np.int64))
+    assert isinstance(arguments, _step.StepArguments)
+    assert len(arguments.drive_arguments()) == len(parameters(_step.drive))
+    assert list(_step.StepArguments._fields[: len(parameters(_step.drive))]) == parameters(_step.drive)
+
+
 def test_the_compiled_step_reads_and_writes_what_pymunk_sees():
     """The compiled kernels reach bodies and joints through pymunk's batch iterators and a joint's
     memory: what they write is what pymunk's own getters read, and what they read is pymunk's."""

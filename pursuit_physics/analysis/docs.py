@@ -123,6 +123,8 @@ def bench_table(root: Path, folder: str) -> str:
         )
     for path in sorted((root / DATA / folder).glob("paper_run*.json")):
         run = _json(root, f"{folder}/{path.name}")
+        if run.get("tracker", "none") != "none":  # a tracker arm's run: timed, not a target
+            continue
         chosen = "--workers" in run.get("measured", {}).get("command", "")  # else the README's command: auto
         threads = run["threads"] if chosen else f"auto ({run['threads']})"
         what = (
@@ -259,8 +261,29 @@ def arms_table(root: Path, path: str) -> str:
         raise DataError(f"{DATA / path}: not arms_table --json output ({type(exc).__name__}: {exc})"[:200]) from None
 
 
+def paper_table(root: Path, folder: str) -> str:
+    """The paper's game over seeds (``paper_table``'s table) from a sweep's own summary,
+    ``docs/data/FOLDER/summary.json``, and the grid control's runs beside it, ``grid-*.json``
+    (``benchmarks.grid_paper_run``'s outputs, one per seed)."""
+    from pursuit_physics.analysis import paper_table as paper
+
+    summary = _json(root, f"{folder}/summary.json")
+    grid = []
+    for path in sorted((root / DATA / folder).glob("grid-*.json")):
+        try:
+            grid.append(json.loads(path.read_text(encoding="utf-8").strip().splitlines()[-1]))
+        except (OSError, ValueError, IndexError) as exc:
+            raise DataError(f"{path.relative_to(root)}: not an output of grid_paper_run ({exc})"[:200]) from None
+    try:
+        return paper.table(summary, grid)
+    except (KeyError, TypeError, ValueError) as exc:
+        what = f"{DATA / folder / 'summary.json'}: not a sweep's summary ({type(exc).__name__}: {exc})"
+        raise DataError(what[:200]) from None
+
+
 GENERATORS: dict[str, Callable[..., str]] = {
     "arms-table": arms_table,
+    "paper-table": paper_table,
     "tracking-table": tracking_table,
     "bench-trainer": bench_trainer,
     "bench": bench_value,

@@ -56,6 +56,33 @@ def read_grid(paths: list[Path]) -> list[dict]:
     return runs
 
 
+def table(summary: dict, grid: list[dict]) -> str:
+    """The table of a sweep's ``summary.json`` (one setting) and the grid control's runs."""
+    if len(summary["settings"]) != 1:
+        raise ValueError(f"the table compares one setting, the sweep has {len(summary['settings'])}")
+    ours = summary["settings"][0]
+    training = {row["metric"]: row for row in ours["training"]}
+    lines = [
+        f"| | paper's logged run | plain grid, no physics ({len(grid)} seeds) "
+        f"| ours, physics ({len(ours['seeds'])} seeds) |",
+        "|---|---:|---:|---:|",
+    ]
+    for metric, label in TRAINING_ROWS:
+        paper = f"{100 * PAPER[metric]:.0f}%" if metric.startswith("capture") else f"{PAPER[metric]:.0f}"
+        control = ""
+        if grid:
+            mean, ci, _ = t_interval([g[GRID_KEYS[metric]] for g in grid])
+            control = cell(metric, mean, ci)
+        row = training[metric]
+        lines.append(f"| {label} | {paper} | {control} | {cell(metric, row['mean'], row['ci'])} |")
+    for row in ours["metrics"]:
+        if row["metric"] in ("capture_rate", "median_steps"):
+            what = "captured" if row["metric"] == "capture_rate" else "median steps"
+            label = f"eval, {row['pursuer']} pursuer vs {row['evader']} evader: {what}"
+            lines.append(f"| {label} | | | {cell(row['metric'], row['mean'], row['ci'])} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep", type=Path, help="a sweep folder of paper-scale runs (one setting)")
@@ -65,29 +92,10 @@ def main() -> None:
         summary = json.loads((args.sweep / "summary.json").read_text())
     except (OSError, ValueError) as exc:
         sys.exit(f"{args.sweep / 'summary.json'}: cannot read the sweep's summary ({exc})")
-    if len(summary["settings"]) != 1:
-        sys.exit(f"{args.sweep}: the table compares one setting, the sweep has {len(summary['settings'])}")
-    ours = summary["settings"][0]
-    grid = read_grid(args.grid)
-    training = {row["metric"]: row for row in ours["training"]}
-    print(
-        f"| | paper's logged run | plain grid, no physics ({len(grid)} seeds) "
-        f"| ours, physics ({len(ours['seeds'])} seeds) |"
-    )
-    print("|---|---:|---:|---:|")
-    for metric, label in TRAINING_ROWS:
-        paper = f"{100 * PAPER[metric]:.0f}%" if metric.startswith("capture") else f"{PAPER[metric]:.0f}"
-        control = ""
-        if grid:
-            mean, ci, _ = t_interval([g[GRID_KEYS[metric]] for g in grid])
-            control = cell(metric, mean, ci)
-        row = training[metric]
-        print(f"| {label} | {paper} | {control} | {cell(metric, row['mean'], row['ci'])} |")
-    for row in ours["metrics"]:
-        if row["metric"] in ("capture_rate", "median_steps"):
-            what = "captured" if row["metric"] == "capture_rate" else "median steps"
-            label = f"eval, {row['pursuer']} pursuer vs {row['evader']} evader: {what}"
-            print(f"| {label} | | | {cell(row['metric'], row['mean'], row['ci'])} |")
+    try:
+        print(table(summary, read_grid(args.grid)))
+    except (KeyError, TypeError, ValueError) as exc:
+        sys.exit(f"{args.sweep}: {exc}")
 
 
 if __name__ == "__main__":

@@ -298,7 +298,7 @@ def _group(
     return _acting_games(acting)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _acting_games(acting: np.ndarray) -> int:
     """The games in which anyone acts."""
     count = 0
@@ -310,7 +310,7 @@ def _acting_games(acting: np.ndarray) -> int:
     return count
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _of_space(games: np.ndarray, first: int, low: int, high: int) -> tuple[np.ndarray, int]:
     """The games of ``games`` (in game order, from index ``first`` on) that space ``[low, high)``
     holds, by their numbers in it, and the index after them."""

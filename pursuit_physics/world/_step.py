@@ -29,6 +29,7 @@ from .._jit import njit, prange
 
 __all__ = [
     "SpacesRecord",
+    "StepArguments",
     "drive",
     "park_games",
     "read_poses",
@@ -66,6 +67,36 @@ class SpacesRecord(NamedTuple):
     anchor_offset: int
     impulse_offset: int
     bias_offset: int
+
+
+class StepArguments(NamedTuple):
+    """The arguments of :func:`step_space`, by name and in its order (a test holds the two alike):
+    made by keyword (:meth:`~.space._Space.step_arguments`), passed as ``step_space(*arguments)``,
+    so that no argument can take another's place. Those before ``count`` are :func:`drive`'s."""
+
+    functions: np.ndarray
+    space: np.uint64
+    data: np.ndarray
+    floats: np.ndarray
+    state: np.ndarray
+    robot_rows: np.ndarray
+    control_rows: np.ndarray
+    live: np.ndarray
+    table: np.ndarray
+    choice: np.ndarray
+    anchor_radius: np.ndarray
+    pivots: np.ndarray
+    anchor_offset: int
+    count: int
+    """substeps per time unit"""
+    dt: float
+    """each substep's length"""
+    previous: np.ndarray
+    robot_offsets: np.ndarray
+
+    def drive_arguments(self) -> tuple:
+        """The arguments of :func:`drive`: those before ``count``."""
+        return tuple(self)[: self._fields.index("count")]
 
 
 _TWO_PI = 2 * math.pi
@@ -282,7 +313,7 @@ def step_spaces(
             _step_one_space(functions, spaces, s, table, choice, count, dt, flat, robot_offsets, local)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _owners(live: np.ndarray, robot_rows: np.ndarray, control_rows: np.ndarray) -> np.ndarray:
     """Chipmunk's array of a space's moving bodies, as rows: each row's owner is ``robot * 2`` (the
     robot's body) or ``robot * 2 + 1`` (its control body); the static bodies come after them."""
@@ -293,7 +324,7 @@ def _owners(live: np.ndarray, robot_rows: np.ndarray, control_rows: np.ndarray) 
     return owners
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _remove_robot(
     functions: np.ndarray, pointer: int, parts: np.ndarray, pivots: np.ndarray, robot: int, owners: np.ndarray,
     n_rows: int,
@@ -309,7 +340,7 @@ def _remove_robot(
     return n_rows
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _read_rows(
     functions: np.ndarray,
     spaces: SpacesRecord,

@@ -443,32 +443,36 @@ class _Space:
         for one time unit (those of absent robots are ignored)."""
         self._publish(self.run(self.step_arguments(actions)))
 
-    def run(self, arguments: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
+    def run(self, arguments: _step.StepArguments) -> tuple[np.ndarray, np.ndarray]:
         """:func:`._step.step_space` of :meth:`step_arguments` (any thread may call it), for :meth:`_publish`."""
         return _step.step_space(*arguments)
 
-    def step_arguments(self, actions: np.ndarray) -> tuple[Any, ...]:
+    def step_arguments(self, actions: np.ndarray) -> _step.StepArguments:
         """The arguments of :func:`._step.step_space` for one :meth:`step` of ``actions``: a thread
         can make the call without touching this object, and :meth:`_publish` its result."""
-        return (*self._drive_arguments(actions), self.substeps, self.dt, self._flat_poses, self._robot_offsets)
-
-    def _drive_arguments(self, actions: np.ndarray) -> tuple[Any, ...]:
-        """The arguments of :func:`._step.drive` for one step of ``actions`` (see :meth:`step`)."""
         if actions.ndim == 3:
             table, choice = command_rows(self.spec_drive, actions.reshape(-1, 2)), self._every
         else:
             table, choice = self._action_table, actions.reshape(-1)
-        return (
-            *self._native(),
-            self._bodies.state,
-            self._robot_rows,
-            self._control_rows,
-            self._live,
-            table,
-            choice,
-            self._anchor_radius,
-            self._pivots,
-            _pymunk.ANCHOR_A_OFFSET,
+        functions, space, data, floats = self._native()
+        return _step.StepArguments(
+            functions=functions,
+            space=space,
+            data=data,
+            floats=floats,
+            state=self._bodies.state,
+            robot_rows=self._robot_rows,
+            control_rows=self._control_rows,
+            live=self._live,
+            table=table,
+            choice=choice,
+            anchor_radius=self._anchor_radius,
+            pivots=self._pivots,
+            anchor_offset=_pymunk.ANCHOR_A_OFFSET,
+            count=self.substeps,
+            dt=self.dt,
+            previous=self._flat_poses,
+            robot_offsets=self._robot_offsets,
         )
 
     def _read_arguments(self) -> tuple[Any, ...]:

@@ -14,8 +14,6 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-import numpy as np
-
 from . import _pymunk, _step
 from . import space as _space_module
 from . import threads as _threads
@@ -40,11 +38,10 @@ def native_timer() -> Iterator[list[float]]:
     spent = [0.0]
     lock = threading.Lock()  # the spaces of a world step in several threads
 
-    def timed_run(self: Any, arguments: tuple[Any, ...]) -> Any:
-        *drive, count, dt, _, _ = arguments  # as _Space.step_arguments makes them
-        _step.drive(*drive)
+    def timed_run(self: Any, arguments: _step.StepArguments) -> Any:
+        _step.drive(*arguments.drive_arguments())
         start = time.perf_counter()
-        _step.substeps(_pymunk.NATIVE_FUNCTIONS, np.uint64(self._bodies.space), count, dt)
+        _step.substeps(arguments.functions, arguments.space, arguments.count, arguments.dt)
         took = time.perf_counter() - start
         with lock:
             spent[0] += took

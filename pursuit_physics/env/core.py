@@ -495,54 +495,68 @@ class Game:
         return self._facing_cache
 
     def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        poses = self.world.poses
-        field = self.field_of_view
-        obs = None
-        if self._front_rule >= 0:  # the common case: the field of view, the readings and the cells in one call
-            seen, pair_distance, distance, to_pursuer, sensed, obs = front_observation(
-                np.array(poses),  # writable, as the compiled steps' poses are: one compiled signature
-                self._facing(),
-                field.sensor_range,
-                self._cos_half,
-                self._right_angle,
-                self.config.pursuers,
-                self._front_rule,
-                self.map.width,
-                self.map.height,
-            )
+        """``(obs, sensed, distance, to_pursuer)`` of the current state: the sensor's observation
+        (:meth:`_front_observe` or :meth:`_sensor_observe`), then the tracker's readings joined to
+        the sensor's, ``z * n_values + reading``; the view is kept for :meth:`features`."""
+        if self._front_rule >= 0:
+            obs, sensed, distance, to_pursuer, view = self._front_observe()
         else:
-            seen, pair_distance, distance, to_pursuer = sight(
-                poses, self._facing(), field.sensor_range, field.fov, self.config.pursuers
-            )
-            if field.occlusion:
-                games, observers, targets = np.nonzero(seen)
-                if len(games):
-                    seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
-            sensed = _any(seen, axis=2)
-        view = SensorView(
-            poses,
+            obs, sensed, distance, to_pursuer, view = self._sensor_observe()
+        if self.tracker is not None:
+            obs[..., 3] = obs[..., 3] * self.tracker.n_values + self._track(view)
+        self._view = view  # the latest observation's, what features() reads
+        return obs, sensed, distance, to_pursuer
+
+    def _front_observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, SensorView]:
+        """A bundled front sensor whose walls do not block sight (the common case): the field of
+        view, the readings and the cells in one call (:func:`front_observation`)."""
+        field = self.field_of_view
+        seen, pair_distance, distance, to_pursuer, sensed, obs = front_observation(
+            np.array(self.world.poses),  # writable, as the compiled steps' poses are: one compiled signature
+            self._facing(),
+            field.sensor_range,
+            self._cos_half,
+            self._right_angle,
+            self.config.pursuers,
+            self._front_rule,
+            self.map.width,
+            self.map.height,
+        )
+        return obs, sensed, distance, to_pursuer, self._sensor_view(seen, pair_distance, sensed)
+
+    def _sensor_observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, SensorView]:
+        """Any other sensor (a plugin's, or walls that block sight): the field of view, occlusion
+        cast against the walls, then the sensor's own readings (:meth:`_measure`)."""
+        poses, field = self.world.poses, self.field_of_view
+        seen, pair_distance, distance, to_pursuer = sight(
+            poses, self._facing(), field.sensor_range, field.fov, self.config.pursuers
+        )
+        if field.occlusion:
+            games, observers, targets = np.nonzero(seen)
+            if len(games):
+                seen[games, observers, targets] = self.world.line_of_sight(games, observers, targets)
+        sensed = _any(seen, axis=2)
+        view = self._sensor_view(seen, pair_distance, sensed)
+        obs = observe(poses, self._measure(view), self.map.width, self.map.height)
+        return obs, sensed, distance, to_pursuer, view
+
+    def _sensor_view(self, seen: np.ndarray, pair_distance: np.ndarray, sensed: np.ndarray) -> SensorView:
+        """What the sensors see of the current state, given the field of view's results."""
+        return SensorView(
+            self.world.poses,
             self.in_play,
             seen,
             pair_distance,
             sensed,
             self.teams,
             self.map,
-            field,
+            self.field_of_view,
             self.config.robot_radius,
             self.world.line_of_sight,
             self._max_speed,
             self._range_resolution,
             self.config.observation == "lidar",
         )
-        if obs is None:
-            z = self._measure(view)
-            if self.tracker is not None:
-                z = z * self.tracker.n_values + self._track(view)
-            obs = observe(poses, z, self.map.width, self.map.height)
-        elif self.tracker is not None:
-            obs[..., 3] = obs[..., 3] * self.tracker.n_values + self._track(view)
-        self._view = view  # the latest observation's, what features() reads
-        return obs, sensed, distance, to_pursuer
 
     def features(self) -> np.ndarray | None:
         """``(K, R, n_features)`` float32 features of the sensor at the latest observation, or None for a

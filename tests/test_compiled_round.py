@@ -144,12 +144,13 @@ def test_a_tracker_run_too_short_to_win_back_its_compiling_plays_the_python_loop
     assert compiled(episodes=40)  # without a tracker, any run
 
 
-def _small_run_in_a_process(**environment: str) -> subprocess.CompletedProcess:
-    """A small compiled round (random evader, three games) in a fresh Python process with
-    ``environment`` set; its stdout is what :func:`_trained` returns."""
+def _small_run_in_a_process(tracker: str = "none", **environment: str) -> subprocess.CompletedProcess:
+    """A small compiled round (random evader, three games, ``tracker``) in a fresh Python process
+    with ``environment`` set; its stdout is what :func:`_trained` returns."""
     code = (
         "import sys; sys.path.insert(0, 'tests'); from test_compiled_round import _trained; "
-        "print(_trained(True, map='small', episodes=6, envs=3, lr=0.1, max_steps=40, evader_policy='random'))"
+        "print(_trained(True, map='small', episodes=6, envs=3, lr=0.1, max_steps=40, evader_policy='random', "
+        f"tracker={tracker!r}))"
     )
     root = Path(__file__).resolve().parents[1]
     return subprocess.run(
@@ -158,9 +159,10 @@ def _small_run_in_a_process(**environment: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
-def test_the_compiled_steps_run_as_python_under_numba_disable_jit():
+@pytest.mark.parametrize("tracker", ["none", "histogram"])
+def test_the_compiled_steps_run_as_python_under_numba_disable_jit(tracker):
     """NUMBA_DISABLE_JIT=1 runs the same functions as plain Python: the same bytes."""
-    got = [_small_run_in_a_process(NUMBA_DISABLE_JIT=flag) for flag in ("0", "1")]
+    got = [_small_run_in_a_process(tracker, NUMBA_DISABLE_JIT=flag) for flag in ("0", "1")]
     assert [run.returncode for run in got] == [0, 0], got[-1].stderr[-500:]
     assert got[0].stdout == got[1].stdout and "[True]" in got[0].stdout
 

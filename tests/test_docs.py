@@ -129,3 +129,19 @@ def test_the_paper_table_is_made_from_a_sweeps_summary_and_the_grid_runs(copy):
     assert docs.check(copy) == []
     (folder / "grid-1.json").write_text("not json")
     assert any("grid-1.json: not an output of grid_paper_run" in p for p in docs.check(copy))
+
+
+def test_the_trackers_cost_table_follows_the_benchmarks_data(copy):
+    import json
+
+    data = copy / "docs" / "data" / "bench" / "bench.json"
+    figures = json.loads(data.read_text())
+    histogram = next(r for r in figures["tracking"]["trackers"] if r["tracker"] == "histogram")
+    histogram["trainer_k64_over_no_tracker"] = 0.91
+    data.write_text(json.dumps(figures))
+    assert any("docs/tracking.md" in p and "tracking-cost bench: differs" in p for p in docs.check(copy))
+    docs.write(copy)
+    assert "env-steps/s | 0.91 |" in (copy / "docs" / "tracking.md").read_text()
+    del figures["tracking"]
+    data.write_text(json.dumps(figures))
+    assert any("bench.json: no tracking figures" in p for p in docs.check(copy))

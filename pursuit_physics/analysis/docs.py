@@ -220,6 +220,33 @@ def bench_value(root: Path, folder: str, name: str) -> str:
     return form(value) if callable(form) else form.format(value)
 
 
+def tracking_cost(root: Path, folder: str) -> str:
+    """What each tracker costs (the (f) rows of ``benchmarks.bench --json``, ``docs/data/FOLDER/bench.json``):
+    its own predict and measure per game-step, and the trainer at K=64 with it over without."""
+    tracking = _json(root, f"{folder}/bench.json").get("tracking")
+    try:
+        plain = tracking["trainer_k64_no_tracker_steps_per_s"]
+        lines = [
+            "| what | figure | over no tracker |",
+            "|---|---:|---:|",
+            f"| trainer, K=64 (paper map, both sides learning), no tracker | {plain:,} env-steps/s | 1.00 |",
+        ]
+        for row in tracking["trackers"]:
+            name = row["tracker"]
+            own = "its measure" if name == "oracle" else "its predict and measure"
+            lines.append(
+                f"| {name} tracker, {own} | {row['us_per_game_step_k1']:.1f} us per game-step at K=1, "
+                f"{row['us_per_game_step_k64']:.2f} at K=64 | |"
+            )
+            lines.append(
+                f"| trainer, K=64, {name} tracker | {row['trainer_k64_steps_per_s']:,} env-steps/s | "
+                f"{row['trainer_k64_over_no_tracker']:.2f} |"
+            )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{DATA / folder / 'bench.json'}: no tracking figures ({type(exc).__name__}: {exc})") from None
+    return "\n".join(lines)
+
+
 _TRACKER_LABELS = {"none": "none (the paper's state)", "oracle": "oracle (the true bearing)"}
 
 
@@ -285,6 +312,7 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "arms-table": arms_table,
     "paper-table": paper_table,
     "tracking-table": tracking_table,
+    "tracking-cost": tracking_cost,
     "bench-trainer": bench_trainer,
     "bench": bench_value,
     "eval-table": eval_table,

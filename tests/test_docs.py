@@ -112,15 +112,15 @@ def test_the_paper_table_is_made_from_a_sweeps_summary_and_the_grid_runs(copy):
     ]
     metrics = [row("capture_rate", 0.302, 0.157, 0.447, pursuer="learned", evader="learned")]
     summary = {"settings": [{"seeds": [0, 1, 2], "training": training, "metrics": metrics}]}
-    folder = copy / "docs" / "data" / "paper-sweep"
+    folder = copy / "docs" / "data" / "seeds-test"
     folder.mkdir(parents=True)
     (folder / "summary.json").write_text(json.dumps(summary))
     for seed, late in enumerate((100.0, 112.0)):
         grid = {"median_steps_early": 420.0, "median_steps_late": late, "capture_early": 0.72, "capture_late": 0.93}
         (folder / f"grid-{seed}.json").write_text("training...\n" + json.dumps(grid) + "\n")
     page = copy / "docs" / "seeds.md"
-    page.write_text("# Seeds\n\n<!-- data: paper-table paper-sweep -->\n| stale |\n<!-- /data -->\n")
-    assert any("docs/seeds.md:3: paper-table paper-sweep: differs" in p for p in docs.check(copy))
+    page.write_text("# Seeds\n\n<!-- data: paper-table seeds-test -->\n| stale |\n<!-- /data -->\n")
+    assert any("docs/seeds.md:3: paper-table seeds-test: differs" in p for p in docs.check(copy))
     docs.write(copy)
     text = page.read_text()
     assert "| | paper's logged run | plain grid, no physics (2 seeds) | ours, physics (3 seeds) |" in text

@@ -56,6 +56,7 @@ __all__ = [
     "SeatsRecord",
     "StepsPlayed",
     "play_steps",
+    "seat_where",
     "step_budget",
 ]
 
@@ -163,6 +164,18 @@ class StepsPlayed(NamedTuple):
     anyone: bool
     spawn_failed: bool
     """a restart inside the call found no start poses (the run cannot go on)"""
+
+
+def seat_where(acting: np.ndarray, agents: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """A seat's batch as the trainer indexes it: ``(games, agents)`` of its ``agents`` that act in
+    ``acting`` ``(K, R)``, member after member, each member's games in order (:func:`_batch`'s
+    order, which the compiled calls keep)."""
+    if len(agents) == 1:  # the common seat: no joining (the trainer's Python loop asks every step)
+        games = np.flatnonzero(acting[:, agents[0]])
+        return games, np.full(len(games), agents[0])
+    each = [np.flatnonzero(acting[:, a]) for a in agents]
+    members = [np.full(len(g), a) for g, a in zip(each, agents, strict=True)]
+    return np.concatenate(each), np.concatenate(members)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -687,12 +700,9 @@ class CompiledSteps:
         world.adopt_native(physics, local)
         if np.count_nonzero(slots.active) < active_before:  # games were parked inside the call
             slots.all_active = False
-            acting = acting_now = rollout.acting  # who acted in the call's last step, too
-            for s, name in enumerate(names):  # each seat's batch is theirs from now on (Trainer._choose's form)
-                members = self._members[s]
-                games_ = [np.flatnonzero(acting_now[:, a]) for a in members]
-                agents_ = [np.full(len(g), a) for g, a in zip(games_, members, strict=True)]
-                where = (np.concatenate(games_), np.concatenate(agents_))
+            acting = rollout.acting  # who acted in the call's last step, too
+            for s, name in enumerate(names):  # each seat's batch is theirs from now on
+                where = seat_where(acting, self._members[s])
                 chosen[name] = (where, chosen[name][1][: len(where[0])])
         reported = int(counters[3])
         slots.dealt(int(counters[0]), int(counters[2]))

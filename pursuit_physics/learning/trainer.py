@@ -28,7 +28,7 @@ from ..world import resolve_workers
 from ..world.threads import IdleGauge, usable_cores
 from . import runs
 from .baselines import Policy, action_buffer, as_actions, random_policy, team_actions
-from .compiled_round import CompiledSteps
+from .compiled_round import CompiledSteps, seat_where
 from .config import TrainConfig
 from .evaluate import frozen_team
 from .learner import Learner, Seat, seat_layout
@@ -207,16 +207,8 @@ class Trainer:
         ``where`` (``(games, agents)``) indexes their entries in a ``(K, R)`` array, member after
         member (the order of the seat's batch), each member's games in order. ``epsilons`` ``(K,)``
         is each game's exploration rate."""
-        acting = rollout.acting
-        if len(seat.agents) == 1:
-            agent = seat.agents[0]
-            games_ = acting[:, agent].nonzero()[0]
-            agents_ = np.full(len(games_), agent)
-        else:
-            games = [acting[:, a].nonzero()[0] for a in seat.agents]
-            games_ = np.concatenate(games)
-            agents_ = np.concatenate([np.full(len(g), a) for g, a in zip(games, seat.agents, strict=True)])
-        return (games_, agents_), self.learners[seat.name].act(rollout.obs[games_, agents_], epsilons[games_])
+        games, agents = seat_where(rollout.acting, seat.agents)
+        return (games, agents), self.learners[seat.name].act(rollout.obs[games, agents], epsilons[games])
 
     def _epsilons(self, slots: EpisodeSlots) -> np.ndarray:
         """``(K,)`` each game's exploration rate, from the episode it plays (read-only: it is handed to

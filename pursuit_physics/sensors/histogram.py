@@ -65,6 +65,8 @@ class HistogramTracker(Tracker):
         self._post = np.zeros((0, 0, 0))
         self._mode = np.zeros((0, 0, 2))
         self._confident = np.zeros((0, 0), dtype=bool)
+        self._record: TrackerRecord | None = None
+        """what :meth:`compiled` gives, made once for the arrays of the last allocation"""
 
     def reset(self, view: SensorView, games: np.ndarray) -> None:
         if self._moves is None or self._post.shape[0] != view.poses.shape[0]:
@@ -87,12 +89,13 @@ class HistogramTracker(Tracker):
             # each reachable cell equally likely: the share kept and the share given are the same
             self._move = 1.0 / self._moves.degree.astype(np.float64)
             self._stay = self._move.copy()
+            self._record = None  # made for these arrays on first use
             games = np.arange(shape[0])
         self._prior[games] = 1.0 / self._prior.shape[2]
 
     def predict(self) -> None:
-        k, p, c = self._post.shape
         moves = self._moves
+        k, p, c = self._post.shape
         _predict(
             self._post.reshape(k * p, c), moves.neighbours, self._move, self._stay, LEAK, self._prior.reshape(k * p, c)
         )
@@ -127,6 +130,11 @@ class HistogramTracker(Tracker):
         moves = self._moves
         if moves is None:
             raise RuntimeError("the histogram tracker has no beliefs before its first reset")
+        if self._record is None:
+            self._record = self._make_record(moves)
+        return self._record
+
+    def _make_record(self, moves: CellMoves) -> TrackerRecord:
         field = self._field
         return tracker_record(
             HISTOGRAM, self.n_values, self.sectors, self.pairs, self._mode, self._confident, self._prior,

@@ -23,7 +23,7 @@ import numpy as np
 from .._jit import njit
 from .base import SensorView
 from .cells import CellMoves, cell_moves
-from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs
+from .tracker import CONFIDENT_RADIUS, Tracker, bearing_readings, opponent_pairs, usable_pairs
 
 __all__ = ["KalmanTracker"]
 
@@ -85,7 +85,7 @@ class KalmanTracker(Tracker):
     def measure(self, view: SensorView) -> np.ndarray:
         observers, targets = self.pairs[:, 0], self.pairs[:, 1]
         seen = view.seen[:, observers, targets]
-        usable = view.in_play[:, observers] & view.in_play[:, targets]
+        usable = usable_pairs(view.in_play, self.pairs)
         bearings = np.zeros(seen.shape)
         bearing_sigma = self._bearing_sigma
         if view.reads_bearing:  # the lidar observation reads distance and bearing

@@ -23,6 +23,7 @@ class OracleTracker(Tracker):
     def __init__(self) -> None:
         self._positions = np.zeros((0, 0, 2))
         self._confident = np.ones((0, 0), dtype=bool)
+        self._record = tracker_record(ORACLE, self.n_values, self.sectors, self.pairs, self._positions, self._confident)
 
     def reset(self, view: SensorView, games: np.ndarray) -> None:
         self.pairs = opponent_pairs(view.teams)
@@ -31,6 +32,9 @@ class OracleTracker(Tracker):
         if self._positions.shape[:2] != shape:  # written in place from now on (compiled steps share it)
             self._positions = np.zeros((*shape, 2))
             self._confident = np.ones(shape, dtype=bool)
+            self._record = tracker_record(
+                ORACLE, self.n_values, self.sectors, self.pairs, self._positions, self._confident
+            )
 
     def predict(self) -> None:
         return None
@@ -41,7 +45,7 @@ class OracleTracker(Tracker):
         return bearing_readings(view.poses, self.pairs, self._positions, self._confident, usable, self.sectors)
 
     def compiled(self) -> TrackerRecord:
-        return tracker_record(ORACLE, self.n_values, self.sectors, self.pairs, self._positions, self._confident)
+        return self._record
 
     def point_estimate(self) -> tuple[np.ndarray, np.ndarray]:
         return self._positions, self._confident

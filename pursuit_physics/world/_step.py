@@ -256,8 +256,15 @@ def _step_one_space(
         choice[start:end], spaces.anchor_radius[s], spaces.pivots[s], spaces.anchor_offset,
         count, dt, flat[start:end], robot_offsets[start:end],
     )  # fmt: skip
-    # element by element: a slice assignment has numba compile its shape-error message (seconds)
-    for i in range(end - start):
+    _write_poses(flat, local, start, new, mapped)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _write_poses(flat: np.ndarray, local: np.ndarray, start: int, new: np.ndarray, mapped: np.ndarray) -> None:
+    """A space's poses read (world coordinates ``new``, map coordinates ``mapped``) into its rows of
+    ``flat`` and ``local`` from ``start`` on, element by element: a slice assignment has numba
+    compile its shape-error message (seconds)."""
+    for i in range(new.shape[0]):
         for j in range(3):
             flat[start + i, j] = new[i, j]
             local[start + i, j] = mapped[i, j]
@@ -325,6 +332,17 @@ def _owners(live: np.ndarray, robot_rows: np.ndarray, control_rows: np.ndarray) 
 
 
 @njit(cache=True, nogil=True)
+def _places(live: np.ndarray, n_robots: int) -> np.ndarray:
+    """``(n_robots,)`` each robot's place among a space's ``live`` robots (-1: not in the space)."""
+    slot = np.empty(n_robots, dtype=np.int64)
+    for i in range(n_robots):
+        slot[i] = -1
+    for j in range(len(live)):
+        slot[live[j]] = j
+    return slot
+
+
+@njit(cache=True, nogil=True)
 def _remove_robot(
     functions: np.ndarray, pointer: int, parts: np.ndarray, pivots: np.ndarray, robot: int, owners: np.ndarray,
     n_rows: int,
@@ -355,9 +373,7 @@ def _read_rows(
     ``flat`` and ``local`` (the absent robots keep theirs), as a placement or removal reads them."""
     start, end, m = spaces.bounds[s], spaces.bounds[s + 1], spaces.n_live[s]
     live, robot_rows, control_rows = spaces.live[s, :m], spaces.robot_rows[s, :m], spaces.control_rows[s, :m]
-    slot = np.empty(end - start, dtype=np.int64)  # each robot's place among the live ones
-    for j in range(m):
-        slot[live[j]] = j
+    slot = _places(live, end - start)
     for row in range(n_rows):
         if owners[row] % 2 == 0:
             robot_rows[slot[owners[row] // 2]] = row
@@ -367,10 +383,7 @@ def _read_rows(
         functions, spaces.pointers[s], spaces.data[s], spaces.floats[s], spaces.state[s, : spaces.bodies[s]],
         robot_rows, live, flat[start:end], robot_offsets[start:end],
     )  # fmt: skip
-    for i in range(end - start):
-        for j in range(3):
-            flat[start + i, j] = new[i, j]
-            local[start + i, j] = mapped[i, j]
+    _write_poses(flat, local, start, new, mapped)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -414,11 +427,7 @@ def rebuild_games(
     m, n_bodies = spaces.n_live[s], spaces.bodies[s]
     pointer, state = spaces.pointers[s], spaces.state[s, :n_bodies]
     live, robot_rows, control_rows = spaces.live[s, :m], spaces.robot_rows[s, :m], spaces.control_rows[s, :m]
-    slot = np.empty(end - start, dtype=np.int64)  # each robot's place among the live ones
-    for i in range(end - start):
-        slot[i] = -1
-    for j in range(m):
-        slot[live[j]] = j
+    slot = _places(live, end - start)
     for i in range(len(games)):
         for agent in range(n_robots):
             robot = games[i] * n_robots + agent

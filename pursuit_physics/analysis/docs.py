@@ -295,12 +295,10 @@ def paper_table(root: Path, folder: str) -> str:
     from pursuit_physics.analysis import paper_table as paper
 
     summary = _json(root, f"{folder}/summary.json")
-    grid = []
-    for path in sorted((root / DATA / folder).glob("grid-*.json")):
-        try:
-            grid.append(json.loads(path.read_text(encoding="utf-8").strip().splitlines()[-1]))
-        except (OSError, ValueError, IndexError) as exc:
-            raise DataError(f"{path.relative_to(root)}: not an output of grid_paper_run ({exc})"[:200]) from None
+    try:
+        grid = paper.read_grid(sorted((root / DATA / folder).glob("grid-*.json")))
+    except ValueError as exc:
+        raise DataError(str(exc)[:200]) from None
     try:
         return paper.table(summary, grid)
     except (KeyError, TypeError, ValueError) as exc:

@@ -47,12 +47,14 @@ def cell(metric: str, mean: float, ci: list[float]) -> str:
 
 
 def read_grid(paths: list[Path]) -> list[dict]:
+    """The grid control's runs: the last line of each ``grid_paper_run.py`` output (ValueError,
+    naming the file, for one that is not)."""
     runs = []
     for path in paths:
         try:
-            runs.append(json.loads(path.read_text().strip().splitlines()[-1]))
+            runs.append(json.loads(path.read_text(encoding="utf-8").strip().splitlines()[-1]))
         except (OSError, ValueError, IndexError) as exc:
-            sys.exit(f"{path}: not an output of grid_paper_run.py ({exc})")
+            raise ValueError(f"{path}: not an output of grid_paper_run.py ({exc})") from None
     return runs
 
 
@@ -93,7 +95,11 @@ def main() -> None:
     except (OSError, ValueError) as exc:
         sys.exit(f"{args.sweep / 'summary.json'}: cannot read the sweep's summary ({exc})")
     try:
-        print(table(summary, read_grid(args.grid)))
+        grid = read_grid(args.grid)
+    except ValueError as exc:
+        sys.exit(str(exc))
+    try:
+        print(table(summary, grid))
     except (KeyError, TypeError, ValueError) as exc:
         sys.exit(f"{args.sweep}: {exc}")
 

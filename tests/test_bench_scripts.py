@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -150,6 +151,66 @@ def test_the_grid_controls_filter_never_rules_out_the_opponents_true_cell():
         ex, ey, eo = g._move(ex, ey, eo, int(rng.integers(6)), grid)
     steps, captured = g.train(0, 50, True, grid)
     assert steps.min() >= 1 and steps.max() <= 999 and (steps[~captured] == 999).all()
+
+
+def _grid_control_in_python(seed: int, episodes: int) -> tuple[list[int], list[bool]]:
+    """The grid control as the benchmark references' pure-Python ``grid_paper_run.py`` plays it."""
+    from benchmarks import grid_paper_run as g
+
+    grid, rng = g.blocks(), np.random.default_rng(seed)
+    free = [(x, y) for x in range(g.W) for y in range(g.H) if not grid[x, y]]
+    qp, qe = np.zeros((g.W, g.H, 4, 2, 6)), np.zeros((g.W, g.H, 4, 2, 6))
+
+    def move(pose, a):
+        o = (pose[2] + int(g.ACTIONS[a, 1])) % 4
+        x, y = pose[0] + int(g.ACTIONS[a, 0] * g.DIRS[o, 0]), pose[1] + int(g.ACTIONS[a, 0] * g.DIRS[o, 1])
+        return (pose[0], pose[1], o) if not (0 <= x < g.W and 0 <= y < g.H) or grid[x, y] else (x, y, o)
+
+    def sense(me, other):
+        dx, dy = other[0] - me[0], other[1] - me[1]
+        return 1 if math.hypot(dx, dy) > 5 else 0 if dx * g.DIRS[me[2], 0] + dy * g.DIRS[me[2], 1] >= 0 else 1
+
+    def act(q, s, eps):
+        if rng.random() < eps:
+            return int(rng.integers(6))
+        best = np.flatnonzero(q[s] == q[s].max())
+        return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
+
+    steps, captured = [], []
+    for ep in range(episodes):
+        eps = max(0.05, 1.0 - (1.0 - 0.05) * ep / (0.5 * episodes))
+        while True:
+            p = free[rng.integers(len(free))] + (int(rng.integers(4)),)
+            e = free[rng.integers(len(free))] + (int(rng.integers(4)),)
+            if math.hypot(p[0] - e[0], p[1] - e[1]) > 1.5:
+                break
+        sp, se = p + (sense(p, e),), e + (sense(e, p),)
+        for t in range(999):  # noqa: B007 - its last value is the episode length
+            ap, ae = act(qp, sp, eps), act(qe, se, eps)
+            p, e = move(p, ap), move(e, ae)
+            zp, ze = sense(p, e), sense(e, p)
+            done = math.hypot(p[0] - e[0], p[1] - e[1]) <= 1.5
+            rp = 100 if done else (-1 + (2 if zp == 0 else 0))
+            re = -100 if done else (1 - (2 if ze == 0 else 0))
+            sp2, se2 = p + (zp,), e + (ze,)
+            qp[sp + (ap,)] += 0.01 * (rp + (0 if done else 0.9 * qp[sp2].max()) - qp[sp + (ap,)])
+            qe[se + (ae,)] += 0.01 * (re + (0 if done else 0.9 * qe[se2].max()) - qe[se + (ae,)])
+            sp, se = sp2, se2
+            if done:
+                break
+        steps.append(t + 1)
+        captured.append(done)
+    return steps, captured
+
+
+def test_the_compiled_grid_control_plays_the_pure_python_references_episodes():
+    """``grid_paper_run`` is compiled, its draws taken from the same generator in the same order:
+    every episode's length and capture are those of the pure-Python loop it replaced."""
+    from benchmarks import grid_paper_run
+
+    for seed in (0, 3):
+        steps, captured = grid_paper_run.run(seed, 60)
+        assert (steps.tolist(), captured.tolist()) == _grid_control_in_python(seed, 60)
 
 
 def test_the_goal_table_judges_each_target_for_each_thread_count():

@@ -187,8 +187,8 @@ def test_single_agent_opponent_policy():
 
 
 def test_episode_slots_deal_out_episodes():
-    from pursuit_physics.env.core import StepResult
     from pursuit_physics.env.rollout import EpisodeSlots
+    from pursuit_physics.env.step_result import StepResult
 
     slots = EpisodeSlots(n_games=3, n_episodes=4, first=10)
     assert slots.episode_of.tolist() == [10, 11, 12]

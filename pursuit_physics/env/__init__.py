@@ -1,10 +1,11 @@
 """Environments: the PettingZoo ParallelEnv, single-agent Gymnasium wrappers and the batched game core."""
 
 from .config import GameConfig, Rewards, resolve_map
-from .core import Game, StepResult
+from .core import Game
 from .parallel import PursuitEvasionEnv
 from .rollout import Rollout
 from .single import SingleAgentEnv, random_policy
+from .step_result import StepResult
 from .vector import PursuitEvasionVectorEnv
 
 __all__ = [

@@ -1,138 +1,38 @@
-"""The rules of the game over K batched games: spawning, sensing, rewards, capture, truncation.
+"""K batched games: a :class:`Game` holds the world, the discrete abstraction, the sensors and the
+tracker, and steps them by the rules of :mod:`~pursuit_physics.env.rules`.
 
-This is the one implementation of the game's rules. The PettingZoo env (K = 1),
-the Gymnasium wrappers, the vector env, the trainer, evaluation and recording all
-step a :class:`Game`; all but the envs play their episodes through a
+The PettingZoo env (K = 1), the Gymnasium wrappers, the vector env, the trainer, evaluation and
+recording all step a :class:`Game`; all but the envs play their episodes through a
 :class:`~pursuit_physics.env.rollout.Rollout`, and the trainer's compiled round
 (:mod:`pursuit_physics.learning.compiled_round`) plays many steps through the same kernels.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from .._jit import njit
 from ..constants import EVADER, PURSUER
-from ..discrete import _cell, _heading, _sight, observe, sight, view_angles
+from ..discrete import observe, sight, view_angles
 from ..draws import generator_handle
 from ..maps import Map
 from ..plugins import PluginError, call_plugin, is_bundled
 from ..sensors import BinarySensor, RangeSensor, SensorView, make_tracker
-from ..sensors.compiled import track_measure, track_predict
-from ..sensors.front import front_reading
 from ..sensors.lidar import lidar_observation
 from ..sensors.tracker import NO_TRACKER, NoTracker, TrackerRecord
-from ..world import NativePhysics, World, step_spaces
+from ..world import World
 from ..world.threads import check_threading_layer, compiled_threads
-from .config import GameConfig, Rewards
+from .config import GameConfig
+from .rules import RulesRecord, front_observation, judge_games, play_step, reward_vectors, score
 from .spawn import spawn_cells, spawn_poses
+from .step_result import Observed, StepResult
 
-__all__ = [
-    "Game",
-    "Observed",
-    "RulesRecord",
-    "StepResult",
-    "front_observation",
-    "judge_games",
-    "play_step",
-]
+__all__ = ["Game"]
 
 SPAWN_TRIES = 10_000
 """Rounds of drawing start poses before a map whose spawn cells cannot hold the teams apart is refused."""
-
-
-def _reward_vectors(rewards: Rewards, teams: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Per robot: step reward, sensor bonus, capture reward, and whether it is an evader."""
-    step, bonus, capture = (
-        np.array(getattr(rewards, name), dtype=np.float64)[teams] for name in ("step", "sensed", "capture")
-    )
-    return step, bonus, capture, teams == EVADER
-
-
-def _score(
-    vectors: tuple[np.ndarray, ...], sensed: np.ndarray, captured: np.ndarray, in_play: np.ndarray | None
-) -> np.ndarray:
-    step, bonus, capture, evader = vectors
-    everyone = np.ones(sensed.shape, dtype=np.bool_) if in_play is None else np.asarray(in_play, dtype=np.bool_)
-    return _score_games(step, bonus, capture, evader, sensed, captured, everyone)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _score_games(
-    step: np.ndarray,
-    bonus: np.ndarray,
-    capture: np.ndarray,
-    evader: np.ndarray,
-    sensed: np.ndarray,
-    captured: np.ndarray,
-    in_play: np.ndarray,
-) -> np.ndarray:
-    """The rules of :meth:`Game.score`, game by game."""
-    games, robots = sensed.shape
-    out = np.empty((games, robots))
-    for g in range(games):
-        caught = 0
-        for i in range(robots):
-            if captured[g, i] and evader[i]:
-                caught += 1
-        for i in range(robots):
-            value = step[i] + (bonus[i] if sensed[g, i] else 0.0)
-            if captured[g, i] and evader[i]:
-                value = capture[i]
-            elif caught > 0 and not evader[i]:
-                value = capture[i] * caught  # every pursuer: the capture reward per evader caught
-            if not in_play[g, i]:
-                value = 0.0
-            out[g, i] = value
-    return out
-
-
-@njit(cache=True, nogil=True)
-def judge_games(
-    to_pursuer: np.ndarray,
-    capture_distance: float,
-    before: np.ndarray,
-    active: np.ndarray,
-    sensed: np.ndarray,
-    step: np.ndarray,
-    bonus: np.ndarray,
-    capture: np.ndarray,
-    evader: np.ndarray,
-    steps: np.ndarray,
-    max_steps: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
-    """The rules of one step of :meth:`Game.step` after the observation, in one pass: the evaders
-    caught, the rewards (:meth:`Game.score`), who is still in play, the games whose last evader
-    was caught or that reached ``max_steps``, whose agents terminated, and whether anyone was caught."""
-    games, robots = before.shape
-    caught = np.zeros((games, robots), dtype=np.bool_)
-    in_play = np.empty((games, robots), dtype=np.bool_)
-    captured = np.zeros(games, dtype=np.bool_)
-    truncated = np.zeros(games, dtype=np.bool_)
-    terminated = np.zeros((games, robots), dtype=np.bool_)
-    anyone = False
-    for g in range(games):
-        # An evader is caught when its nearest pursuer is within the capture distance.
-        for i in range(robots):
-            caught[g, i] = evader[i] and before[g, i] and active[g] and to_pursuer[g, i] <= capture_distance
-            in_play[g, i] = before[g, i] and not caught[g, i]
-        had_evader = False
-        has_evader = False
-        for i in range(robots):
-            if evader[i]:
-                had_evader = had_evader or before[g, i]
-                has_evader = has_evader or in_play[g, i]
-        captured[g] = had_evader and not has_evader
-        truncated[g] = not captured[g] and steps[g] >= max_steps
-        for i in range(robots):
-            terminated[g, i] = caught[g, i] or (captured[g] and before[g, i] and not evader[i])
-            anyone = anyone or caught[g, i]
-    rewards = _score_games(step, bonus, capture, evader, sensed, caught, before)
-    return rewards, caught, in_play, captured, truncated, terminated, anyone
 
 
 _any = np.logical_or.reduce  # the ndarray methods go through a Python wrapper first
@@ -142,41 +42,6 @@ _max = np.maximum.reduce
 
 BELIEF_TOLERANCE = 1e-4
 """How far from 1 a belief's sum over the cells may be (a float32 belief of a large map rounds)."""
-
-
-@njit(cache=True, nogil=True)
-def front_observation(
-    poses: np.ndarray,
-    facing: np.ndarray,
-    sensor_range: float,
-    cos_half: float,
-    right_angle: bool,
-    pursuers: int,
-    rule: int,
-    width: int,
-    height: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The observation of a game whose sensor is a bundled front sensor (``rule``, see
-    :mod:`~pursuit_physics.sensors.front`) and whose walls do not block sight, in one pass: the
-    field of view of :func:`~pursuit_physics.discrete.sight`, what each robot senses, and the
-    observations ``(K, R, 4)`` of :func:`~pursuit_physics.discrete.observe` with the sensor's readings."""
-    seen, distance, nearest, to_pursuer = _sight(poses, facing, sensor_range, cos_half, right_angle, pursuers)
-    games, robots = poses.shape[0], poses.shape[1]
-    sensed = np.zeros((games, robots), dtype=np.bool_)
-    obs = np.empty((games, robots, 4), dtype=np.int64)
-    for k in range(games):
-        for i in range(robots):
-            sees = False
-            for j in range(robots):
-                if seen[k, i, j]:
-                    sees = True
-                    break
-            sensed[k, i] = sees
-            obs[k, i, 0] = _cell(poses[k, i, 0], width)
-            obs[k, i, 1] = _cell(poses[k, i, 1], height)
-            obs[k, i, 2] = _heading(poses[k, i, 2])
-            obs[k, i, 3] = front_reading(rule, seen, distance, k, i, sees, sensor_range)
-    return seen, distance, nearest, to_pursuer, sensed, obs
 
 
 def _not_a_distribution(belief: np.ndarray, solid: np.ndarray) -> str:
@@ -209,104 +74,6 @@ def _checked_readings(z: object, n: int, shape: tuple[int, ...], name: str) -> n
     if low < 0 or high >= n:
         raise PluginError(f"{name}: measure returned readings in [{low}, {high}], outside [0, {n - 1}]")
     return z
-
-
-class RulesRecord(NamedTuple):
-    """A game's rules as a compiled round applies them (:meth:`Game.rules_record`): the arguments of
-    :func:`front_observation` and :func:`judge_games` that do not change from step to step."""
-
-    facing: np.ndarray
-    sensor_range: float
-    cos_half: float
-    right_angle: bool
-    pursuers: int
-    front_rule: int
-    width: int
-    height: int
-    capture_distance: float
-    step: np.ndarray
-    bonus: np.ndarray
-    capture: np.ndarray
-    evader: np.ndarray
-    max_steps: int
-
-
-@njit(cache=True, nogil=True, inline="always")
-def play_step(
-    physics: NativePhysics,
-    rules: RulesRecord,
-    tracker: TrackerRecord | NoTracker,
-    actions: np.ndarray,
-    active: np.ndarray,
-    before: np.ndarray,
-    local: np.ndarray,
-    steps: np.ndarray,
-    threaded: bool,
-) -> tuple:
-    """One step of every game with a bundled front sensor in one call (:meth:`Game.step`): the
-    physics of the spaces with an ``active`` game (``actions`` ``(K * R,)``), the tracker's
-    predict (:meth:`Game.tracker_record`), the observation with the tracker's readings, and the
-    rules; ``local`` ``(K * R, 3)`` receives the poses and ``steps`` counts the step."""
-    n_games, n_robots = before.shape
-    n_spaces = physics.spaces.pointers.shape[0]
-    moving = np.zeros(n_spaces, dtype=np.bool_)
-    for s in range(n_spaces):
-        for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
-            moving[s] = moving[s] or active[g]
-    step_spaces(
-        physics.functions, physics.spaces, physics.table, actions, physics.substeps, physics.dt, physics.flat,
-        physics.robot_offsets, local, moving, threaded,
-    )  # fmt: skip
-    for s in range(n_spaces):
-        if moving[s]:
-            for g in range(physics.spaces.bounds[s] // n_robots, physics.spaces.bounds[s + 1] // n_robots):
-                steps[g] += 1
-    track_predict(tracker, threaded)
-    poses = local.reshape(n_games, n_robots, 3)
-    seen, pair_distance, distance, to_pursuer, sensed, obs = front_observation(
-        poses, rules.facing, rules.sensor_range, rules.cos_half, rules.right_angle, rules.pursuers,
-        rules.front_rule, rules.width, rules.height,
-    )  # fmt: skip
-    track_measure(tracker, poses, seen, pair_distance, before, np.arange(n_games), obs, threaded)
-    rewards, caught, in_play, captured, truncated, terminated, anyone = judge_games(
-        to_pursuer, rules.capture_distance, before, active, sensed, rules.step, rules.bonus, rules.capture,
-        rules.evader, steps, rules.max_steps,
-    )  # fmt: skip
-    return obs, sensed, distance, rewards, caught, in_play, captured, truncated, terminated, anyone
-
-
-class Observed(NamedTuple):
-    """An observation of K games (see :class:`StepResult`)."""
-
-    obs: np.ndarray
-    sensed: np.ndarray
-    distance: np.ndarray
-
-
-@dataclass(kw_only=True)
-class StepResult:
-    """What one step of K games produced (arrays with a leading K axis, R = pursuers + evaders);
-    built by name only, so that no two fields can be swapped unnoticed."""
-
-    obs: np.ndarray
-    """``(K, R, 4)`` discrete observations ``(x, y, heading, z)`` per agent."""
-    rewards: np.ndarray
-    """``(K, R)`` rewards (0 for agents out of the game)."""
-    captured: np.ndarray
-    """``(K,)`` the step captured the last evader: the episode terminates."""
-    truncated: np.ndarray
-    """``(K,)`` the step reached ``max_steps`` with evaders left."""
-    sensed: np.ndarray
-    """``(K, R)`` each agent's sensor sees an opponent."""
-    distance: np.ndarray
-    """``(K, R)`` each agent's distance to the nearest opponent still in the game (inf if none)."""
-    terminated: np.ndarray | None = None
-    """``(K, R)`` the agent's episode terminated in this step: an evader captured in it, or every
-    pursuer when the last evader was."""
-    in_play: np.ndarray | None = None
-    """``(K, R)`` the agents still in the game after this step (captured evaders leave it)."""
-    poses: np.ndarray | None = None
-    """``(K, R, 3)`` the poses after this step, before any game is restarted (read-only)."""
 
 
 class Game:
@@ -387,7 +154,7 @@ class Game:
         """``(K, R)`` the agents still in their game's current episode (captured evaders are not);
         replaced by every step and reset, never changed in place: treat it as read-only."""
         self._everyone = np.ones(n_games, dtype=bool)  # every game active, for the rules kernel
-        self._rewards = _reward_vectors(config.rewards, self.teams)
+        self._rewards = reward_vectors(config.rewards, self.teams)
         self._evader_mask = self.teams == EVADER
         if not (self.teams[: config.pursuers] == PURSUER).all() or not self._evader_mask[config.pursuers :].all():
             raise AssertionError("the game's rules expect the pursuers first, then the evaders")
@@ -802,7 +569,7 @@ class Game:
         (-100); in a step with captures every pursuer gets +100 per captured evader, instead of
         its step and sensor rewards.
         """
-        return _score(self._rewards, np.asarray(sensed, dtype=bool), np.asarray(caught, dtype=bool), in_play)
+        return score(self._rewards, np.asarray(sensed, dtype=bool), np.asarray(caught, dtype=bool), in_play)
 
     @property
     def poses(self) -> np.ndarray:

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import Game, StepResult
+from .core import Game
+from .step_result import StepResult
 
 __all__ = ["EpisodeSlots", "Finished", "Rollout", "RolloutStep", "restart_games"]
 

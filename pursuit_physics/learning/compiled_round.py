@@ -6,7 +6,7 @@ and each seat's update and next choice. Where every part is a bundled one (tabul
 ``sarsa`` seats, a frozen side that is ``random`` or none, a bundled front sensor whose walls do
 not block sight, no tracker or a bundled one with compiled steps: ``histogram``, ``oracle``),
 :func:`play_steps` runs those steps in one nogil call, through the very kernels the Python loop
-calls one at a time: the game's step :func:`~pursuit_physics.env.core.play_step` (the physics,
+calls one at a time: the game's step :func:`~pursuit_physics.env.rules.play_step` (the physics,
 the tracker's predict and measure, the observation and the rules), the learners'
 :func:`~pursuit_physics.learning.kernels.td_update` and :func:`~pursuit_physics.learning.kernels.epsilon_greedy`,
 and numpy's own random draws (:mod:`pursuit_physics.draws`). Every generator is drawn from in the
@@ -38,9 +38,11 @@ import numpy as np
 from .._jit import njit
 from ..constants import EVADER, N_ACTIONS, Action
 from ..draws import bounded, generator_handle
-from ..env.core import Game, Observed, RulesRecord, front_observation, play_step
+from ..env.core import Game
 from ..env.rollout import Finished, Rollout, RolloutStep
+from ..env.rules import RulesRecord, front_observation, play_step
 from ..env.spawn import spawn_poses
+from ..env.step_result import Observed
 from ..sensors.compiled import track_measure, track_reset
 from ..sensors.tracker import NoTracker, TrackerRecord
 from ..world import NativePhysics

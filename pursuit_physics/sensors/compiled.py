@@ -1,6 +1,6 @@
 """The bundled trackers' steps as compiled code calls them: predict, start over, measure.
 
-A compiled step (:func:`~pursuit_physics.env.core.play_step`, the compiled round) takes a game's
+A compiled step (:func:`~pursuit_physics.env.rules.play_step`, the compiled round) takes a game's
 tracker as a record: a :class:`~.tracker.TrackerRecord` of a bundled tracker's own arrays
 (:meth:`~.tracker.Tracker.compiled`) or :class:`~.tracker.NoTracker`. The three functions below
 call the very kernels that the trackers' Python methods call, on those arrays, so both give the

@@ -159,7 +159,8 @@ def training_peak_rss_mb(map_name: str, k: int, episodes: int, workers: int = 1)
     fork's exec, so a process reports at least the size of the process that started it."""
     code = (
         "import tempfile, pathlib\n"
-        "from pursuit_physics.learning import TrainConfig, train\n"
+        "from pursuit_physics.learning import TrainConfig, Trainer, train\n"
+        "Trainer.compiled_episodes = 0  # the compiled round, as a long run plays it\n"
         f"c = TrainConfig.make(map={map_name!r}, episodes={episodes}, envs={k}, checkpoint_every={episodes}, "
         f"workers={workers})\n"
         "train(c, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"

@@ -32,7 +32,7 @@ def _trained(compiled: bool, rounds: int = 1, **settings) -> tuple[str, int, lis
     used = []
     with Trainer(config) as trainer:
         trainer.compiled_round = compiled
-        trainer.compiled_tracker_episodes = 0  # a tracker's short runs compiled too
+        trainer.compiled_episodes = trainer.compiled_tracker_episodes = 0  # short runs compiled too
         digest = hashlib.sha256()
         for _ in range(rounds):
             digest.update(trainer.run_round(config.episodes // rounds).tobytes())
@@ -133,15 +133,16 @@ def test_what_the_compiled_steps_do_not_play_is_named():
     np.testing.assert_equal(step_budget(1), compiled_round.WORK_PER_CALL)
 
 
-def test_a_tracker_run_too_short_to_win_back_its_compiling_plays_the_python_loop():
+def test_a_run_too_short_to_win_back_its_compiling_plays_the_python_loop():
     def compiled(**settings) -> bool:
         with Trainer(TrainConfig.make(map="small", envs=4, workers=1, **settings)) as trainer:
             trainer.run_round(8)
             return trainer.last_round_compiled
 
-    assert not compiled(tracker="histogram", episodes=40)
+    assert not compiled(episodes=40)
+    assert compiled(episodes=Trainer.compiled_episodes)
+    assert not compiled(tracker="histogram", episodes=Trainer.compiled_episodes)  # a tracker's round costs more
     assert compiled(tracker="histogram", episodes=Trainer.compiled_tracker_episodes)
-    assert compiled(episodes=40)  # without a tracker, any run
 
 
 def _small_run_in_a_process(tracker: str = "none", **environment: str) -> subprocess.CompletedProcess:

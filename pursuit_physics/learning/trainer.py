@@ -290,12 +290,17 @@ class Trainer:
     """End episodes and start the next ones inside the compiled calls (False: each call hands back
     the first step that ends an episode, for Python to finish; the results are the same bytes)."""
 
+    compiled_episodes = 10_000
+    """A run plays its rounds compiled only when it has at least this many episodes (0: always),
+    the same bytes either way. numba compiles the round on its first use, 12-20 s on 2 cores
+    before its cache holds it; the Python loop, with the same kernels, costs about 0.5 ms more per
+    episode on the small map (the README's first command: 3.4 s of training against 2.3 s), so a
+    shorter run would not win the compile back and plays the Python loop."""
+
     compiled_tracker_episodes = 20_000
-    """A run with a tracker plays its rounds compiled only when it has at least this many episodes
-    (0: always). The compiled round is compiled anew for a tracker on its first use, 40-55 s on 2
-    cores; the Python loop, with the same kernels, costs about 10 us more per env-step, so a
-    shorter run would not win that back (on the paper's map the two break even near 10,000
-    episodes, on smaller maps later) and plays the Python loop: the same bytes either way."""
+    """:attr:`compiled_episodes` for a run with a tracker. The compiled round is compiled anew for
+    a tracker on its first use, 40-55 s on 2 cores; the Python loop costs about 10 us more per
+    env-step, so on the paper's map the two break even near 10,000 episodes, on smaller maps later."""
 
     def _compiled_steps(self, game: Game, rollout: Rollout) -> CompiledSteps | None:
         """The round's compiled steps, where every part of the run is one they play."""
@@ -303,8 +308,9 @@ class Trainer:
         policies = [policy for _, _, policy, _ in self.frozen]
         if not self.compiled_round or not CompiledSteps.applies(game, learners, policies, random_policy):
             return None
-        if game.tracker is not None and self.config.episodes < self.compiled_tracker_episodes:
-            return None  # too short a run to win back the tracker round's compiling
+        enough = self.compiled_tracker_episodes if game.tracker is not None else self.compiled_episodes
+        if self.config.episodes < enough:
+            return None  # too short a run to win back the round's compiling
         seats = [(np.asarray(seat.agents), self.learners[seat.name]) for seat in self.seats]
         frozen = [(members, rng) for _, members, _, rng in self.frozen]
         return CompiledSteps(game, rollout, seats, frozen, self.schedule, self.compiled_restarts, self._gauge)

@@ -25,7 +25,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["check_kernel_cache", "stamp_kernels"]
+__all__ = ["check_kernel_cache", "has_machine_code", "stamp_kernels"]
 
 _PACKAGE = Path(__file__).resolve().parent
 _STAMP = "pursuit_physics_sources.sha256"
@@ -163,3 +163,19 @@ def check_kernel_cache() -> None:
             partial = stamp.with_suffix(f".{os.getpid()}.tmp")
             partial.write_text(digest)
             partial.replace(stamp)
+
+
+def has_machine_code(kernel: Any, args: tuple[Any, ...]) -> bool:
+    """Whether calling ``kernel`` (a numba dispatcher) with ``args`` would run machine code numba
+    has already, compiled in this process or in its on-disk cache, rather than compile it: what a
+    caller that may choose another way to do the work asks first. False where that cannot be told
+    (``NUMBA_DISABLE_JIT``, a numba without these internals, an index being written)."""
+    try:
+        signature = tuple(kernel.typeof_pyval(arg) for arg in args)
+        if signature in kernel.overloads:
+            return True
+        cache = kernel._cache
+        key = cache._index_key(signature, kernel.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - numba's internals, any of which may differ: not known
+        return False

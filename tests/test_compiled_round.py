@@ -133,16 +133,22 @@ def test_what_the_compiled_steps_do_not_play_is_named():
     np.testing.assert_equal(step_budget(1), compiled_round.WORK_PER_CALL)
 
 
-def test_a_run_too_short_to_win_back_its_compiling_plays_the_python_loop():
+def test_a_run_too_short_to_win_back_its_compiling_plays_the_python_loop(monkeypatch):
     def compiled(**settings) -> bool:
         with Trainer(TrainConfig.make(map="small", envs=4, workers=1, **settings)) as trainer:
             trainer.run_round(8)
             return trainer.last_round_compiled
 
+    monkeypatch.setattr(CompiledSteps, "machine_code_ready", lambda self: True)
+    assert compiled(episodes=40)  # numba holds the round's code already: nothing to win back
+    monkeypatch.setattr(CompiledSteps, "machine_code_ready", lambda self: False)
     assert not compiled(episodes=40)
     assert compiled(episodes=Trainer.compiled_episodes)
     assert not compiled(tracker="histogram", episodes=Trainer.compiled_episodes)  # a tracker's round costs more
     assert compiled(tracker="histogram", episodes=Trainer.compiled_tracker_episodes)
+    monkeypatch.undo()
+    assert compiled(episodes=Trainer.compiled_episodes)
+    assert compiled(episodes=40)  # the round this process compiled: its records' signature is held
 
 
 def _small_run_in_a_process(tracker: str = "none", **environment: str) -> subprocess.CompletedProcess:
@@ -221,6 +227,34 @@ def test_a_kernels_cache_entry_from_other_sources_is_not_loaded(tmp_path, monkey
     assert hits_after_a_call("sources-a", "kernel_a1") == 0  # compiled and saved
     assert hits_after_a_call("sources-a", "kernel_a2") == 1  # the same sources: loaded
     assert hits_after_a_call("sources-b", "kernel_b1") == 0  # other sources: compiled again
+
+
+def test_whether_numba_holds_a_kernels_machine_code_is_told_before_the_call(tmp_path, monkeypatch):
+    """``has_machine_code``: not before the first compile, then in the process, then from the disk
+    cache in a fresh copy of the module; another signature has none."""
+    import importlib.util
+
+    from pursuit_physics import _kernel_cache
+
+    module_file = tmp_path / "held_module.py"
+    module_file.write_text("from numba import njit\n\n@njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    monkeypatch.setattr(_kernel_cache, "_PACKAGE", tmp_path)
+    monkeypatch.setattr(_kernel_cache._SourcesLocator, "digest", "held-sources")
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+
+    def fresh(name: str):
+        spec = importlib.util.spec_from_file_location(name, module_file)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module.twice
+
+    twice = fresh("held_a")
+    assert not _kernel_cache.has_machine_code(twice, (3,))
+    assert twice(3) == 6 and _kernel_cache.has_machine_code(twice, (3,))
+    again = fresh("held_b")
+    assert not again.overloads and _kernel_cache.has_machine_code(again, (3,))  # on disk
+    assert not _kernel_cache.has_machine_code(again, (3.5,))
+    assert not _kernel_cache.has_machine_code(len, (3,))  # not a kernel: not known
 
 
 @pytest.mark.parametrize("workers", [1, 2])

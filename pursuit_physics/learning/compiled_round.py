@@ -36,6 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._jit import njit
+from .._kernel_cache import has_machine_code
 from ..constants import EVADER, N_ACTIONS, Action
 from ..draws import bounded, generator_handle
 from ..env.core import Game
@@ -651,6 +652,23 @@ class CompiledSteps:
         self.finished: Finished | None = None
         """the episodes that ended inside the last call and were restarted there (None: none)"""
 
+    def _arguments(self, physics: NativePhysics, local: np.ndarray, threaded: bool) -> tuple[Any, ...]:
+        """:func:`play_steps`'s arguments for a call from the game's and rollout's state now."""
+        game, rollout = self.game, self.rollout
+        slots = rollout.slots
+        return (
+            physics, game.rules_record(), self.tracker, self.seats, self.frozen, self.restarts, game.world.steps,
+            game.in_play, slots.active, rollout.obs, slots.returns, self._epsilons, local, self.budget, threaded,
+        )  # fmt: skip
+
+    def machine_code_ready(self) -> bool:
+        """Whether numba holds :func:`play_steps`'s machine code for this round's records already
+        (compiled in this process or cached on disk), so that playing it compiles nothing."""
+        world = self.game.world
+        return has_machine_code(
+            play_steps, self._arguments(world.native_physics(), world.poses.reshape(-1, 3).copy(), False)
+        )
+
     @staticmethod
     def applies(game: Game, learners: Sequence[Any], frozen_policies: Sequence[Any], random_policy: Any) -> bool:
         """Whether every part of a round is one that :func:`play_steps` plays: bundled tabular
@@ -690,10 +708,7 @@ class CompiledSteps:
         counters[2], counters[3] = slots.finished, 0
         self._epsilons[:] = epsilons
         start = time.perf_counter()
-        played = play_steps(
-            physics, game.rules_record(), self.tracker, self.seats, self.frozen, self.restarts, world.steps, before,
-            slots.active, rollout.obs, slots.returns, self._epsilons, local, self.budget, threaded,
-        )  # fmt: skip
+        played = play_steps(*self._arguments(physics, local, threaded))
         took = time.perf_counter() - start
         if played.steps > 0 and took > 0.0:  # the next call's budget: about CALL_SECONDS of these steps
             self.budget = min(step_budget(game.n_games), max(1, int(CALL_SECONDS * played.steps / took)))

@@ -291,11 +291,12 @@ class Trainer:
     the first step that ends an episode, for Python to finish; the results are the same bytes)."""
 
     compiled_episodes = 10_000
-    """A run plays its rounds compiled only when it has at least this many episodes (0: always),
-    the same bytes either way. numba compiles the round on its first use, 12-20 s on 2 cores
-    before its cache holds it; the Python loop, with the same kernels, costs about 0.5 ms more per
-    episode on the small map (the README's first command: 3.4 s of training against 2.3 s), so a
-    shorter run would not win the compile back and plays the Python loop."""
+    """A run plays its rounds compiled when it has at least this many episodes (0: always), or when
+    numba holds the round's machine code already (compiled earlier in the process, or cached by an
+    earlier run); the same bytes either way. numba compiles the round on its first use, 12-20 s on
+    2 cores; the Python loop, with the same kernels, costs about 0.6 ms more per episode on the
+    small map (the README's first command: 4.3 s of training against 2.4 s, warm), so a shorter
+    run would not win the compile back and plays the Python loop."""
 
     compiled_tracker_episodes = 20_000
     """:attr:`compiled_episodes` for a run with a tracker. The compiled round is compiled anew for
@@ -308,12 +309,13 @@ class Trainer:
         policies = [policy for _, _, policy, _ in self.frozen]
         if not self.compiled_round or not CompiledSteps.applies(game, learners, policies, random_policy):
             return None
-        enough = self.compiled_tracker_episodes if game.tracker is not None else self.compiled_episodes
-        if self.config.episodes < enough:
-            return None  # too short a run to win back the round's compiling
         seats = [(np.asarray(seat.agents), self.learners[seat.name]) for seat in self.seats]
         frozen = [(members, rng) for _, members, _, rng in self.frozen]
-        return CompiledSteps(game, rollout, seats, frozen, self.schedule, self.compiled_restarts, self._gauge)
+        steps = CompiledSteps(game, rollout, seats, frozen, self.schedule, self.compiled_restarts, self._gauge)
+        enough = self.compiled_tracker_episodes if game.tracker is not None else self.compiled_episodes
+        if self.config.episodes < enough and not steps.machine_code_ready():
+            return None  # too short a run to win back compiling the round
+        return steps
 
     @staticmethod
     def _next_actions(step: RolloutStep, chosen: tuple[Where, np.ndarray], where: Where) -> np.ndarray:

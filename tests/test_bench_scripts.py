@@ -155,7 +155,7 @@ def test_the_grid_controls_filter_never_rules_out_the_opponents_true_cell():
 
 def _grid_control_in_python(seed: int, episodes: int) -> tuple[list[int], list[bool]]:
     """The grid control as the benchmark references' pure-Python ``grid_paper_run.py`` plays it."""
-    from benchmarks import grid_paper_run as g
+    from benchmarks import grid_game as g
 
     grid, rng = g.blocks(), np.random.default_rng(seed)
     free = [(x, y) for x in range(g.W) for y in range(g.H) if not grid[x, y]]

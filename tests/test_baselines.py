@@ -77,3 +77,25 @@ def test_chase_goes_for_the_nearest_free_evader_and_flee_from_the_nearest_pursue
     flee = flee_policy(game_map, evaders, pursuers)
     poses[0, 3] = [12.5, 12.5, 0.0]
     assert flee(None, poses, np.ones((1, 4), dtype=bool), rng)[0, 1] in (Action.TURN_LEFT, Action.TURN_RIGHT)
+
+
+def test_flee_keeps_a_bounded_memory_of_its_goals_without_changing_a_choice(monkeypatch):
+    """The farthest cell from a pursuer depends on the two cells only: the flee policy remembers it
+    per pair, and a memory cleared at every step chooses the same actions."""
+    from pursuit_physics.learning import baselines
+
+    game_map = load_map("paper")
+    rng = np.random.default_rng(3)
+    free = np.argwhere(~game_map.occupancy) + 0.5
+    states = []
+    for _ in range(40):
+        pick = free[rng.integers(len(free), size=(16, 2))]
+        poses = np.concatenate([pick, rng.uniform(-np.pi, np.pi, (16, 2, 1))], axis=2)
+        states.append(poses)
+    remembering = flee_policy(game_map)
+    chosen = [remembering(None, poses, np.ones((16, 2), dtype=bool), rng) for poses in states * 2]
+    monkeypatch.setattr(baselines, "_TARGETS_KEPT", 1)
+    forgetting = flee_policy(game_map)
+    again = [forgetting(None, poses, np.ones((16, 2), dtype=bool), rng) for poses in states * 2]
+    assert all(np.array_equal(a, b) for a, b in zip(chosen, again, strict=True))
+    assert len({a.tobytes() for a in chosen}) > 10  # the states differ, and so do the choices

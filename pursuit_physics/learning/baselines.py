@@ -46,6 +46,7 @@ EVADER_POLICIES = ("learned", "random", "flee")
 
 # Heading bin of each grid move: +x, +y, -x, -y.
 _MOVES = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]])
+_MOVE_LIST = _MOVES.tolist()  # the moves as Python ints, for the per-cell loops
 
 
 class GridPaths:
@@ -69,7 +70,7 @@ class GridPaths:
             queue = deque([key])
             while queue:
                 x, y = queue.popleft()
-                for dx, dy in _MOVES.tolist():
+                for dx, dy in _MOVE_LIST:
                     nx, ny = x + dx, y + dy
                     if 0 <= nx < w and 0 <= ny < h and self.free[nx, ny] and dist[nx, ny] < 0:
                         dist[nx, ny] = dist[x, y] + 1
@@ -83,7 +84,7 @@ class GridPaths:
         w, h = dist_to_goal.shape
         if here <= 0:
             return None
-        for heading, (dx, dy) in enumerate(_MOVES.tolist()):
+        for heading, (dx, dy) in enumerate(_MOVE_LIST):
             nx, ny = cell[0] + dx, cell[1] + dy
             if 0 <= nx < w and 0 <= ny < h and dist_to_goal[nx, ny] == here - 1:
                 return heading
@@ -219,21 +220,23 @@ def _path_policy(
     w, h = game_map.width, game_map.height
 
     def policy(obs: np.ndarray, poses: np.ndarray, in_play: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        mine = cells(poses[:, team, :2], w, h)
-        theirs = cells(poses[:, others, :2], w, h)
-        headings = heading_bins(poses[:, team, 2])
+        # Python lists of every game's cells, headings and who is left: indexing numpy per game costs more
+        mine = cells(poses[:, team, :2], w, h).tolist()
+        theirs = cells(poses[:, others, :2], w, h).tolist()
+        headings = heading_bins(poses[:, team, 2]).tolist()
+        alive = np.asarray(in_play)[:, others].tolist()
         out = np.full((len(poses), len(team)), int(Action.STOP), dtype=np.int64)
         for g in range(len(poses)):
-            left = [tuple(c) for c, alive in zip(theirs[g].tolist(), in_play[g, others], strict=True) if alive]
+            left = [tuple(c) for c, free in zip(theirs[g], alive[g], strict=True) if free]
             if not left:
                 continue
             for j in range(len(team)):
-                here = tuple(mine[g, j])
+                here = tuple(mine[g][j])
                 dist = goal(paths, here, left)
                 wanted = paths.step_towards(here, dist)
                 if wanted is None and dist[here] == 0 and drive_at_goal:
-                    wanted = int(headings[g, j])  # in the goal's cell: drive at it
-                out[g, j] = _drive(headings[g, j], wanted)
+                    wanted = headings[g][j]  # in the goal's cell: drive at it
+                out[g, j] = _drive(headings[g][j], wanted)
         return out
 
     return policy
@@ -259,14 +262,28 @@ def chase_policy(game_map: Map, pursuers: np.ndarray | None = None, evaders: np.
     )
 
 
+_TARGETS_KEPT = 1 << 16
+"""How many goals a flee policy keeps (each a reference to a cached path map): the farthest cell
+from a pursuer depends on the two cells only, and an evaluation meets the same pairs again and
+again; a bound keeps a long evaluation on a large map from growing without end."""
+
+
 def flee_policy(game_map: Map, evaders: np.ndarray | None = None, pursuers: np.ndarray | None = None) -> Policy:
     """Evaders that each head for the reachable cell farthest by path from their nearest pursuer."""
     evaders = np.array([EVADER]) if evaders is None else np.asarray(evaders)
     pursuers = np.array([PURSUER]) if pursuers is None else np.asarray(pursuers)
 
+    targets: dict[tuple[tuple, tuple], np.ndarray] = {}  # the goal of each (cell, pursuer's cell) met
+
     def farthest(paths: GridPaths, here: tuple, chasers: list[tuple]) -> np.ndarray:
         pursuer = _nearest(paths, here, chasers)
-        score = np.where(paths.distances(here) >= 0, paths.distances(pursuer), -1)
-        return paths.distances(np.unravel_index(int(np.argmax(score)), score.shape))
+        found = targets.get((here, pursuer))
+        if found is None:
+            if len(targets) >= _TARGETS_KEPT:
+                targets.clear()
+            score = np.where(paths.distances(here) >= 0, paths.distances(pursuer), -1)
+            found = paths.distances(np.unravel_index(int(np.argmax(score)), score.shape))
+            targets[(here, pursuer)] = found
+        return found
 
     return _path_policy(game_map, evaders, pursuers, farthest, False)

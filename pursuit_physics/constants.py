@@ -118,3 +118,14 @@ PAPER_LOGGED_RUN = {
 }
 """The paper's logged run, its training figures over episodes 0-40,000 (early) and 40,000-100,000 (late):
 all the paper's logs give of it (``shared/PAPER.md``); the reproduction's tables and figures set ours beside them."""
+
+REPRODUCTION_GOALS = {
+    "median_steps_late": ("at most", 70.0),
+    "capture_rate_late": ("at least", 0.98),
+    "pair_deadlocks": ("at most", 0.20),
+    "late_stretches": ("at most", 0.0),
+}
+"""The project's goals for a reproduction that beats the paper's logged run, set before the tracker
+arm was trained (each a relation and a bound, in the arms table's units: steps, rates, counts): the
+paper's 85 late steps and 96% late captures with room to spare, no arms race left after
+exploration ends (no late stretch at the step limit), and a greedy pair that plays the game out."""

@@ -145,3 +145,77 @@ def test_the_trackers_cost_table_follows_the_benchmarks_data(copy):
     del figures["tracking"]
     data.write_text(json.dumps(figures))
     assert any("bench.json: no tracking figures" in p for p in docs.check(copy))
+
+
+def _arms_data(copy):
+    import json
+
+    trial = {"median_steps_late": 70.0, "capture_rate_late": 0.99, "late_stretches": 0, "pair_deadlocks": 0.1}
+    trial["tenth_medians"] = [300.0, 250.0, 200.0, 150.0, 120.0, 100.0, 80.0, 70.0, 66.0, 60.0]
+    other = {**trial, "tenth_medians": [310.0, 240.0, 210.0, 140.0, 110.0, 90.0, 85.0, 75.0, 57.0, 64.0]}
+    two = [trial, {**other, "median_steps_late": 76.0, "late_stretches": 2}]
+    grid = {"median_steps_early": 420.0, "median_steps_late": 100.0, "capture_rate_late": 0.93}
+    data = {
+        "limit": 999.0,
+        "paper": True,
+        "arms": {"paper-tracker, tracker-histogram": two},
+        "grid": {"paper": [grid, {**grid, "median_steps_late": 112.0}]},
+    }
+    (copy / "docs" / "data" / "arms.json").write_text(json.dumps(data))
+
+
+def test_the_arms_summary_puts_each_arm_on_a_row_beside_the_paper_and_the_goals(copy):
+    _arms_data(copy)
+    page = copy / "docs" / "arms.md"
+    page.write_text(
+        "# Arms\n\n<!-- data: arms-summary arms.json paper-tracker-tracker-histogram grid-paper -->\n| stale |\n"
+        "<!-- /data -->\n\nlate median <!-- data: arms-figure arms.json paper-tracker-tracker-histogram "
+        "median_steps_late -->0<!-- /data -->, seeds <!-- data: arms-figure arms.json paper-tracker-tracker-histogram "
+        "late_stretches seeds -->0<!-- /data -->, <!-- data: arms-figure arms.json grid-paper median_steps_late mean "
+        "paper-tracker-tracker-histogram -->0<!-- /data --> steps more\n"
+    )
+    docs.write(copy)
+    text = page.read_text()
+    assert "| the paper's logged run (one run) | 85 | 96% | 295 |  |  |" in text
+    assert "| physics, histogram tracker on both sides (2 seeds) | 73.0 (34.9 to 111.1) | 99.0% | |" not in text
+    assert "| physics, histogram tracker on both sides (2 seeds) | 73.0 (34.9 to 111.1) | 99.0% |  | 10.0% |" in text
+    assert "| plain grid (no physics), the paper's state (2 seeds) | 106.0 (29.8 to 182.2) | 93.0% | 420.0 |" in text
+    goals = "| at most 70 | at least 98% |  | at most 20% | none |"
+    assert f"| goal, a reproduction that beats the logged run {goals}" in text
+    assert "paper-tracker-tracker-histogram median_steps_late -->73.0<" in text
+    assert "late_stretches seeds -->0, 2<" in text
+    assert "paper-tracker-tracker-histogram -->33<!-- /data --> steps" in text
+    assert docs.check(copy) == []
+    page.write_text("<!-- data: arms-summary arms.json no-such-arm -->x<!-- /data -->\n")
+    problems = docs.check(copy)
+    assert any("docs/data/arms.json: no arm 'no-such-arm'" in p and "docs/arms.md:1" in p for p in problems), problems
+
+
+def test_an_eval_table_is_fenced_a_pages_table_or_its_learned_rows(copy):
+    page = copy / "docs" / "evals.md"
+    forms = ["fenced", "markdown", "learned"]
+    page.write_text("".join(f"<!-- data: eval-table quickstart {form} -->\nx\n<!-- /data -->\n" for form in forms))
+    docs.write(copy)
+    fenced, markdown, learned = (f.text for f in docs.figures(page))
+    assert fenced.strip().startswith("```") and not markdown.strip().startswith("```")
+    assert markdown.strip() == fenced.strip().strip("`").strip()
+    rows = [r for r in learned.splitlines()[3:] if r]
+    assert rows and all("learned" in r.split("|")[1] + r.split("|")[2] for r in rows)
+    assert len(rows) < len(markdown.strip().splitlines()) - 2
+    page.write_text("<!-- data: eval-table quickstart sideways -->x<!-- /data -->\n")
+    assert any("eval-table form 'sideways'" in p for p in docs.check(copy))
+
+
+def test_an_arms_figure_picks_a_seed_and_the_tenths_give_their_range_over_seeds(copy):
+    _arms_data(copy)
+    page = copy / "docs" / "arms.md"
+    arm = "arms.json paper-tracker-tracker-histogram"
+    page.write_text(
+        f"<!-- data: arms-figure {arm} median_steps_late seed-1 -->0<!-- /data -->, "
+        f"<!-- data: arms-tenths {arm} 5 -->0<!-- /data -->, <!-- data: arms-tenths {arm} 7 9 -->0<!-- /data -->\n"
+    )
+    docs.write(copy)
+    assert page.read_text().count("-->76.0<") == 1
+    assert "-->90-100<" in page.read_text() and "-->57-75<" in page.read_text()
+    page.write_text(f"<!-- data: arms-figure {arm} median_steps_late seed-7 -->0<!-- /data -->\n")
+    assert any("has 2 trials, no seed-7" in p for p in docs.check(copy))

@@ -6,9 +6,10 @@ Each cell is the mean over seeds with its 95% Student-t interval (a rate's clipp
 [0, 100%], a median's to [0, the episode limit]). Per trial:
 
 * training: median steps and capture rate over the first 40% and the last 60% of the episodes
-  (the paper's 0-40k and 40k-100k), and the late stretches: runs of consecutive 101-episode
-  windows after the exploration floor whose median is the episode limit (the arms race), and the
-  late training rounds whose median is (the same whatever order a run lists its episodes in);
+  (the paper's 0-40k and 40k-100k), the median of each tenth of the episodes, and the late
+  stretches: runs of consecutive 101-episode windows after the exploration floor whose median is
+  the episode limit (the arms race), and the late training rounds whose median is (the same
+  whatever order a run lists its episodes in);
 * the greedy learned pair (the trial's evaluation): its capture rate, and its deadlocks, the
   share of its episodes that reach the limit uncaught;
 * each learned side's worth against the other side's frozen learned policy: the return the
@@ -35,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pursuit_physics.constants import PAPER_LOGGED_RUN
+from pursuit_physics.constants import PAPER_LOGGED_RUN, REPRODUCTION_GOALS
 from pursuit_physics.learning import runs
 from pursuit_physics.learning.config import EvalConfig
 from pursuit_physics.learning.evaluate import find_evaluation
@@ -50,6 +51,7 @@ ROWS = [
     ("capture_rate_early", "captured, training episodes 0-40%", "rate"),
     ("capture_rate_late", "captured, training episodes 40-100%", "rate"),
     ("late_stretches", "late stretches at the step limit (after the exploration floor)", "count"),
+    ("late_windows", "late 101-episode windows at the step limit", "count"),
     ("late_rounds", "late training rounds whose median is the step limit", "count"),
     ("pair_capture_rate", "greedy learned pair: captured", "rate"),
     ("pair_deadlocks", "greedy learned pair: deadlocked (the step limit, uncaught)", "rate"),
@@ -77,13 +79,29 @@ GRID_KEYS = {"capture_early": "capture_rate_early", "capture_late": "capture_rat
 """grid_paper_run.py's names for the training figures that differ from a sweep's"""
 
 
-def late_stretches(steps: np.ndarray, start: int, limit: float) -> int:
-    """Runs of consecutive ``WINDOW``-episode windows from episode ``start`` whose median is ``limit``."""
+def _at_limit(steps: np.ndarray, start: int, limit: float) -> np.ndarray:
+    """Whether each ``WINDOW``-episode window from episode ``start`` has ``limit`` as its median."""
     late = steps[start:]
     if len(late) < WINDOW:
-        return 0
-    at_limit = np.median(np.lib.stride_tricks.sliding_window_view(late, WINDOW), axis=1) >= limit
+        return np.zeros(0, dtype=bool)
+    return np.median(np.lib.stride_tricks.sliding_window_view(late, WINDOW), axis=1) >= limit
+
+
+def late_stretches(steps: np.ndarray, start: int, limit: float) -> int:
+    """Runs of consecutive ``WINDOW``-episode windows from episode ``start`` whose median is ``limit``."""
+    at_limit = _at_limit(steps, start, limit)
     return int(np.count_nonzero(np.diff(np.r_[0, at_limit.astype(np.int8)]) == 1))
+
+
+def late_windows(steps: np.ndarray, start: int, limit: float) -> int:
+    """The ``WINDOW``-episode windows from episode ``start`` whose median is ``limit``."""
+    return int(np.count_nonzero(_at_limit(steps, start, limit)))
+
+
+def tenth_medians(steps: np.ndarray) -> list[float]:
+    """The median episode length of each tenth of a run's episodes (of the paper's 100,000:
+    episodes 0-10,000, 10,000-20,000, ...), how the learning moves between the table's windows."""
+    return [float(np.median(part)) for part in np.array_split(np.asarray(steps), 10) if len(part)]
 
 
 def _row(results: list[dict], pursuer: str, evader: str) -> dict:
@@ -98,7 +116,9 @@ def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
     figures = training_figures(metrics)
     floor = int(round(config.epsilon_decay * config.episodes))
     figures["late_stretches"] = late_stretches(metrics["steps"], floor, float(config.game.max_steps))
+    figures["late_windows"] = late_windows(metrics["steps"], floor, float(config.game.max_steps))
     figures["late_rounds"] = late_rounds(metrics["steps"], floor, float(config.game.max_steps), config.checkpoint_every)
+    figures["tenth_medians"] = tenth_medians(metrics["steps"])
     found = find_evaluation(folder, eval_config)
     if found is not None:
         results = json.loads(found.read_text())["results"]
@@ -126,7 +146,7 @@ def cell(kind: str, values: list[float], limit: float) -> str:
     if not values:
         return ""
     if len(values) == 1:  # one seed gives no interval
-        return f"{values[0]:g}" if kind == "count" else _value(kind, values[0])
+        return f"{values[0]:g}" if kind == "count" else figure_text(kind, values[0])
     mean, (lo, hi), n = t_interval(values)
     if kind == "rate":
         lo, hi = max(lo, 0.0), min(hi, 1.0)
@@ -134,11 +154,11 @@ def cell(kind: str, values: list[float], limit: float) -> str:
         lo, hi = max(lo, 0.0), min(hi, limit)
     elif kind == "count":
         lo = max(lo, 0.0)
-    text = f"{_value(kind, mean)} ({_value(kind, lo, unit='')} to {_value(kind, hi, unit='')})"
+    text = f"{figure_text(kind, mean)} ({figure_text(kind, lo, unit='')} to {figure_text(kind, hi, unit='')})"
     return text + (f"; by seed {', '.join(f'{v:g}' for v in values)}" if kind == "count" else "")
 
 
-def _value(kind: str, value: float, unit: str = "%") -> str:
+def figure_text(kind: str, value: float, unit: str = "%") -> str:
     """A figure of ``kind`` as the table shows it (a rate in percent, with ``unit``; a return signed)."""
     if kind == "rate":
         return f"{100 * value:.1f}{unit}"
@@ -160,6 +180,13 @@ def arms(sweep: Path) -> tuple[dict[str, list[dict[str, float]]], float, bool]:
         config = runs.read_config(trial.folder)["config"]
         limit, papers = float(config.game.max_steps), papers and config.is_the_papers_game()
     return by_arm, limit, papers
+
+
+def _every(trials: list[dict[str, float]], key: str) -> list[float]:
+    """``key``'s figure of every trial, or none while some trial lacks it (a cell is over every
+    seed its column names, never over the trials that happen to have finished a step)."""
+    values = [t[key] for t in trials if key in t]
+    return values if len(values) == len(trials) else []
 
 
 def _seeds(n: int) -> str:
@@ -184,10 +211,56 @@ def table(
             if logged is None
             else [f"{100 * logged:.0f}%" if kind == "rate" else f"{logged:.0f}"]
         )
-        cells = [cell(kind, [f[key] for f in by_arm[n] if key in f], limit) for n in names]
-        cells += [cell(kind, [g[key] for g in runs_ if key in g], limit) for runs_ in grid.values()]
+        cells = [cell(kind, _every(by_arm[n], key), limit) for n in names]
+        cells += [cell(kind, _every(runs_, key), limit) for runs_ in grid.values()]
         if any(cells):
             lines.append("| " + " | ".join([label, *paper_cell, *cells]) + " |")
+    return "\n".join(lines)
+
+
+SUMMARY_COLUMNS = [
+    ("median_steps_late", "late median steps", "steps"),
+    ("capture_rate_late", "late captured", "rate"),
+    ("median_steps_early", "early median steps", "steps"),
+    ("pair_deadlocks", "greedy pair deadlocked", "rate"),
+    ("late_stretches", "late stretches at the limit", "count"),
+]
+"""The arms' summary's columns: the figures the reproduction's goals judge, and the early median"""
+
+
+def summary_cell(kind: str, values: list[float], limit: float) -> str:
+    """A summary cell: the mean with its interval, or the one value every seed gives."""
+    if values and all(v == values[0] for v in values):
+        return f"{values[0]:g}" if kind == "count" else figure_text(kind, values[0])
+    return cell(kind, values, limit).split(";")[0]  # a count's seeds are in the arms table
+
+
+def _goal(key: str, kind: str) -> str:
+    if key not in REPRODUCTION_GOALS:
+        return ""
+    relation, bound = REPRODUCTION_GOALS[key]
+    if kind == "count" and bound == 0:
+        return "none"
+    return f"{relation} {100 * bound:.0f}%" if kind == "rate" else f"{relation} {bound:g}"
+
+
+def summary_table(arms: list[tuple[str, list[dict[str, float]]]], limit: float) -> str:
+    """The arms one per row (``arms``: each arm's label and its trials' figures, in order) beside the
+    paper's logged run and the reproduction's goals, in the columns of :data:`SUMMARY_COLUMNS`."""
+    lines = [
+        "| five seeds each | " + " | ".join(label for _, label, _ in SUMMARY_COLUMNS) + " |",
+        "|---|" + "---:|" * len(SUMMARY_COLUMNS),
+    ]
+    logged = [
+        "" if key not in PAPER_LOGGED_RUN else figure_text(kind, PAPER_LOGGED_RUN[key]).replace(".0", "")
+        for key, _, kind in SUMMARY_COLUMNS
+    ]
+    lines.append("| the paper's logged run (one run) | " + " | ".join(logged) + " |")
+    for label, trials in arms:
+        cells = [summary_cell(kind, _every(trials, key), limit) for key, _, kind in SUMMARY_COLUMNS]
+        lines.append(f"| {label} ({_seeds(len(trials))}) | " + " | ".join(cells) + " |")
+    goals = [_goal(key, kind) for key, _, kind in SUMMARY_COLUMNS]
+    lines.append("| goal, a reproduction that beats the logged run | " + " | ".join(goals) + " |")
     return "\n".join(lines)
 
 

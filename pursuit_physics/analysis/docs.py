@@ -75,9 +75,18 @@ def _eval_results(root: Path, run: str) -> list[dict[str, Any]]:
     return data["results"]
 
 
-def eval_table(root: Path, run: str) -> str:
-    """``eval``'s printed table of the run's evaluation (``docs/data/RUN/eval.json``), fenced."""
-    return f"```\n{results_table(_eval_results(root, run))}\n```"
+def eval_table(root: Path, run: str, form: str = "fenced") -> str:
+    """``eval``'s printed table of the run's evaluation (``docs/data/RUN/eval.json``): ``fenced`` as
+    the terminal shows it, ``markdown`` a page's table, ``learned`` that table's pairings with a
+    learned side only."""
+    results = _eval_results(root, run)
+    if form == "fenced":
+        return f"```\n{results_table(results)}\n```"
+    if form == "learned":
+        return results_table([r for r in results if "learned" in (r.get("pursuer"), r.get("evader"))])
+    if form != "markdown":
+        raise DataError(f"eval-table form {form!r}: expected fenced, markdown or learned")
+    return results_table(results)
 
 
 _EVAL_CELLS = {
@@ -276,16 +285,135 @@ def tracking_table(root: Path, folder: str, form: str = "page") -> str:
     return "\n".join(lines)
 
 
-def arms_table(root: Path, path: str) -> str:
-    """The paper's game by arm (``arms_table``'s table) from ``arms_table --json``'s per-trial
-    figures in ``docs/data/PATH``."""
-    from pursuit_physics.analysis import arms_table as arms
+_ARM_LABELS = {
+    "paper-tracker-tracker-none": "physics, the paper's state",
+    "paper-tracker-tracker-histogram": "physics, histogram tracker on both sides",
+    "paper-tracker-lr02": "the same at lr 0.02 (a deviation)",
+    "paper-tracker-decay40": "the same, exploration ending at 40,000 (a deviation)",
+    "grid-paper": "the paper's state",
+    "grid-histogram": "histogram tracker",
+    "grid-none": "no tracker, a second draw",
+}
+"""How the pages name the arms of ``arms_table --json`` (by slug: see :func:`_arm_slug`); a grid
+arm's label follows "plain grid, "."""
 
+
+def _arm_slug(name: str, grid: bool = False) -> str:
+    """An arm's name as one word for a marker: ``paper-tracker, tracker-none`` is
+    ``paper-tracker-tracker-none``, a grid control's ``none`` is ``grid-none``."""
+    return ("grid-" if grid else "") + re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-")
+
+
+@dataclass(frozen=True)
+class _Arms:
+    """``arms_table --json``'s data, the arms picked by slug and labelled for the page."""
+
+    physics: dict[str, list[dict[str, float]]]
+    grid: dict[str, list[dict[str, float]]]
+    limit: float
+    paper: bool
+    order: list[tuple[str, bool]]  # (label, is a grid arm), in the order asked for
+
+
+def _arms(root: Path, path: str, slugs: tuple[str, ...] = ()) -> _Arms:
     data = _json(root, path)
     try:
-        return arms.table(data["arms"], float(data["limit"]), data.get("grid") or {}, paper=bool(data["paper"]))
+        found = {_arm_slug(n): (n, False) for n in data["arms"]}
+        found |= {_arm_slug(n, grid=True): (n, True) for n in data.get("grid") or {}}
+        limit, paper = float(data["limit"]), bool(data["paper"])
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise DataError(f"{DATA / path}: not arms_table --json output ({type(exc).__name__}: {exc})"[:200]) from None
+    missing = [slug for slug in slugs if slug not in found]
+    if missing:
+        raise DataError(f"{DATA / path}: no arm {missing[0]!r} (it has {', '.join(found)})")
+    physics: dict[str, list[dict[str, float]]] = {}
+    grid: dict[str, list[dict[str, float]]] = {}
+    order = []
+    for slug in slugs or tuple(found):
+        name, is_grid = found[slug]
+        label = _ARM_LABELS.get(slug, name) if slugs else name
+        (grid if is_grid else physics)[label] = (data["grid"] if is_grid else data["arms"])[name]
+        order.append((label, is_grid))
+    return _Arms(physics, grid, limit, paper, order)
+
+
+def arms_table(root: Path, path: str, *slugs: str) -> str:
+    """The paper's game by arm (``arms_table``'s table) from ``arms_table --json``'s per-trial
+    figures in ``docs/data/PATH``: every arm, or those named (by slug, in that order, labelled as
+    :data:`_ARM_LABELS` says)."""
+    from pursuit_physics.analysis import arms_table as arms
+
+    picked = _arms(root, path, slugs)
+    try:
+        return arms.table(picked.physics, picked.limit, picked.grid, paper=picked.paper)
     except (KeyError, TypeError, ValueError) as exc:
         raise DataError(f"{DATA / path}: not arms_table --json output ({type(exc).__name__}: {exc})"[:200]) from None
+
+
+def arms_summary(root: Path, path: str, *slugs: str) -> str:
+    """The arms named (by slug), one per row, beside the paper's logged run and the reproduction's
+    goals (``arms_table.summary_table``), from ``docs/data/PATH``."""
+    from pursuit_physics.analysis import arms_table as arms
+
+    picked = _arms(root, path, slugs)
+    rows = [
+        (f"plain grid (no physics), {label}" if is_grid else label, (picked.grid if is_grid else picked.physics)[label])
+        for label, is_grid in picked.order
+    ]
+    try:
+        return arms.summary_table(rows, picked.limit)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{DATA / path}: not arms_table --json output ({type(exc).__name__}: {exc})"[:200]) from None
+
+
+_STATS = ("mean", "low", "high", "min", "max", "seeds")
+
+
+def arms_figure(root: Path, path: str, slug: str, metric: str, stat: str = "mean", against: str = "") -> str:
+    """One figure of one arm of ``docs/data/PATH``, in the arms table's units: ``mean`` over seeds,
+    the interval's ``low`` or ``high``, the seeds' ``min`` or ``max``, every seed's (``seeds``, in
+    the order of the data) or the N-th trial's (``seed-N``, the sweep's seeds in order); ``against``
+    another arm's
+    slug (or ``paper``, the paper's logged run) gives the difference of the two means, rounded to
+    a whole number."""
+    from pursuit_physics.analysis import arms_table as arms
+    from pursuit_physics.constants import PAPER_LOGGED_RUN
+    from pursuit_physics.stats import t_interval
+
+    if stat not in _STATS and not re.fullmatch(r"seed-\d+", stat):
+        raise DataError(f"arms-figure: statistic {stat!r}, expected one of {', '.join(_STATS)} or seed-N")
+    kinds = {key: kind for key, _, kind in arms.ROWS}
+    if metric not in kinds:
+        raise DataError(f"arms-figure: no metric {metric!r} (known: {', '.join(kinds)})")
+    if against == "paper" and metric not in PAPER_LOGGED_RUN:
+        raise DataError(f"arms-figure: the paper's logged run has no {metric!r}")
+    picked = _arms(root, path, (slug, *([against] if against and against != "paper" else [])))
+
+    def values(i: int) -> list[float]:
+        label, is_grid = picked.order[i]
+        trials = (picked.grid if is_grid else picked.physics)[label]
+        found = [float(t[metric]) for t in trials if metric in t]
+        if not found or len(found) < len(trials):
+            raise DataError(f"{DATA / path}: arm {(slug, against)[i]!r} has no {metric!r} in every trial")
+        return found
+
+    if against:
+        other = PAPER_LOGGED_RUN[metric] if against == "paper" else t_interval(values(1))[0]
+        gap = t_interval(values(0))[0] - other
+        return f"{gap:.0f}" if kinds[metric] != "rate" else f"{100 * gap:.1f} points"
+    found = values(0)
+    if stat.startswith("seed-"):
+        index = int(stat[5:])
+        if index >= len(found):
+            raise DataError(f"{DATA / path}: arm {slug!r} has {len(found)} trials, no {stat}")
+        return arms.figure_text(kinds[metric], found[index])
+    if stat == "seeds":
+        return ", ".join(f"{v:g}" if kinds[metric] == "count" else arms.figure_text(kinds[metric], v) for v in found)
+    mean, (low, high), _ = t_interval(found) if len(found) > 1 else (found[0], (found[0], found[0]), 1)
+    value = {"mean": mean, "low": low, "high": high, "min": min(found), "max": max(found)}[stat]
+    if kinds[metric] == "rate" and stat in ("low", "high"):
+        value = min(max(value, 0.0), 1.0)
+    return arms.figure_text(kinds[metric], value)
 
 
 def paper_table(root: Path, folder: str) -> str:
@@ -306,9 +434,60 @@ def paper_table(root: Path, folder: str) -> str:
         raise DataError(what[:200]) from None
 
 
+def arms_tenths(root: Path, path: str, slug: str, first: str, last: str = "") -> str:
+    """The range over an arm's seeds (``docs/data/PATH``) of the median episode length in the
+    tenths ``first`` to ``last`` of their training (0-9; of the paper's 100,000 episodes, tenth 5
+    is episodes 50,000-60,000), as ``lo-hi``."""
+    try:
+        low, high = int(first), int(last or first)
+    except ValueError:
+        raise DataError(f"arms-tenths: tenths {first!r} to {last!r}, expected whole numbers 0-9") from None
+    picked = _arms(root, path, (slug,))
+    label, is_grid = picked.order[0]
+    trials = (picked.grid if is_grid else picked.physics)[label]
+    try:
+        values = [float(v) for t in trials for v in t["tenth_medians"][low : high + 1]]
+    except (KeyError, TypeError, ValueError):
+        raise DataError(f"{DATA / path}: arm {slug!r} has no tenth_medians in every trial") from None
+    if not values or not 0 <= low <= high <= 9:
+        raise DataError(f"arms-tenths: no tenths {low}-{high} in arm {slug!r}")
+    return f"{min(values):g}-{max(values):g}"
+
+
+def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str, stat: str = "mean") -> str:
+    """One evaluation figure of a sweep's ``docs/data/FOLDER/summary.json`` (its one setting):
+    ``capture_rate`` or ``median_steps`` of a pairing, its ``mean`` over seeds or the interval's
+    ``low`` or ``high``, as the paper table shows it."""
+    from pursuit_physics.analysis.paper_table import cell
+
+    if stat not in ("mean", "low", "high"):
+        raise DataError(f"sweep-figure: statistic {stat!r}, expected mean, low or high")
+    summary = _json(root, f"{folder}/summary.json")
+    try:
+        (setting,) = summary["settings"]
+        row = next(
+            r
+            for r in setting["metrics"]
+            if (r.get("pursuer"), r.get("evader"), r["metric"]) == (pursuer, evader, metric)
+        )
+        mean, (low, high) = float(row["mean"]), (float(v) for v in row["ci"])
+    except StopIteration:
+        raise DataError(f"{DATA / folder / 'summary.json'}: no {metric} of {pursuer} vs {evader}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{DATA / folder / 'summary.json'}: not a one-setting sweep's summary ({exc})"[:200]) from None
+    shown, _, interval = cell(metric, mean, [low, high]).partition(" (")  # the table's clipped interval
+    unit = "%" if metric == "capture_rate" else ""
+    low_shown, _, high_shown = interval.rstrip(")").partition(" to ")
+    return {"mean": shown, "low": low_shown + unit, "high": high_shown + unit}[stat]
+
+
 GENERATORS: dict[str, Callable[..., str]] = {
     "arms-table": arms_table,
+    "arms-summary": arms_summary,
+    "arms-figure": arms_figure,
+    "arms-tenths": arms_tenths,
     "paper-table": paper_table,
+    "sweep-figure": sweep_figure,
     "tracking-table": tracking_table,
     "tracking-cost": tracking_cost,
     "bench-trainer": bench_trainer,

@@ -219,3 +219,13 @@ def test_an_arms_figure_picks_a_seed_and_the_tenths_give_their_range_over_seeds(
     assert "-->90-100<" in page.read_text() and "-->57-75<" in page.read_text()
     page.write_text(f"<!-- data: arms-figure {arm} median_steps_late seed-7 -->0<!-- /data -->\n")
     assert any("has 2 trials, no seed-7" in p for p in docs.check(copy))
+
+
+def test_no_line_starts_with_an_inline_figure():
+    """Markdown takes a line that starts with an HTML comment for an HTML block: an inline figure
+    there would end its paragraph (or list item) on the site. Its marker goes mid-line."""
+    for page in docs.pages(ROOT):
+        for number, line in enumerate(page.read_text(encoding="utf-8").splitlines(), 1):
+            stripped = line.lstrip()
+            inline = stripped.startswith("<!-- data:") and "<!-- /data -->" in stripped
+            assert not inline, f"{page.name}:{number} starts with an inline figure"

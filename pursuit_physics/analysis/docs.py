@@ -184,7 +184,10 @@ def first_command_figure(root: Path, folder: str, field: str) -> str:
     values = [r[f"{field}_s"] for r in run.get("rounds", [])]
     if not values:
         raise DataError(f"{DATA / folder / 'first_command.json'}: no rounds")
-    return f"{min(values):.0f}-{max(values):.0f} s (median {run[f'{field}_s_median']:.0f} s)"
+    low, high = f"{min(values):.0f}", f"{max(values):.0f}"
+    if low == high:  # every round within the same second
+        return f"{low} s (each of {len(values)} runs)"
+    return f"{low}-{high} s (median {run[f'{field}_s_median']:.0f} s)"
 
 
 def bench_trainer(root: Path, folder: str, envs: str, workers: str) -> str:
@@ -288,8 +291,8 @@ def tracking_table(root: Path, folder: str, form: str = "page") -> str:
 _ARM_LABELS = {
     "paper-tracker-tracker-none": "physics, the paper's state",
     "paper-tracker-tracker-histogram": "physics, histogram tracker on both sides",
-    "paper-tracker-lr02": "the same at lr 0.02 (a deviation)",
-    "paper-tracker-decay40": "the same, exploration ending at 40,000 (a deviation)",
+    "paper-tracker-lr02": "the same at lr 0.02, a deviation",
+    "paper-tracker-decay40": "the same, exploration ending at 40,000, a deviation",
     "grid-paper": "the paper's state",
     "grid-histogram": "histogram tracker",
     "grid-none": "no tracker, a second draw",

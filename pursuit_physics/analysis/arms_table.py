@@ -44,6 +44,7 @@ from pursuit_physics.learning.sweep import TRAINING_SPLIT, read_sweep, setting_n
 from pursuit_physics.stats import t_interval
 
 from .late_training import WINDOW, late_rounds
+from .paper_table import read_grid
 
 ROWS = [
     ("median_steps_early", "median steps, training episodes 0-40%", "steps"),
@@ -142,18 +143,26 @@ def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
     return figures
 
 
-def cell(kind: str, values: list[float], limit: float) -> str:
-    if not values:
-        return ""
-    if len(values) == 1:  # one seed gives no interval
-        return f"{values[0]:g}" if kind == "count" else figure_text(kind, values[0])
-    mean, (lo, hi), n = t_interval(values)
+def interval(kind: str, values: list[float], limit: float) -> tuple[float, float, float]:
+    """The mean of ``values`` (two or more) and its 95% Student-t interval, clipped to what a
+    figure of ``kind`` can be: a rate to [0, 1], a median's steps to [0, ``limit``], a count to 0
+    and up."""
+    mean, (lo, hi), _ = t_interval(values)
     if kind == "rate":
         lo, hi = max(lo, 0.0), min(hi, 1.0)
     elif kind == "steps":
         lo, hi = max(lo, 0.0), min(hi, limit)
     elif kind == "count":
         lo = max(lo, 0.0)
+    return mean, lo, hi
+
+
+def cell(kind: str, values: list[float], limit: float) -> str:
+    if not values:
+        return ""
+    if len(values) == 1:  # one seed gives no interval
+        return f"{values[0]:g}" if kind == "count" else figure_text(kind, values[0])
+    mean, lo, hi = interval(kind, values, limit)
     text = f"{figure_text(kind, mean)} ({figure_text(kind, lo, unit='')} to {figure_text(kind, hi, unit='')})"
     return text + (f"; by seed {', '.join(f'{v:g}' for v in values)}" if kind == "count" else "")
 
@@ -182,7 +191,7 @@ def arms(sweep: Path) -> tuple[dict[str, list[dict[str, float]]], float, bool]:
     return by_arm, limit, papers
 
 
-def _every(trials: list[dict[str, float]], key: str) -> list[float]:
+def every_trial(trials: list[dict[str, float]], key: str) -> list[float]:
     """``key``'s figure of every trial, or none while some trial lacks it (a cell is over every
     seed its column names, never over the trials that happen to have finished a step)."""
     values = [t[key] for t in trials if key in t]
@@ -211,8 +220,8 @@ def table(
             if logged is None
             else [f"{100 * logged:.0f}%" if kind == "rate" else f"{logged:.0f}"]
         )
-        cells = [cell(kind, _every(by_arm[n], key), limit) for n in names]
-        cells += [cell(kind, _every(runs_, key), limit) for runs_ in grid.values()]
+        cells = [cell(kind, every_trial(by_arm[n], key), limit) for n in names]
+        cells += [cell(kind, every_trial(runs_, key), limit) for runs_ in grid.values()]
         if any(cells):
             lines.append("| " + " | ".join([label, *paper_cell, *cells]) + " |")
     return "\n".join(lines)
@@ -257,7 +266,7 @@ def summary_table(arms: list[tuple[str, list[dict[str, float]]]], limit: float) 
     ]
     lines.append("| the paper's logged run (one run) | " + " | ".join(logged) + " |")
     for label, trials in arms:
-        cells = [summary_cell(kind, _every(trials, key), limit) for key, _, kind in SUMMARY_COLUMNS]
+        cells = [summary_cell(kind, every_trial(trials, key), limit) for key, _, kind in SUMMARY_COLUMNS]
         lines.append(f"| {label} ({_seeds(len(trials))}) | " + " | ".join(cells) + " |")
     goals = [_goal(key, kind) for key, _, kind in SUMMARY_COLUMNS]
     lines.append("| goal, a reproduction that beats the logged run | " + " | ".join(goals) + " |")
@@ -292,9 +301,9 @@ def main() -> None:
     for item in args.grid:
         arm, _, path = item.partition("=")
         try:
-            figures = json.loads(Path(path).read_text().strip().splitlines()[-1])
-        except (OSError, ValueError, IndexError) as exc:
-            sys.exit(f"{path}: not an output of grid_paper_run.py ({exc})")
+            (figures,) = read_grid([Path(path)])
+        except ValueError as exc:
+            sys.exit(str(exc))
         grid.setdefault(arm, []).append({GRID_KEYS.get(k, k): v for k, v in figures.items()})
     if args.json:
         print(json.dumps({"limit": limit, "paper": papers, "arms": by_arm, "grid": grid}, indent=1))

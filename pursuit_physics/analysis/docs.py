@@ -317,6 +317,11 @@ class _Arms:
     paper: bool
     order: list[tuple[str, bool]]  # (label, is a grid arm), in the order asked for
 
+    def trials(self, index: int) -> list[dict[str, float]]:
+        """The trials' figures of the ``index``-th arm asked for."""
+        label, is_grid = self.order[index]
+        return (self.grid if is_grid else self.physics)[label]
+
 
 def _arms(root: Path, path: str, slugs: tuple[str, ...] = ()) -> _Arms:
     data = _json(root, path)
@@ -360,8 +365,8 @@ def arms_summary(root: Path, path: str, *slugs: str) -> str:
 
     picked = _arms(root, path, slugs)
     rows = [
-        (f"plain grid (no physics), {label}" if is_grid else label, (picked.grid if is_grid else picked.physics)[label])
-        for label, is_grid in picked.order
+        (f"plain grid (no physics), {label}" if is_grid else label, picked.trials(i))
+        for i, (label, is_grid) in enumerate(picked.order)
     ]
     try:
         return arms.summary_table(rows, picked.limit)
@@ -374,11 +379,10 @@ _STATS = ("mean", "low", "high", "min", "max", "seeds")
 
 def arms_figure(root: Path, path: str, slug: str, metric: str, stat: str = "mean", against: str = "") -> str:
     """One figure of one arm of ``docs/data/PATH``, in the arms table's units: ``mean`` over seeds,
-    the interval's ``low`` or ``high``, the seeds' ``min`` or ``max``, every seed's (``seeds``, in
-    the order of the data) or the N-th trial's (``seed-N``, the sweep's seeds in order); ``against``
-    another arm's
-    slug (or ``paper``, the paper's logged run) gives the difference of the two means, rounded to
-    a whole number."""
+    the interval's ``low`` or ``high`` (clipped as the table's), the seeds' ``min`` or ``max``,
+    every seed's (``seeds``, in the order of the data) or the N-th trial's (``seed-N``, the sweep's
+    seeds in order); ``against`` another arm's slug (or ``paper``, the paper's logged run) gives
+    the difference of the two means, rounded to a whole number."""
     from pursuit_physics.analysis import arms_table as arms
     from pursuit_physics.constants import PAPER_LOGGED_RUN
     from pursuit_physics.stats import t_interval
@@ -393,10 +397,8 @@ def arms_figure(root: Path, path: str, slug: str, metric: str, stat: str = "mean
     picked = _arms(root, path, (slug, *([against] if against and against != "paper" else [])))
 
     def values(i: int) -> list[float]:
-        label, is_grid = picked.order[i]
-        trials = (picked.grid if is_grid else picked.physics)[label]
-        found = [float(t[metric]) for t in trials if metric in t]
-        if not found or len(found) < len(trials):
+        found = [float(v) for v in arms.every_trial(picked.trials(i), metric)]
+        if not found:
             raise DataError(f"{DATA / path}: arm {(slug, against)[i]!r} has no {metric!r} in every trial")
         return found
 
@@ -412,10 +414,8 @@ def arms_figure(root: Path, path: str, slug: str, metric: str, stat: str = "mean
         return arms.figure_text(kinds[metric], found[index])
     if stat == "seeds":
         return ", ".join(f"{v:g}" if kinds[metric] == "count" else arms.figure_text(kinds[metric], v) for v in found)
-    mean, (low, high), _ = t_interval(found) if len(found) > 1 else (found[0], (found[0], found[0]), 1)
+    mean, low, high = arms.interval(kinds[metric], found, picked.limit) if len(found) > 1 else (found[0],) * 3
     value = {"mean": mean, "low": low, "high": high, "min": min(found), "max": max(found)}[stat]
-    if kinds[metric] == "rate" and stat in ("low", "high"):
-        value = min(max(value, 0.0), 1.0)
     return arms.figure_text(kinds[metric], value)
 
 
@@ -445,9 +445,7 @@ def arms_tenths(root: Path, path: str, slug: str, first: str, last: str = "") ->
         low, high = int(first), int(last or first)
     except ValueError:
         raise DataError(f"arms-tenths: tenths {first!r} to {last!r}, expected whole numbers 0-9") from None
-    picked = _arms(root, path, (slug,))
-    label, is_grid = picked.order[0]
-    trials = (picked.grid if is_grid else picked.physics)[label]
+    trials = _arms(root, path, (slug,)).trials(0)
     try:
         values = [float(v) for t in trials for v in t["tenth_medians"][low : high + 1]]
     except (KeyError, TypeError, ValueError):

@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-from benchmarks.measures import pettingzoo_env
+from benchmarks.measures import pettingzoo_env, provenance
+from pursuit_physics.analysis.bench_tables import lidar_table
 from pursuit_physics.env.vector import PursuitEvasionVectorEnv
 
 
@@ -67,14 +68,10 @@ def main() -> None:
     args = parser.parse_args()
     figures = lidar_figures(args.map, args.rounds, args.seconds, args.rays)
     if args.json:
-        print(json.dumps(figures, indent=2))
+        print(json.dumps({**figures, "measured": provenance()}, indent=2))
         return
-    us = figures["us_per_step"]
     print(f"map {args.map}, {args.rays} rays, medians of {args.rounds} interleaved rounds\n")
-    print("| step | grid | lidar | lidar / grid |\n|---|---:|---:|---:|")
-    for label, k in (("PettingZoo env, K=1", "k1"), ("vector env, K=64", "k64")):
-        ratio = figures[f"lidar_over_grid_{k}"]
-        print(f"| {label} | {us['grid_' + k]:.0f} us | {us['lidar_' + k]:.0f} us | {ratio:.2f} |")
+    print(lidar_table(figures))
 
 
 if __name__ == "__main__":

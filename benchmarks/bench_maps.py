@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.measures import provenance
+from pursuit_physics.analysis.bench_tables import map_downstream_table, map_loads_table
+
 _MEASURE = """
 import json, resource, sys, time, warnings
 from pursuit_physics.maps import load_map
@@ -121,26 +124,14 @@ def main() -> None:
             plan = folder / f"plan{args.large}.txt"
             plan.write_text(floor_plan(args.large))
             large = [measure_downstream("paper", folder), measure_downstream(plan, folder)]
+    figures = {"loads": rows, "large": large}
     if args.json:
-        print(json.dumps({"loads": rows, "large": large}, indent=2))
+        print(json.dumps({**figures, "measured": provenance()}, indent=2))
         return
-    print("| map | cells | wall segments | load time | peak memory |")
-    print("|---|---:|---:|---:|---:|")
-    for r in rows:
-        n = r["size"]
-        print(
-            f"| {r['kind']} | {n} x {n} | {r['segments']:,} | {r['seconds'] * 1000:,.0f} ms | {r['peak_mb']:.0f} MB |"
-        )
+    print(map_loads_table(figures))
     if large:
-        print("\n| map (K = 64 games) | wall segments | world build | step per game | training | one Q-table |")
-        print("|---|---:|---:|---:|---:|---:|")
-        for r in large:
-            w, h = r["size"]
-            print(
-                f"| {r['map']} {w} x {h} | {r['segments']:,} | {r['world_build_s_k64']:.2f} s | "
-                f"{r['step_us_per_game_k64']:.1f} us | {r['train_env_steps_per_s']:,.0f} env-steps/s | "
-                f"{r['table_mb_each']:.2f} MB |"
-            )
+        print()
+        print(map_downstream_table(figures))
 
 
 if __name__ == "__main__":

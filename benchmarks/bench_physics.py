@@ -26,7 +26,8 @@ import time
 
 import numpy as np
 
-from benchmarks.measures import motion_errors, soak_margins
+from benchmarks.measures import motion_errors, provenance, soak_margins
+from pursuit_physics.analysis.bench_tables import physics_table
 from pursuit_physics.constants import ROBOT_RADIUS
 from pursuit_physics.env.core import Game
 from pursuit_physics.maps import bundled_maps, load_map
@@ -67,21 +68,10 @@ def main() -> None:
         row.update(motion_errors(iterations, substeps))
         row.update(soak_margins(iterations, substeps, args.soak_steps))
         rows.append(row)
-    base = rows[0]["us_per_game_action"]
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps({"settings": rows, "measured": provenance()}, indent=2))
         return
-    print(
-        "| iterations x substeps | cost per game-action | ratio | forward err (<= 0.02) | turn err (<= 1 deg) "
-        "| arc err (<= 0.02) | wall margin (>= -0.05) | passed walls | robots (>= -0.2) |"
-    )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        print(
-            f"| {r['iterations']} x {r['substeps']} | {r['us_per_game_action']:.1f} us | "
-            f"{r['us_per_game_action'] / base:.2f} | {r['forward']:.4f} | {r['turn_deg']:.3f} | {r['arc']:.4f} | "
-            f"{r['wall']:+.3f} | {r['passed']} | {r['robots']:+.3f} |"
-        )
+    print(physics_table(rows))
     print(f"\nsoak: {rows[0]['soak_game_steps']:,} game-steps per setting over {len(bundled_maps())} maps")
 
 

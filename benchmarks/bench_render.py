@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.measures import provenance
+from pursuit_physics.analysis.bench_tables import render_table
 from pursuit_physics.env.core import Game
 from pursuit_physics.maps import load_map
 from pursuit_physics.render import Renderer, VideoWriter, field_polygon
@@ -113,16 +115,12 @@ def main() -> None:
         figures["render_command_fps"] = round(command, 1)
         figures["render_command_speedup"] = round(command / baseline, 1)
     if args.json:
-        print(json.dumps(figures))
-    else:
-        print("| renderer | frames/s |\n|---|---:|")
-        print(f"| OpenCV draw + mp4 encode (pursuit_physics) | {ours:.1f} |")
-        print(f"| matplotlib savefig per frame (the paper's way) | {baseline:.1f} |")
-        if command is not None:
-            print(f"| the render command as a whole process (pursuit_physics) | {command:.1f} |")
-        print(f"\nspeed-up: {ours / baseline:.1f}x (target: at least 25x)")
-        if command is not None:
-            print(f"render command speed-up: {command / baseline:.1f}x (target: at least 25x)")
+        print(json.dumps({**figures, "measured": provenance()}, indent=2))
+        return
+    print(render_table(figures))
+    print(f"\nspeed-up: {ours / baseline:.1f}x (target: at least 25x)")
+    if command is not None:
+        print(f"render command speed-up: {command / baseline:.1f}x (target: at least 25x)")
 
 
 if __name__ == "__main__":

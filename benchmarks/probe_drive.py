@@ -18,13 +18,15 @@ For each: the native steps' time per game-action at K = 256 on the paper map (ra
 actions; rounds interleave the variants, medians), then the motion errors and soak margins of
 ``benchmarks/bench_physics.py`` (the limits are the suite's).
 
-    python -m benchmarks.probe_drive [--rounds 5] [--soak-steps 300] [--variants gearless,tank,gearless-8,slop-0.02]
+    python -m benchmarks.probe_drive [--rounds 5] [--soak-steps 300] [--json]
+        [--variants gearless,tank,gearless-8,slop-0.02]
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import statistics
 import sys
 from collections.abc import Iterator
@@ -33,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from benchmarks.measures import motion_errors, soak_margins
+from benchmarks.measures import motion_errors, provenance, soak_margins
+from pursuit_physics.analysis.bench_tables import drive_table
 from pursuit_physics.constants import SOLVER_ITERATIONS, SUBSTEPS, WALL_RADIUS
 from pursuit_physics.env.core import Game
 from pursuit_physics.maps import load_map
@@ -43,6 +46,8 @@ from pursuit_physics.world import World, testing
 @dataclass(frozen=True)
 class Variant:
     name: str
+    label: str
+    """what the tables call it"""
     gear: bool
     """a GearJoint and a finite moment, as tank.py"""
     substeps: int = SUBSTEPS
@@ -57,11 +62,15 @@ TANK_MAX_TORQUE = 5.0
 VARIANTS = {
     v.name: v
     for v in (
-        Variant("gearless", gear=False),
-        Variant("tank", gear=True),
-        Variant("gearless-8", gear=False, substeps=8, wall_radius=0.15),
-        Variant("slop-0.02", gear=False, collision_slop=0.02),
-        Variant("slop-0.05", gear=False, collision_slop=0.05),
+        Variant(
+            "gearless",
+            "gearless (ours: pivot only; infinite moment, angular velocity commanded; 5 x 10, walls 0.2 thick)",
+            gear=False,
+        ),
+        Variant("tank", "tank (`examples/tank.py`: pivot + gear joint, finite moment)", gear=True),
+        Variant("gearless-8", "gearless, 5 x 8, walls 0.3 thick", gear=False, substeps=8, wall_radius=0.15),
+        Variant("slop-0.02", "gearless, collision slop 0.02", gear=False, collision_slop=0.02),
+        Variant("slop-0.05", "gearless, collision slop 0.05", gear=False, collision_slop=0.05),
     )
 }
 
@@ -122,6 +131,7 @@ def main() -> None:
     parser.add_argument(
         "--variants", default="gearless,tank,gearless-8", help=f"comma-separated, of {', '.join(VARIANTS)}"
     )
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args()
     names = args.variants.split(",")
     unknown = [n for n in names if n not in VARIANTS]
@@ -132,23 +142,19 @@ def main() -> None:
         for name in names:
             with patched(VARIANTS[name]):
                 costs[name].append(native_us(VARIANTS[name].substeps))
-    base = statistics.median(costs[names[0]])
-    print(
-        "| drive | native us per game-action | ratio | forward err (<= 0.02) | turn err (<= 1 deg) "
-        "| arc err (<= 0.02) | wall margin (>= -0.05) | passed walls | robots (>= -0.2) |"
-    )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rows = []
     for name in names:
         variant = VARIANTS[name]
         with patched(variant):
             motion = motion_errors(SOLVER_ITERATIONS, variant.substeps)
             soak = soak_margins(SOLVER_ITERATIONS, variant.substeps, args.soak_steps)
         cost = statistics.median(costs[name])
-        print(
-            f"| {name} | {cost:.2f} | {cost / base:.2f} | {motion['forward']:.4f} | {motion['turn_deg']:.3f} "
-            f"| {motion['arc']:.4f} | {soak['wall']:+.3f} | {soak['passed']} | {soak['robots']:+.3f} |"
-        )
-    print(f"\nsoak: {soak['soak_game_steps']:,} game-steps per variant; cost: median of {args.rounds} rounds")
+        rows.append({"variant": name, "label": variant.label, "native_us_per_game_action": cost, **motion, **soak})
+    if args.json:
+        print(json.dumps({"rounds": args.rounds, "variants": rows, "measured": provenance()}, indent=2))
+        return
+    print(drive_table(rows))
+    print(f"\nsoak: {rows[0]['soak_game_steps']:,} game-steps per variant; cost: median of {args.rounds} rounds")
 
 
 if __name__ == "__main__":

@@ -102,7 +102,7 @@ WALL_RADIUS = 0.1
 """Half-thickness of the walls' collision shapes around their segments, in cells."""
 SUBSTEPS = 10
 SOLVER_ITERATIONS = 5
-"""pymunk solver iterations per substep (see scripts/bench_physics.py for what fewer cost and keep)."""
+"""pymunk solver iterations per substep (see benchmarks/bench_physics.py for what fewer cost and keep)."""
 GAMES_PER_SPACE = 32
 """Games tiled in one pymunk space; a world of more games holds several spaces (see world.World)."""
 DEFAULT_MAP = "paper"

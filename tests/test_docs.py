@@ -229,3 +229,63 @@ def test_no_line_starts_with_an_inline_figure():
             stripped = line.lstrip()
             inline = stripped.startswith("<!-- data:") and "<!-- /data -->" in stripped
             assert not inline, f"{page.name}:{number} starts with an inline figure"
+
+
+def test_a_trials_training_windows_sit_beside_the_papers_logged_run(copy):
+    import json
+
+    _arms_data(copy)
+    path = copy / "docs" / "data" / "arms.json"
+    data = json.loads(path.read_text())
+    first = data["arms"]["paper-tracker, tracker-histogram"][0]
+    first |= {"episodes": 1000.0, "median_steps_early": 477.0, "capture_rate_early": 0.69}
+    first |= {"median_pursuer_return_early": -344.0, "median_evader_return_early": 353.0}
+    first |= {"median_pursuer_return_late": -59.0, "median_evader_return_late": 76.5}
+    path.write_text(json.dumps(data))
+    page = copy / "docs" / "arms.md"
+    arm = "arms.json paper-tracker-tracker-histogram"
+    page.write_text(
+        f"<!-- data: arms-windows {arm} seed-0 -->\n<!-- /data -->\n"
+        f"<!-- data: arms-tenths {arm} 8 seed-0 -->0<!-- /data -->, "
+        f"<!-- data: arms-tenths {arm} 8 9 seed-1 -->0<!-- /data -->\n"
+    )
+    docs.write(copy)
+    text = page.read_text()
+    assert "| | episodes 0-400 | episodes 400-1,000 |" in text
+    assert "| median steps, this run | 477 | 70 |" in text
+    assert "| median steps, the paper's logged run | 295 | 85 |" in text
+    assert "| captured within 999 steps, this run | 69% | 99% |" in text
+    assert "| median returns (pursuer / evader), this run | -344 / +353 | -59 / +76.5 |" in text
+    assert "-->66<" in text and "-->57-64<" in text
+    page.write_text(f"<!-- data: arms-windows {arm} seed-1 -->\n<!-- /data -->\n")
+    assert any("seed-1 lacks a window figure" in p for p in docs.check(copy))
+    page.write_text(f"<!-- data: arms-windows {arm} one -->\n<!-- /data -->\n")
+    assert any("expected a trial as seed-N, got 'one'" in p for p in docs.check(copy))
+
+
+def test_a_benchmarks_table_and_figures_come_from_its_json(copy):
+    import json
+
+    from pursuit_physics.analysis import bench_tables
+
+    margins = {"forward": 0.0, "turn_deg": 0.0, "arc": 0.0078, "wall": -0.019, "passed": 0, "robots": -0.183}
+    rows = [
+        {"iterations": 20, "substeps": 10, "us_per_game_action": 20.0, **margins},
+        {"iterations": 5, "substeps": 10, "us_per_game_action": 11.8, **margins, "wall": -0.0496},
+    ]
+    (copy / "docs" / "data" / "physics.json").write_text(json.dumps({"settings": rows, "measured": {}}))
+    page = copy / "docs" / "physics.md"
+    page.write_text(
+        "<!-- data: physics-table physics.json -->\n<!-- /data -->\n\n"
+        "cost <!-- data: figure physics.json settings.1.us_per_game_action .2f settings.0.us_per_game_action -->"
+        "0<!-- /data --> of the first, wall <!-- data: figure physics.json settings.1.wall +.4f -->0<!-- /data -->\n"
+    )
+    docs.write(copy)
+    text = page.read_text()
+    assert bench_tables.physics_table(rows) in text
+    assert "| 5 x 10 | 11.8 us | 0.59 | 0.0000 | 0.000 | 0.0078 | -0.050 | 0 | -0.183 |" in text
+    assert "-->0.59<" in text and "-->-0.0496<" in text
+    page.write_text("<!-- data: figure physics.json settings.7.wall .1f -->0<!-- /data -->\n")
+    assert any("no number at 'settings.7.wall'" in p for p in docs.check(copy))
+    page.write_text("<!-- data: render-table physics.json -->\n<!-- /data -->\n")
+    assert any("not benchmarks.bench_render --json's output" in p for p in docs.check(copy))

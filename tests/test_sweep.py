@@ -363,3 +363,32 @@ def test_the_arms_table_sets_separate_sweeps_side_by_side(tmp_path, monkeypatch,
     monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), str(tmp_path / "nowhere")])
     with pytest.raises(SystemExit, match="nowhere"):
         arms_table.main()
+    # one sweep of several re-made into an earlier --json: the other arms carried over, in place
+    monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), str(tmp_path / "fast"), "--json"])
+    arms_table.main()
+    both = capsys.readouterr().out
+    (tmp_path / "arms.json").write_text(both)
+    keep = ["--keep", str(tmp_path / "arms.json"), "--json"]
+    monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), *keep])
+    arms_table.main()
+    assert capsys.readouterr().out == both
+    (tmp_path / "bad.json").write_text("[1]")
+    monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), "--keep", str(tmp_path / "bad.json")])
+    with pytest.raises(SystemExit, match="bad.json: not an arms_table --json output"):
+        arms_table.main()
+
+
+def test_window_returns_are_each_sides_median_over_the_training_windows():
+    from pursuit_physics.analysis.arms_table import window_returns
+
+    pursuer = np.r_[np.full(40, -300.0), np.full(60, -50.0)]
+    pursuer[0] = 5000.0  # one outlier moves a mean, not a median
+    metrics = {"steps": np.ones(100), "pursuer_0_return": pursuer, "evader_0_return": -pursuer}
+    figures = window_returns(metrics)
+    assert figures == {
+        "median_pursuer_return_early": -300.0,
+        "median_pursuer_return_late": -50.0,
+        "median_evader_return_early": 300.0,
+        "median_evader_return_late": 50.0,
+    }
+    assert window_returns({"steps": np.ones(3)}) == {}  # a run without returns logged gives none

@@ -105,6 +105,22 @@ def tenth_medians(steps: np.ndarray) -> list[float]:
     return [float(np.median(part)) for part in np.array_split(np.asarray(steps), 10) if len(part)]
 
 
+def window_returns(metrics: dict[str, np.ndarray]) -> dict[str, float]:
+    """The median return of each side's first seat over the same two windows as the training
+    figures (the first 40% of the episodes and the rest): ``median_pursuer_return_early`` etc."""
+    n = len(metrics["steps"])
+    cut = int(round(TRAINING_SPLIT * n))
+    out = {}
+    for side in ("pursuer", "evader"):
+        returns = metrics.get(f"{side}_0_return")
+        if returns is None:
+            continue
+        for part, rows in (("early", slice(0, cut)), ("late", slice(cut, n))):
+            window = returns[rows]
+            out[f"median_{side}_return_{part}"] = float(np.median(window)) if len(window) else float("nan")
+    return out
+
+
 def _row(results: list[dict], pursuer: str, evader: str) -> dict:
     return next(r for r in results if (r["pursuer"], r["evader"]) == (pursuer, evader))
 
@@ -120,6 +136,8 @@ def trial_figures(folder: Path, eval_config: EvalConfig) -> dict[str, float]:
     figures["late_windows"] = late_windows(metrics["steps"], floor, float(config.game.max_steps))
     figures["late_rounds"] = late_rounds(metrics["steps"], floor, float(config.game.max_steps), config.checkpoint_every)
     figures["tenth_medians"] = tenth_medians(metrics["steps"])
+    figures |= window_returns(metrics)
+    figures["episodes"] = float(len(metrics["steps"]))
     found = find_evaluation(folder, eval_config)
     if found is not None:
         results = json.loads(found.read_text())["results"]
@@ -281,8 +299,23 @@ def main() -> None:
         "(benchmarks.grid_paper_run), one per seed; repeatable"
     )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the per-trial figures instead of the table")
+    parser.add_argument(
+        "--keep", type=Path, metavar="FILE", help="an earlier --json output: its arms and grid controls that "
+        "this call does not give are carried over unchanged (to re-run one sweep of several)"
+    )  # fmt: skip
     args = parser.parse_args()
+    if not args.sweeps and not args.grid and args.keep is None:
+        sys.exit("give sweep folders, --grid outputs or both")
     by_arm, limit, papers = {}, 999.0, True  # the grid controls alone play the paper's game
+    kept_grid: dict[str, list[dict]] = {}
+    if args.keep is not None:
+        try:
+            kept = json.loads(args.keep.read_text())
+            by_arm, kept_grid = dict(kept["arms"]), dict(kept["grid"])
+            limit, papers = float(kept["limit"]), bool(kept["paper"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            sys.exit(f"{args.keep}: not an arms_table --json output ({type(exc).__name__}: {exc})")
+    kept_limit = limit
     for sweep in args.sweeps:
         try:
             found, limit, sweep_papers = arms(sweep)
@@ -290,13 +323,13 @@ def main() -> None:
             sys.exit(str(exc))
         if not found:
             sys.exit(f"{sweep}: no trial has finished yet")
+        if args.keep is not None and limit != kept_limit:
+            sys.exit(f"{sweep}: its episode limit {limit:g} is not {args.keep}'s {kept_limit:g}")
         papers = papers and sweep_papers
         for name, figures in found.items():
-            if len(args.sweeps) > 1:
+            if len(args.sweeps) > 1 or args.keep is not None:  # named as in a call with every sweep
                 name = sweep.name if len(found) == 1 else f"{sweep.name}, {name}"
-            by_arm[name] = figures
-    if not args.sweeps and not args.grid:
-        sys.exit("give sweep folders, --grid outputs or both")
+            by_arm[name] = figures  # a kept arm keeps its place
     grid: dict[str, list[dict]] = {}
     for item in args.grid:
         arm, _, path = item.partition("=")
@@ -305,6 +338,7 @@ def main() -> None:
         except ValueError as exc:
             sys.exit(str(exc))
         grid.setdefault(arm, []).append({GRID_KEYS.get(k, k): v for k, v in figures.items()})
+    grid = {**kept_grid, **grid}
     if args.json:
         print(json.dumps({"limit": limit, "paper": papers, "arms": by_arm, "grid": grid}, indent=1))
         return

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pursuit_physics.analysis import bench_tables
 from pursuit_physics.files import atomic_write
 from pursuit_physics.learning.evaluate import result_cells, results_table
 
@@ -215,21 +216,58 @@ _BENCH_VALUES: dict[str, tuple[str, str | Callable[[Any], str]]] = {
 }
 
 
+def _lookup(value: Any, key: str) -> Any:
+    """``key``'s value in nested data: a dotted key reaches into records, a number into a list,
+    and ``field=value`` picks a list's record; None where there is none."""
+    for part in key.split("."):
+        if isinstance(value, list) and "=" in part:
+            field, _, wanted = part.partition("=")
+            value = next((item for item in value if isinstance(item, dict) and str(item.get(field)) == wanted), None)
+        elif isinstance(value, list) and part.isdigit():
+            value = value[int(part)] if int(part) < len(value) else None
+        else:
+            value = value.get(part) if isinstance(value, dict) else None
+    return value
+
+
 def bench_value(root: Path, folder: str, name: str) -> str:
     """One figure of ``docs/data/FOLDER/bench.json``, by a name of :data:`_BENCH_VALUES`."""
     if name not in _BENCH_VALUES:
         raise DataError(f"bench figure {name!r}: expected one of {', '.join(_BENCH_VALUES)}")
     key, form = _BENCH_VALUES[name]
-    value: Any = _json(root, f"{folder}/bench.json")
-    for part in key.split("."):  # a dotted key reaches into nested records; "field=value", a list's record
-        if isinstance(value, list) and "=" in part:
-            field, _, wanted = part.partition("=")
-            value = next((item for item in value if isinstance(item, dict) and str(item.get(field)) == wanted), None)
-        else:
-            value = value.get(part) if isinstance(value, dict) else None
+    value = _lookup(_json(root, f"{folder}/bench.json"), key)
     if value is None:
         raise DataError(f"{DATA / folder / 'bench.json'}: no {key}")
     return form(value) if callable(form) else form.format(value)
+
+
+def data_figure(root: Path, path: str, key: str, spec: str, over: str = "") -> str:
+    """One number of ``docs/data/PATH`` by its dotted ``key`` (as :func:`_lookup` reads it), in
+    Python's format ``spec`` (``.1f``, ``,.0f``, ``+.3f``); with ``over``, its ratio to that key's."""
+    value = _lookup(_json(root, path), key)
+    base = _lookup(_json(root, path), over) if over else 1.0
+    for name, number in ((key, value), (over, base)):
+        if not isinstance(number, (int, float)) or isinstance(number, bool):
+            raise DataError(f"{DATA / path}: no number at {name!r}")
+    try:
+        return format(value / base if over else value, spec)
+    except (ValueError, ZeroDivisionError) as exc:
+        raise DataError(f"figure {key!r} of {DATA / path}: cannot format as {spec!r} ({exc})") from None
+
+
+def _bench_table(benchmark: str, formatter: Callable[[Any], str]) -> Callable[[Path, str], str]:
+    """A generator of one of :mod:`bench_tables`' tables from ``benchmarks.BENCHMARK --json``'s
+    output, ``docs/data/PATH``."""
+
+    def generate(root: Path, path: str) -> str:
+        try:
+            return formatter(_json(root, path))
+        except (KeyError, IndexError, TypeError, ValueError, ZeroDivisionError) as exc:
+            what = f"{type(exc).__name__}: {exc}"
+            raise DataError(f"{DATA / path}: not benchmarks.{benchmark} --json's output ({what})"[:200]) from None
+
+    generate.__doc__ = formatter.__doc__
+    return generate
 
 
 def tracking_cost(root: Path, folder: str) -> str:
@@ -419,6 +457,52 @@ def arms_figure(root: Path, path: str, slug: str, metric: str, stat: str = "mean
     return arms.figure_text(kinds[metric], value)
 
 
+def _trial(root: Path, path: str, slug: str, seed: str) -> tuple[dict[str, float], float]:
+    """The figures of the N-th trial (``seed-N``, the sweep's seeds in order) of one arm, and the
+    episode limit."""
+    if not re.fullmatch(r"seed-\d+", seed):
+        raise DataError(f"expected a trial as seed-N, got {seed!r}")
+    picked = _arms(root, path, (slug,))
+    trials = picked.trials(0)
+    index = int(seed[5:])
+    if index >= len(trials):
+        raise DataError(f"{DATA / path}: arm {slug!r} has {len(trials)} trials, no {seed}")
+    return trials[index], picked.limit
+
+
+def arms_windows(root: Path, path: str, slug: str, seed: str) -> str:
+    """One trial's training windows (the first 40% of its episodes and the rest) beside the
+    paper's logged run: median steps, captures and each side's median return, from
+    ``docs/data/PATH`` (``arms_table --json``)."""
+    from pursuit_physics.constants import PAPER_LOGGED_RUN
+    from pursuit_physics.learning.sweep import TRAINING_SPLIT
+
+    trial, limit = _trial(root, path, slug, seed)
+    windows = ("early", "late")
+    paper = PAPER_LOGGED_RUN
+    within = f"captured within {limit:g} steps"
+    try:
+        episodes = int(trial["episodes"])
+        cut = int(round(TRAINING_SPLIT * episodes))
+        rows = [
+            ("median steps, this run", [f"{trial[f'median_steps_{w}']:g}" for w in windows]),
+            ("median steps, the paper's logged run", [f"{paper[f'median_steps_{w}']:g}" for w in windows]),
+            (f"{within}, this run", [f"{100 * trial[f'capture_rate_{w}']:.0f}%" for w in windows]),
+            (f"{within}, the paper's run", [f"{100 * paper[f'capture_rate_{w}']:.0f}%" for w in windows]),
+            (
+                "median returns (pursuer / evader), this run",
+                [f"{trial[f'median_{side}_return_{w}']:+g}" for w in windows for side in ("pursuer", "evader")],
+            ),
+        ]
+    except (KeyError, TypeError, ValueError) as exc:
+        what = f"{type(exc).__name__}: {exc}"
+        raise DataError(f"{DATA / path}: arm {slug!r} {seed} lacks a window figure ({what})") from None
+    lines = [f"| | episodes 0-{cut:,} | episodes {cut:,}-{episodes:,} |", "|---|---:|---:|"]
+    rows[-1] = (rows[-1][0], [" / ".join(rows[-1][1][:2]), " / ".join(rows[-1][1][2:])])  # pursuer / evader
+    lines += [f"| {name} | {early} | {late} |" for name, (early, late) in rows]
+    return "\n".join(lines)
+
+
 def paper_table(root: Path, folder: str) -> str:
     """The paper's game over seeds (``paper_table``'s table) from a sweep's own summary,
     ``docs/data/FOLDER/summary.json``, and the grid control's runs beside it, ``grid-*.json``
@@ -437,22 +521,25 @@ def paper_table(root: Path, folder: str) -> str:
         raise DataError(what[:200]) from None
 
 
-def arms_tenths(root: Path, path: str, slug: str, first: str, last: str = "") -> str:
+def arms_tenths(root: Path, path: str, slug: str, first: str, last: str = "", seed: str = "") -> str:
     """The range over an arm's seeds (``docs/data/PATH``) of the median episode length in the
     tenths ``first`` to ``last`` of their training (0-9; of the paper's 100,000 episodes, tenth 5
-    is episodes 50,000-60,000), as ``lo-hi``."""
+    is episodes 50,000-60,000), as ``lo-hi``; with ``seed-N`` (in place of ``last`` or after it)
+    the N-th trial's only, and one tenth as one figure."""
+    if last.startswith("seed-"):
+        last, seed = "", last
     try:
         low, high = int(first), int(last or first)
     except ValueError:
         raise DataError(f"arms-tenths: tenths {first!r} to {last!r}, expected whole numbers 0-9") from None
-    trials = _arms(root, path, (slug,)).trials(0)
+    trials = [_trial(root, path, slug, seed)[0]] if seed else _arms(root, path, (slug,)).trials(0)
     try:
         values = [float(v) for t in trials for v in t["tenth_medians"][low : high + 1]]
     except (KeyError, TypeError, ValueError):
         raise DataError(f"{DATA / path}: arm {slug!r} has no tenth_medians in every trial") from None
     if not values or not 0 <= low <= high <= 9:
         raise DataError(f"arms-tenths: no tenths {low}-{high} in arm {slug!r}")
-    return f"{min(values):g}-{max(values):g}"
+    return f"{min(values):g}" if min(values) == max(values) else f"{min(values):g}-{max(values):g}"
 
 
 def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str, stat: str = "mean") -> str:
@@ -487,6 +574,7 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "arms-summary": arms_summary,
     "arms-figure": arms_figure,
     "arms-tenths": arms_tenths,
+    "arms-windows": arms_windows,
     "paper-table": paper_table,
     "sweep-figure": sweep_figure,
     "tracking-table": tracking_table,
@@ -499,6 +587,13 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "measured": measured,
     "paper-run": paper_run_figure,
     "first-command": first_command_figure,
+    "figure": data_figure,
+    "physics-table": _bench_table("bench_physics", lambda data: bench_tables.physics_table(data["settings"])),
+    "drive-table": _bench_table("probe_drive", lambda data: bench_tables.drive_table(data["variants"])),
+    "render-table": _bench_table("bench_render", bench_tables.render_table),
+    "map-loads-table": _bench_table("bench_maps", bench_tables.map_loads_table),
+    "map-downstream-table": _bench_table("bench_maps", bench_tables.map_downstream_table),
+    "lidar-table": _bench_table("bench_lidar", bench_tables.lidar_table),
 }
 """Generators by name: each takes the repository's root and the marker's arguments."""
 

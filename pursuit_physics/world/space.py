@@ -37,7 +37,7 @@ instantaneous centre of rotation and spun; the pivot's anchor on it is the
 robot's offset from that centre, which then traces the arc exactly.
 
 Why 5 solver iterations (``SOLVER_ITERATIONS``): measured by
-``scripts/bench_physics.py``, they keep every tested invariant (forward, turns,
+``benchmarks/bench_physics.py``, they keep every tested invariant (forward, turns,
 arcs, wall and robot clearance) with the margins of 20 iterations at 0.6 times
 the cost. They do not fully converge, so results depend on the solver's order.
 

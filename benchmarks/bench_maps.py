@@ -123,6 +123,7 @@ def main() -> None:
         if args.large:
             plan = folder / f"plan{args.large}.txt"
             plan.write_text(floor_plan(args.large))
+            measure_downstream("small", folder)  # compiles the kernels (or loads them) before any clock
             large = [measure_downstream("paper", folder), measure_downstream(plan, folder)]
     figures = {"loads": rows, "large": large}
     if args.json:

@@ -102,6 +102,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         bench_opencv(states[:20], out)  # warm up codecs and caches
+        bench_matplotlib(states[:3], out)  # and matplotlib's (its font cache is built on first use)
         ours = bench_opencv(states[: args.frames], out)
         baseline = bench_matplotlib(states[: args.baseline_frames], out)
         command = bench_command(out) if args.command else None

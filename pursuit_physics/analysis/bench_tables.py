@@ -68,14 +68,17 @@ def render_table(figures: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _megabytes(mb: float) -> str:
+    return "< 1 MB" if mb < 0.5 else f"{mb:.0f} MB"
+
+
 def map_loads_table(figures: Mapping[str, Any]) -> str:
-    """``benchmarks.bench_maps --json``: each generated map's load, in a fresh process."""
+    """``benchmarks.bench_maps --json``: each generated map's load, in a fresh process (its peak
+    memory is what the load adds to the process's peak after the imports)."""
     lines = _header("map", "cells", "wall segments", "load time", "peak memory")
     for r in figures["loads"]:
-        n = r["size"]
-        lines.append(
-            f"| {r['kind']} | {n} x {n} | {r['segments']:,} | {r['seconds'] * 1000:,.0f} ms | {r['peak_mb']:.0f} MB |"
-        )
+        n, load_ms, peak = r["size"], r["seconds"] * 1000, _megabytes(r["peak_mb"])
+        lines.append(f"| {r['kind']} | {n} x {n} | {r['segments']:,} | {load_ms:,.0f} ms | {peak} |")
     return "\n".join(lines)
 
 

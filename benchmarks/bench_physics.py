@@ -3,7 +3,7 @@
 For each setting (solver iterations x substeps), in one process:
 
 * cost: microseconds per game-action of ``World.step`` at K = 256 on the paper map, random
-  actions, and its ratio to the first setting measured in the same run;
+  actions (the median of ``--rounds`` interleaved rounds), and its ratio to the first setting's;
 * forward: the largest error of one ``forward`` in free space (limit 0.02 cells), from rest
   and while moving, over 8 headings;
 * turn: the largest error of a quarter turn (limit 1 degree);
@@ -13,7 +13,7 @@ For each setting (solver iterations x substeps), in one process:
   ``passed`` counts robots whose centre entered a solid cell (must be 0);
 * robots: the closest approach of two robots' centres, minus their diameter (limit -0.2).
 
-    python -m benchmarks.bench_physics [--soak-steps 300] [--settings 20x10,10x10,5x10,5x8] [--json]
+    python -m benchmarks.bench_physics [--soak-steps 300] [--settings 20x10,10x10,5x10,5x8] [--rounds 3] [--json]
 
 ``--soak-steps`` is per map and policy at K = 64; the physics page's table used the default.
 """
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 
 import numpy as np
@@ -60,16 +61,23 @@ def main() -> None:
         "--settings", default="20x10,10x10,5x10,3x10,5x8,5x5", help="ITERATIONSxSUBSTEPS, comma-separated"
     )
     parser.add_argument("--soak-steps", type=int, default=300, help="steps per map and policy, K = 64")
-    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--rounds", type=int, default=3, help="cost: the median of this many interleaved rounds")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args()
+    settings = parse_settings(args.settings)
+    costs: dict[tuple[int, int], list[float]] = {setting: [] for setting in settings}
+    for _ in range(args.rounds):  # rounds interleave the settings, so a busy spell spreads over them
+        for setting in settings:
+            costs[setting].append(cost_us(*setting))
     rows = []
-    for iterations, substeps in parse_settings(args.settings):
-        row = {"iterations": iterations, "substeps": substeps, "us_per_game_action": cost_us(iterations, substeps)}
+    for iterations, substeps in settings:
+        cost = statistics.median(costs[iterations, substeps])
+        row = {"iterations": iterations, "substeps": substeps, "us_per_game_action": cost}
         row.update(motion_errors(iterations, substeps))
         row.update(soak_margins(iterations, substeps, args.soak_steps))
         rows.append(row)
     if args.json:
-        print(json.dumps({"settings": rows, "measured": provenance()}, indent=2))
+        print(json.dumps({"rounds": args.rounds, "settings": rows, "measured": provenance()}, indent=2))
         return
     print(physics_table(rows))
     print(f"\nsoak: {rows[0]['soak_game_steps']:,} game-steps per setting over {len(bundled_maps())} maps")

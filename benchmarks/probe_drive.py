@@ -83,8 +83,8 @@ def patched(variant: Variant) -> Iterator[None]:
     with testing.patch_spaces() as space_class:  # the originals, to call from the replacements
         init, build = space_class.__init__, space_class._build_robots
 
-    def init_with_slop(self, spec) -> None:
-        init(self, spec)
+    def init_with_slop(self, *args, **kwargs) -> None:
+        init(self, *args, **kwargs)
         self.space.collision_slop = variant.collision_slop
 
     def build_with_gear(self, g: int, poses: np.ndarray) -> None:

@@ -68,10 +68,13 @@ def test_drive_probe_builds_its_variant_only_inside_the_block():
     with probe_drive.patched(probe_drive.VARIANTS["gearless-8"]):
         World(load_map("open"), 1, substeps=8)
         assert space.WALL_RADIUS == 0.15
+    with probe_drive.patched(probe_drive.VARIANTS["slop-0.02"]):
+        assert testing.local_spaces(World(load_map("open"), 1))[0].space.collision_slop == 0.02
     assert (space._Space._build_robots, space.WALL_RADIUS) == (build, WALL_RADIUS)
     world = World(load_map("open"), 1)
     parts = testing.local_spaces(world)[0]._parts[0]
     assert len(parts) == 4 and parts[1].moment == float("inf")  # no gear joint; contacts cannot spin it
+    assert testing.local_spaces(world)[0].space.collision_slop == 0.005
 
 
 @pytest.mark.slow

@@ -372,6 +372,13 @@ def test_the_arms_table_sets_separate_sweeps_side_by_side(tmp_path, monkeypatch,
     monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), *keep])
     arms_table.main()
     assert capsys.readouterr().out == both
+    # an arm re-run in a sweep of its own, named as the arm it replaces
+    renamed = f"fast, lr-0.1={tmp_path / 'slow'}"
+    monkeypatch.setattr(sys, "argv", ["arms_table", renamed, *keep])
+    arms_table.main()
+    again = json.loads(capsys.readouterr().out)
+    assert list(again["arms"]) == ["slow", "fast, lr-0.1", "fast, lr-0.2"]
+    assert again["arms"]["fast, lr-0.1"] == json.loads(both)["arms"]["slow"]
     (tmp_path / "bad.json").write_text("[1]")
     monkeypatch.setattr(sys, "argv", ["arms_table", str(tmp_path / "slow"), "--keep", str(tmp_path / "bad.json")])
     with pytest.raises(SystemExit, match="bad.json: not an arms_table --json output"):

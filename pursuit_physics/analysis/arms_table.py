@@ -293,7 +293,10 @@ def summary_table(arms: list[tuple[str, list[dict[str, float]]]], limit: float) 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweeps", type=Path, nargs="*", help="sweep folders of the paper's game, one setting per arm")
+    parser.add_argument(
+        "sweeps", nargs="*", metavar="[NAME=]SWEEP", help="sweep folders of the paper's game, one setting per arm; "
+        "NAME= names the folder's arm (or, for several settings, prefixes theirs) in place of the folder's name"
+    )  # fmt: skip
     parser.add_argument(
         "--grid", action="append", default=[], metavar="ARM=FILE", help="a plain-grid control's output "
         "(benchmarks.grid_paper_run), one per seed; repeatable"
@@ -316,7 +319,9 @@ def main() -> None:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             sys.exit(f"{args.keep}: not an arms_table --json output ({type(exc).__name__}: {exc})")
     kept_limit = limit
-    for sweep in args.sweeps:
+    for item in args.sweeps:
+        named, _, folder = item.rpartition("=")
+        sweep = Path(folder)
         try:
             found, limit, sweep_papers = arms(sweep)
         except runs.RunError as exc:
@@ -327,8 +332,9 @@ def main() -> None:
             sys.exit(f"{sweep}: its episode limit {limit:g} is not {args.keep}'s {kept_limit:g}")
         papers = papers and sweep_papers
         for name, figures in found.items():
-            if len(args.sweeps) > 1 or args.keep is not None:  # named as in a call with every sweep
-                name = sweep.name if len(found) == 1 else f"{sweep.name}, {name}"
+            if len(args.sweeps) > 1 or args.keep is not None or named:  # named as in a call with every sweep
+                prefix = named or sweep.name
+                name = prefix if len(found) == 1 else f"{prefix}, {name}"
             by_arm[name] = figures  # a kept arm keeps its place
     grid: dict[str, list[dict]] = {}
     for item in args.grid:

@@ -289,3 +289,26 @@ def test_a_benchmarks_table_and_figures_come_from_its_json(copy):
     assert any("no number at 'settings.7.wall'" in p for p in docs.check(copy))
     page.write_text("<!-- data: render-table physics.json -->\n<!-- /data -->\n")
     assert any("not benchmarks.bench_render --json's output" in p for p in docs.check(copy))
+
+
+def test_an_exploit_table_is_made_from_a_runs_best_response_files(copy):
+    import json
+
+    folder = copy / "docs" / "data" / "run"
+    folder.mkdir()
+    row = {"capture_rate": 0.24, "median_steps": 999.0, "pursuer_return_mean": -734.5, "evader_return_mean": 726.7}
+    best = {"capture_rate": 0.95, "median_steps": 40.5, "pursuer_return_mean": 45.0, "evader_return_mean": -40.0}
+    result = {"episodes": 100000, "learned": row, "best_response": best}
+    result["gain"] = {"return_mean": 779.5, "ci": [734.8, 824.2]}
+    (folder / "exploit_evader.json").write_text(json.dumps(result))
+    page = copy / "docs" / "run.md"
+    page.write_text("<!-- data: exploit-table run -->\n<!-- /data -->\n")
+    docs.write(copy)
+    rows = page.read_text().splitlines()[3:-1]
+    assert rows == ["| evaders | pursuer | 100,000 | 24%, 999, -734.5 | 95%, 40.5, +45.0 | +779.5 (+734.8 to +824.2) |"]
+    del result["gain"]
+    (folder / "exploit_pursuer.json").write_text(json.dumps({**result, "against": "pursuer"}))
+    assert any("exploit_pursuer.json: not an exploit result (KeyError" in p for p in docs.check(copy))
+    (folder / "exploit_evader.json").unlink()
+    (folder / "exploit_pursuer.json").unlink()
+    assert any("no exploit_evader.json or exploit_pursuer.json" in p for p in docs.check(copy))

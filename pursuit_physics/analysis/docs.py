@@ -503,6 +503,38 @@ def arms_windows(root: Path, path: str, slug: str, seed: str) -> str:
     return "\n".join(lines)
 
 
+def exploit_table(root: Path, folder: str) -> str:
+    """A run's best responses (``exploit``'s result files, ``docs/data/FOLDER/exploit_evader.json``
+    and ``exploit_pursuer.json``, where there are): per frozen side, the run's own agent of the other
+    side and the best response against it, and the gain in return with its 95% interval."""
+    lines = [
+        "| frozen (greedy) | learning side | best-response episodes | run's own agent: captured, median steps, "
+        "return | best response: captured, median steps, return | gain in return (95% CI) |",
+        "|---|---|---:|---|---|---:|",
+    ]
+    found = 0
+    for against in ("evader", "pursuer"):
+        path = f"{folder}/exploit_{against}.json"
+        if not (root / DATA / path).is_file():
+            continue
+        result, found = _json(root, path), found + 1
+        learning = "pursuer" if against == "evader" else "evader"
+        try:
+            cells = [
+                f"{100 * row['capture_rate']:.0f}%, {row['median_steps']:g}, {row[f'{learning}_return_mean']:+.1f}"
+                for row in (result["learned"], result["best_response"])
+            ]
+            gain, (low, high) = result["gain"]["return_mean"], result["gain"]["ci"]
+            episodes = int(result["episodes"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DataError(f"{DATA / path}: not an exploit result ({type(exc).__name__}: {exc})") from None
+        interval = f"{gain:+.1f} ({low:+.1f} to {high:+.1f})"
+        lines.append(f"| {against}s | {learning} | {episodes:,} | {cells[0]} | {cells[1]} | {interval} |")
+    if not found:
+        raise DataError(f"{DATA / folder}: no exploit_evader.json or exploit_pursuer.json")
+    return "\n".join(lines)
+
+
 def paper_table(root: Path, folder: str) -> str:
     """The paper's game over seeds (``paper_table``'s table) from a sweep's own summary,
     ``docs/data/FOLDER/summary.json``, and the grid control's runs beside it, ``grid-*.json``
@@ -576,6 +608,7 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "arms-tenths": arms_tenths,
     "arms-windows": arms_windows,
     "paper-table": paper_table,
+    "exploit-table": exploit_table,
     "sweep-figure": sweep_figure,
     "tracking-table": tracking_table,
     "tracking-cost": tracking_cost,

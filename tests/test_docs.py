@@ -312,3 +312,27 @@ def test_an_exploit_table_is_made_from_a_runs_best_response_files(copy):
     (folder / "exploit_evader.json").unlink()
     (folder / "exploit_pursuer.json").unlink()
     assert any("no exploit_evader.json or exploit_pursuer.json" in p for p in docs.check(copy))
+
+
+def test_a_sweep_figure_picks_a_setting_of_a_sweep_of_several(copy):
+    import json
+
+    def setting(folder, steps):
+        metric = {"pursuer": "random", "evader": "random", "metric": "median_steps", "mean": steps}
+        return {"folder": folder, "seeds": [0, 1], "metrics": [{**metric, "ci": [steps - 10, steps + 10]}]}
+
+    folder = copy / "docs" / "data" / "rooms"
+    folder.mkdir()
+    summary = {"settings": [setting("tracker-none", 583.7), setting("tracker-oracle", 580.0)]}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    page = copy / "docs" / "rooms.md"
+    page.write_text(
+        "needs <!-- data: sweep-figure rooms:tracker-none random random median_steps -->0<!-- /data -->"
+        " (<!-- data: sweep-figure rooms:tracker-oracle random random median_steps high -->0<!-- /data -->)\n"
+    )
+    docs.write(copy)
+    assert "-->583.7<" in page.read_text() and "-->590.0<" in page.read_text()
+    page.write_text("<!-- data: sweep-figure rooms:tracker-kalman random random median_steps -->0<!-- /data -->\n")
+    assert any("no setting 'tracker-kalman' (it has tracker-none, tracker-oracle)" in p for p in docs.check(copy))
+    page.write_text("<!-- data: sweep-figure rooms random random median_steps -->0<!-- /data -->\n")
+    assert any("not a one-setting sweep's summary" in p for p in docs.check(copy))

@@ -575,16 +575,24 @@ def arms_tenths(root: Path, path: str, slug: str, first: str, last: str = "", se
 
 
 def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str, stat: str = "mean") -> str:
-    """One evaluation figure of a sweep's ``docs/data/FOLDER/summary.json`` (its one setting):
-    ``capture_rate`` or ``median_steps`` of a pairing, its ``mean`` over seeds or the interval's
-    ``low`` or ``high``, as the paper table shows it."""
+    """One evaluation figure of a sweep's ``docs/data/FOLDER/summary.json`` (its one setting, or
+    with ``FOLDER:SETTING`` the setting of that folder, ``tracker-none``): ``capture_rate`` or
+    ``median_steps`` of a pairing, its ``mean`` over seeds or the interval's ``low`` or ``high``,
+    as the paper table shows it."""
     from pursuit_physics.analysis.paper_table import cell
 
     if stat not in ("mean", "low", "high"):
         raise DataError(f"sweep-figure: statistic {stat!r}, expected mean, low or high")
+    folder, _, wanted = folder.partition(":")
     summary = _json(root, f"{folder}/summary.json")
     try:
-        (setting,) = summary["settings"]
+        if wanted:
+            setting = next((s for s in summary["settings"] if s["folder"] == wanted), None)
+            if setting is None:
+                folders = ", ".join(str(s["folder"]) for s in summary["settings"])
+                raise DataError(f"{DATA / folder / 'summary.json'}: no setting {wanted!r} (it has {folders})")
+        else:
+            (setting,) = summary["settings"]
         row = next(
             r
             for r in setting["metrics"]

@@ -7,7 +7,7 @@ cannot disagree.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 MARGIN_HEADERS = (
@@ -32,26 +32,30 @@ def _header(*names: str) -> list[str]:
     return ["| " + " | ".join(names) + " |", "|---|" + "---:|" * (len(names) - 1)]
 
 
+def _margins_table(
+    rows: Sequence[Mapping[str, Any]], first: str, cost: tuple[str, str, str], name: Callable[[Mapping[str, Any]], str]
+) -> str:
+    """Rows of a cost (``cost``: its header, its key and its format; with its ratio to the first
+    row's) and the invariants' margins, each row named by ``name``."""
+    header, key, form = cost
+    lines = _header(first, header, "ratio", *MARGIN_HEADERS)
+    base = rows[0][key]
+    lines += [f"| {name(r)} | {form.format(r[key])} | {r[key] / base:.2f} | {_margins(r)} |" for r in rows]
+    return "\n".join(lines)
+
+
 def physics_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """``benchmarks.bench_physics --json``: each solver setting's cost (and its ratio to the first
     row's) and the invariants' margins."""
-    lines = _header("iterations x substeps", "cost per game-action", "ratio", *MARGIN_HEADERS)
-    base = rows[0]["us_per_game_action"]
-    for r in rows:
-        cost = r["us_per_game_action"]
-        lines.append(f"| {r['iterations']} x {r['substeps']} | {cost:.1f} us | {cost / base:.2f} | {_margins(r)} |")
-    return "\n".join(lines)
+    cost = ("cost per game-action", "us_per_game_action", "{:.1f} us")
+    return _margins_table(rows, "iterations x substeps", cost, lambda r: f"{r['iterations']} x {r['substeps']}")
 
 
 def drive_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """``benchmarks.probe_drive --json``: each drive's native steps (median over rounds, and its
     ratio to the first row's) and the invariants' margins."""
-    lines = _header("drive", "native us per game-action", "ratio", *MARGIN_HEADERS)
-    base = rows[0]["native_us_per_game_action"]
-    for r in rows:
-        cost = r["native_us_per_game_action"]
-        lines.append(f"| {r['label']} | {cost:.2f} | {cost / base:.2f} | {_margins(r)} |")
-    return "\n".join(lines)
+    cost = ("native us per game-action", "native_us_per_game_action", "{:.2f}")
+    return _margins_table(rows, "drive", cost, lambda r: r["label"])
 
 
 def render_table(figures: Mapping[str, Any]) -> str:

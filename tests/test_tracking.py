@@ -384,3 +384,27 @@ def test_custom_tracker_example_runs(tmp_path):
     assert "parallel_api_test passed with tracker='histogram8'" in proc.stdout
     assert (tmp_path / "run" / "qtables.npz").is_file()
     assert sum(line.startswith("| learned | random |") for line in proc.stdout.splitlines()) == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tracker", ["kalman", "histogram"])
+def test_a_tracker_run_does_not_depend_on_how_its_process_started(tracker, tmp_path):
+    """The same run through the command line in a fresh process and through ``train()`` in this
+    one, whose allocation history differs: the same tables and metrics, byte for byte. (Before
+    the histogram's belief was compiled, its numpy reductions gave results that depended on the
+    process, most likely through its arrays' alignment.)"""
+    from pursuit_physics.learning import TrainConfig, train
+
+    flags = dict(map="small", tracker=tracker, episodes=40, envs=4, seed=3, max_steps=60)
+    command = [sys.executable, "-m", "pursuit_physics.cli", "train", "--out", str(tmp_path / "cli"), "--quiet"]
+    command += [f"--{k.replace('_', '-')}={v}" for k, v in flags.items()]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-500:]
+    unaligned = [np.ones(n) for n in range(1, 200, 7)]  # a different heap under this process's arrays
+    train(TrainConfig.make(**flags), tmp_path / "here", progress=False)
+    del unaligned
+    assert (tmp_path / "cli" / "metrics.csv").read_bytes() == (tmp_path / "here" / "metrics.csv").read_bytes()
+    with np.load(tmp_path / "cli" / "qtables.npz") as cli, np.load(tmp_path / "here" / "qtables.npz") as here:
+        assert sorted(cli.files) == sorted(here.files)
+        for key in cli.files:
+            assert cli[key].tobytes() == here[key].tobytes(), key

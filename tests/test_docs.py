@@ -240,14 +240,15 @@ def test_a_trials_training_windows_sit_beside_the_papers_logged_run(copy):
     first = data["arms"]["paper-tracker, tracker-histogram"][0]
     first |= {"episodes": 1000.0, "median_steps_early": 477.0, "capture_rate_early": 0.69}
     first |= {"median_pursuer_return_early": -344.0, "median_evader_return_early": 353.0}
-    first |= {"median_pursuer_return_late": -59.0, "median_evader_return_late": 76.5}
+    first |= {"median_pursuer_return_late": -59.0, "median_evader_return_late": 76.5, "late_stretches": 46.0}
     path.write_text(json.dumps(data))
     page = copy / "docs" / "arms.md"
     arm = "arms.json paper-tracker-tracker-histogram"
     page.write_text(
         f"<!-- data: arms-windows {arm} seed-0 -->\n<!-- /data -->\n"
         f"<!-- data: arms-tenths {arm} 8 seed-0 -->0<!-- /data -->, "
-        f"<!-- data: arms-tenths {arm} 8 9 seed-1 -->0<!-- /data -->\n"
+        f"<!-- data: arms-tenths {arm} 8 9 seed-1 -->0<!-- /data -->, "
+        f"<!-- data: arms-figure {arm} late_stretches seed-0 -->0<!-- /data -->\n"
     )
     docs.write(copy)
     text = page.read_text()
@@ -257,6 +258,7 @@ def test_a_trials_training_windows_sit_beside_the_papers_logged_run(copy):
     assert "| captured within 999 steps, this run | 69% | 99% |" in text
     assert "| median returns (pursuer / evader), this run | -344 / +353 | -59 / +76.5 |" in text
     assert "-->66<" in text and "-->57-64<" in text
+    assert "-->46<" in text  # a trial's count is a whole number
     page.write_text(f"<!-- data: arms-windows {arm} seed-1 -->\n<!-- /data -->\n")
     assert any("seed-1 lacks a window figure" in p for p in docs.check(copy))
     page.write_text(f"<!-- data: arms-windows {arm} one -->\n<!-- /data -->\n")

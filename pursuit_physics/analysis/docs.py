@@ -445,13 +445,17 @@ def arms_figure(root: Path, path: str, slug: str, metric: str, stat: str = "mean
         gap = t_interval(values(0))[0] - other
         return f"{gap:.0f}" if kinds[metric] != "rate" else f"{100 * gap:.1f} points"
     found = values(0)
+
+    def one(value: float) -> str:  # a trial's count is whole; a mean of counts keeps its decimal
+        return f"{value:g}" if kinds[metric] == "count" else arms.figure_text(kinds[metric], value)
+
     if stat.startswith("seed-"):
         index = int(stat[5:])
         if index >= len(found):
             raise DataError(f"{DATA / path}: arm {slug!r} has {len(found)} trials, no {stat}")
-        return arms.figure_text(kinds[metric], found[index])
+        return one(found[index])
     if stat == "seeds":
-        return ", ".join(f"{v:g}" if kinds[metric] == "count" else arms.figure_text(kinds[metric], v) for v in found)
+        return ", ".join(one(v) for v in found)
     mean, low, high = arms.interval(kinds[metric], found, picked.limit) if len(found) > 1 else (found[0],) * 3
     value = {"mean": mean, "low": low, "high": high, "min": min(found), "max": max(found)}[stat]
     return arms.figure_text(kinds[metric], value)

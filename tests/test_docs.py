@@ -338,3 +338,26 @@ def test_a_sweep_figure_picks_a_setting_of_a_sweep_of_several(copy):
     assert any("no setting 'tracker-kalman' (it has tracker-none, tracker-oracle)" in p for p in docs.check(copy))
     page.write_text("<!-- data: sweep-figure rooms random random median_steps -->0<!-- /data -->\n")
     assert any("not a one-setting sweep's summary" in p for p in docs.check(copy))
+
+
+def test_a_sweep_figure_gives_the_seeds_own_figures_where_the_summary_keeps_them(copy):
+    import json
+
+    row = {"pursuer": "learned", "evader": "random", "metric": "median_steps", "mean": 160.2, "ci": [12.0, 308.0]}
+    rate = {**row, "metric": "capture_rate", "mean": 0.9, "ci": [0.8, 1.0], "values": [0.85, 0.95]}
+    folder = copy / "docs" / "data" / "seeds"
+    folder.mkdir()
+    summary = {"settings": [{"folder": "default", "seeds": [0, 1, 2], "metrics": [row, rate]}]}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    page = copy / "docs" / "seeds.md"
+    marks = "".join(
+        f"<!-- data: sweep-figure seeds learned random {metric} {stat} -->0<!-- /data -->; "
+        for metric, stat in (("median_steps", "seeds"), ("median_steps", "max"), ("capture_rate", "min"))
+    )
+    page.write_text(f"seeds {marks}\n")
+    assert any("keeps no seed's own median_steps" in p for p in docs.check(copy))
+    row["values"] = [63.0, 46.5, 301.0]
+    (folder / "summary.json").write_text(json.dumps(summary))
+    docs.write(copy)
+    text = page.read_text()
+    assert "-->63, 46.5, 301<" in text and "-->301<" in text and "-->85.0%<" in text

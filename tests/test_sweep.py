@@ -55,11 +55,13 @@ def test_summary_equals_statistics_recomputed_from_the_trials(reference):
             rows = [next(r for r in e if (r["pursuer"], r["evader"]) == (m["pursuer"], m["evader"])) for e in evals]
             mean, ci = _t_interval([r[m["metric"]] for r in rows])
             assert m["mean"] == pytest.approx(mean) and m["ci"] == pytest.approx(ci) and m["n"] == 2
+            assert m["values"] == [r[m["metric"]] for r in rows]  # each seed's own, in the order of "seeds"
         metrics = [read_metrics(reference / f"lr-{lr}/seed-{seed}") for seed in (0, 1)]
         late = [float(np.median(m["steps"][96:])) for m in metrics]  # the last 60% of 240 episodes
         early_capture = [float(m["captured"][:96].mean()) for m in metrics]
         training = {t["metric"]: t for t in s["training"]}
         assert training["median_steps_late"]["mean"] == pytest.approx(np.mean(late))
+        assert training["median_steps_late"]["values"] == late
         assert training["capture_rate_early"]["ci"] == pytest.approx(_t_interval(early_capture)[1])
     csv_lines = (reference / "summary.csv").read_text().splitlines()
     assert csv_lines[0] == "setting,seeds,pursuer,evader,metric,mean,ci_low,ci_high,n"
@@ -247,7 +249,7 @@ def test_a_sweep_measures_each_trials_exploitability_of_both_sides(tmp_path):
     for side in ("pursuer", "evader"):
         figure = next(f for f in summary["exploit"] if f["against"] == side and f["metric"] == "gain")
         mean, ci = _t_interval(gains[side])
-        assert figure["mean"] == pytest.approx(mean) and figure["n"] == 2
+        assert figure["mean"] == pytest.approx(mean) and figure["n"] == 2 and figure["values"] == gains[side]
     # run again: every trial is finished, its best responses included; nothing is trained again
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("default/seed-*/exploit_*.json")}
     assert main(["sweep", "--out", str(out), *flags]) == 0

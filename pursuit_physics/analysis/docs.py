@@ -582,11 +582,12 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
     """One evaluation figure of a sweep's ``docs/data/FOLDER/summary.json`` (its one setting, or
     with ``FOLDER:SETTING`` the setting of that folder, ``tracker-none``): ``capture_rate`` or
     ``median_steps`` of a pairing, its ``mean`` over seeds or the interval's ``low`` or ``high``,
-    as the paper table shows it."""
+    as the paper table shows it, or the seeds' own (``seeds``, in the sweep's order, or their
+    ``min`` or ``max``) from a summary that keeps them."""
     from pursuit_physics.analysis.paper_table import cell
 
-    if stat not in ("mean", "low", "high"):
-        raise DataError(f"sweep-figure: statistic {stat!r}, expected mean, low or high")
+    if stat not in ("mean", "low", "high", "seeds", "min", "max"):
+        raise DataError(f"sweep-figure: statistic {stat!r}, expected mean, low, high, seeds, min or max")
     folder, _, wanted = folder.partition(":")
     summary = _json(root, f"{folder}/summary.json")
     try:
@@ -603,10 +604,20 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
             if (r.get("pursuer"), r.get("evader"), r["metric"]) == (pursuer, evader, metric)
         )
         mean, (low, high) = float(row["mean"]), (float(v) for v in row["ci"])
+        if stat in ("seeds", "min", "max"):
+            if "values" not in row:
+                raise DataError(
+                    f"{DATA / folder / 'summary.json'}: keeps no seed's own {metric} (a summary from before"
+                    " sweeps kept them; run the sweep's command again to write it anew)"
+                )
+            values = [float(v) for v in row["values"]]
     except StopIteration:
         raise DataError(f"{DATA / folder / 'summary.json'}: no {metric} of {pursuer} vs {evader}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise DataError(f"{DATA / folder / 'summary.json'}: not a one-setting sweep's summary ({exc})"[:200]) from None
+    if stat in ("seeds", "min", "max"):
+        picked = {"seeds": values, "min": [min(values)], "max": [max(values)]}[stat]
+        return ", ".join(f"{100 * v:.1f}%" if metric == "capture_rate" else f"{v:g}" for v in picked)
     shown, _, interval = cell(metric, mean, [low, high]).partition(" (")  # the table's clipped interval
     unit = "%" if metric == "capture_rate" else ""
     low_shown, _, high_shown = interval.rstrip(")").partition(" to ")

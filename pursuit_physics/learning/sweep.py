@@ -440,8 +440,9 @@ def _exploit_figures(group: list[Trial], configs: list[list[ExploitConfig]]) -> 
     for config in configs[0] if configs else []:
         results = [json.loads(config.result_path(t.folder).read_text()) for t in group]
         for name, read in EXPLOIT_METRICS.items():
-            mean, ci, n = t_interval([read(r) for r in results])
-            figure = {"against": config.against, "metric": name, "mean": mean, "ci": ci, "n": n}
+            values = [float(read(r)) for r in results]
+            mean, ci, n = t_interval(values)
+            figure = {"against": config.against, "metric": name, "mean": mean, "ci": ci, "n": n, "values": values}
             figures.append({**figure, "warm": True} if config.warm else figure)
     return figures
 
@@ -456,7 +457,7 @@ def summarize_sweep(
 ) -> dict[str, Any]:
     """Per setting, every eval row's metrics (of each trial's evaluation with the sweep's settings),
     the training figures and, with ``exploit_episodes``, each side's exploitability, as means over
-    seeds with 95% Student-t intervals."""
+    seeds with 95% Student-t intervals, and each seed's value (``values``, in the order of ``seeds``)."""
     settings: list[dict[str, Any]] = []
     by_setting: dict[str, list[Trial]] = {}
     for trial in trials:
@@ -466,15 +467,16 @@ def summarize_sweep(
         metrics = []
         for i, row in enumerate(evals[0]):
             for name in EVAL_METRICS:
-                mean, ci, n = t_interval([rows[i][name] for rows in evals])
-                metrics.append(
-                    {"pursuer": row["pursuer"], "evader": row["evader"], "metric": name, "mean": mean, "ci": ci, "n": n}
-                )
+                values = [float(rows[i][name]) for rows in evals]
+                mean, ci, n = t_interval(values)
+                pairing = {"pursuer": row["pursuer"], "evader": row["evader"], "metric": name}
+                metrics.append({**pairing, "mean": mean, "ci": ci, "n": n, "values": values})
         figures = [training_figures(runs.read_metrics(t.folder)) for t in group]
         training = []
         for name in figures[0]:
-            mean, ci, n = t_interval([f[name] for f in figures])
-            training.append({"metric": name, "mean": mean, "ci": ci, "n": n})
+            values = [float(f[name]) for f in figures]
+            mean, ci, n = t_interval(values)
+            training.append({"metric": name, "mean": mean, "ci": ci, "n": n, "values": values})
         entry = {
             "setting": group[0].setting,
             "folder": str(group[0].folder.parent.relative_to(out)),

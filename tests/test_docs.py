@@ -361,3 +361,30 @@ def test_a_sweep_figure_gives_the_seeds_own_figures_where_the_summary_keeps_them
     docs.write(copy)
     text = page.read_text()
     assert "-->63, 46.5, 301<" in text and "-->301<" in text and "-->85.0%<" in text
+
+
+def test_a_tracking_table_keeps_the_trackers_it_is_told(copy):
+    import json
+
+    def setting(tracker, rate, steps):
+        rows = [("capture_rate", rate, [rate - 0.05, rate + 0.05]), ("median_steps", steps, [steps - 9, steps + 9])]
+        metrics = [{"pursuer": "learned", "evader": "random", "metric": m, "mean": v, "ci": ci} for m, v, ci in rows]
+        return {"setting": {"tracker": tracker}, "folder": f"tracker-{tracker}", "seeds": [0, 1], "metrics": metrics}
+
+    folder = copy / "docs" / "data" / "track"
+    folder.mkdir()
+    arms = [setting("none", 0.8, 160.0), setting("histogram", 0.9, 64.0), setting("kalman", 0.8, 180.0)]
+    summary = {"settings": arms}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    page = copy / "docs" / "track.md"
+    page.write_text(
+        "<!-- data: tracking-table track readme none,kalman -->\n<!-- /data -->\n\n"
+        "<!-- data: tracking-table track page -->\n<!-- /data -->\n"
+    )
+    docs.write(copy)
+    readme, full = page.read_text().split("\n\n")
+    assert "| none (the paper's state) | 80.0% (75.0-85.0) | 160.0 (151.0-169.0) | 1.00 |" in readme
+    assert "| kalman | 80.0% (75.0-85.0) | 180.0 (171.0-189.0) | 1.12 |" in readme
+    assert "histogram" not in readme and "| histogram | 2 | 90.0% (85.0-95.0) | 64.0 (55.0-73.0) | 0.40 |" in full
+    page.write_text("<!-- data: tracking-table track readme none,oracle -->\n<!-- /data -->\n")
+    assert any("no tracker oracle (it has none, histogram, kalman)" in p for p in docs.check(copy))

@@ -300,10 +300,10 @@ def tracking_cost(root: Path, folder: str) -> str:
 _TRACKER_LABELS = {"none": "none (the paper's state)", "oracle": "oracle (the true bearing)"}
 
 
-def tracking_table(root: Path, folder: str, form: str = "page") -> str:
+def tracking_table(root: Path, folder: str, form: str = "page", only: str = "") -> str:
     """A tracker sweep's table (``tracking_table`` of ``docs/data/FOLDER/summary.json``, the sweep's
     own summary): ``page``, as the tracking page shows it, or ``readme``, its capture, median and
-    ratio columns with the trackers named."""
+    ratio columns with the trackers named; ``only`` (``none,histogram``) keeps those trackers' rows."""
     from pursuit_physics.analysis import tracking_table as tracking
 
     summary = root / DATA / folder / "summary.json"
@@ -315,12 +315,20 @@ def tracking_table(root: Path, folder: str, form: str = "page") -> str:
         raise DataError(
             f"{summary.relative_to(root)}: not a sweep's summary ({type(exc).__name__}: {exc})"[:200]
         ) from None
-    if form == "page":
-        return text
-    if form != "readme":
+    if form not in ("page", "readme"):
         raise DataError(f"tracking-table form {form!r}: expected page or readme")
+    header, rows = text.splitlines()[:2], text.splitlines()[2:]
+    if only:
+        trackers = {row.strip("|").split("|")[0].strip(): row for row in rows}
+        missing = [name for name in only.split(",") if name not in trackers]
+        if missing:
+            have = ", ".join(trackers)
+            raise DataError(f"{summary.relative_to(root)}: no tracker {', '.join(missing)} (it has {have})")
+        rows = [row for name, row in trackers.items() if name in only.split(",")]
+    if form == "page":
+        return "\n".join([*header, *rows])
     lines = ["| tracker | capture rate | median steps | over no tracker |", "|---|---:|---:|---:|"]
-    for row in text.splitlines()[2:]:
+    for row in rows:
         cells = [c.strip() for c in row.strip("|").split("|")]
         lines.append(f"| {_TRACKER_LABELS.get(cells[0], cells[0])} | {cells[2]} | {cells[3]} | {cells[4]} |")
     return "\n".join(lines)

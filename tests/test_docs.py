@@ -316,17 +316,23 @@ def test_an_exploit_table_is_made_from_a_runs_best_response_files(copy):
     assert any("no exploit_evader.json or exploit_pursuer.json" in p for p in docs.check(copy))
 
 
-def test_a_sweep_figure_picks_a_setting_of_a_sweep_of_several(copy):
+def _summary(copy, name, settings):
+    """A sweep's summary.json of these settings under the copy's docs/data/NAME/."""
     import json
+
+    folder = copy / "docs" / "data" / name
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps({"settings": settings}))
+    return folder
+
+
+def test_a_sweep_figure_picks_a_setting_of_a_sweep_of_several(copy):
 
     def setting(folder, steps):
         metric = {"pursuer": "random", "evader": "random", "metric": "median_steps", "mean": steps}
         return {"folder": folder, "seeds": [0, 1], "metrics": [{**metric, "ci": [steps - 10, steps + 10]}]}
 
-    folder = copy / "docs" / "data" / "rooms"
-    folder.mkdir()
-    summary = {"settings": [setting("tracker-none", 583.7), setting("tracker-oracle", 580.0)]}
-    (folder / "summary.json").write_text(json.dumps(summary))
+    _summary(copy, "rooms", [setting("tracker-none", 583.7), setting("tracker-oracle", 580.0)])
     page = copy / "docs" / "rooms.md"
     page.write_text(
         "needs <!-- data: sweep-figure rooms:tracker-none random random median_steps -->0<!-- /data -->"
@@ -345,10 +351,8 @@ def test_a_sweep_figure_gives_the_seeds_own_figures_where_the_summary_keeps_them
 
     row = {"pursuer": "learned", "evader": "random", "metric": "median_steps", "mean": 160.2, "ci": [12.0, 308.0]}
     rate = {**row, "metric": "capture_rate", "mean": 0.9, "ci": [0.8, 1.0], "values": [0.85, 0.95]}
-    folder = copy / "docs" / "data" / "seeds"
-    folder.mkdir()
-    summary = {"settings": [{"folder": "default", "seeds": [0, 1, 2], "metrics": [row, rate]}]}
-    (folder / "summary.json").write_text(json.dumps(summary))
+    settings = [{"folder": "default", "seeds": [0, 1, 2], "metrics": [row, rate]}]
+    folder = _summary(copy, "seeds", settings)
     page = copy / "docs" / "seeds.md"
     marks = "".join(
         f"<!-- data: sweep-figure seeds learned random {metric} {stat} -->0<!-- /data -->; "
@@ -357,25 +361,22 @@ def test_a_sweep_figure_gives_the_seeds_own_figures_where_the_summary_keeps_them
     page.write_text(f"seeds {marks}\n")
     assert any("keeps no seed's own median_steps" in p for p in docs.check(copy))
     row["values"] = [63.0, 46.5, 301.0]
-    (folder / "summary.json").write_text(json.dumps(summary))
+    (folder / "summary.json").write_text(json.dumps({"settings": settings}))
     docs.write(copy)
     text = page.read_text()
     assert "-->63, 46.5, 301<" in text and "-->301<" in text and "-->85.0%<" in text
 
 
 def test_a_tracking_table_keeps_the_trackers_it_is_told(copy):
-    import json
 
     def setting(tracker, rate, steps):
         rows = [("capture_rate", rate, [rate - 0.05, rate + 0.05]), ("median_steps", steps, [steps - 9, steps + 9])]
         metrics = [{"pursuer": "learned", "evader": "random", "metric": m, "mean": v, "ci": ci} for m, v, ci in rows]
         return {"setting": {"tracker": tracker}, "folder": f"tracker-{tracker}", "seeds": [0, 1], "metrics": metrics}
 
-    folder = copy / "docs" / "data" / "track"
-    folder.mkdir()
-    arms = [setting("none", 0.8, 160.0), setting("histogram", 0.9, 64.0), setting("kalman", 0.8, 180.0)]
-    summary = {"settings": arms}
-    (folder / "summary.json").write_text(json.dumps(summary))
+    _summary(
+        copy, "track", [setting("none", 0.8, 160.0), setting("histogram", 0.9, 64.0), setting("kalman", 0.8, 180.0)]
+    )
     page = copy / "docs" / "track.md"
     page.write_text(
         "<!-- data: tracking-table track readme none,kalman -->\n<!-- /data -->\n\n"

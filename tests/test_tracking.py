@@ -371,6 +371,62 @@ def test_train_eval_render_and_exploit_take_a_tracker(tmp_path, capsys):
     assert (run / "exploit_pursuer.json").is_file()
 
 
+def _transition(moves, stay: float | None) -> np.ndarray:
+    """The motion model as a matrix, ``T[n, c]`` the share of cell ``c``'s mass that goes to ``n``,
+    built from the reachable cells alone (``stay`` None: every reachable cell equally likely)."""
+    cells_count = len(moves.cells)
+    matrix = np.zeros((cells_count, cells_count))
+    for c in range(cells_count):
+        reached = [n for n in moves.neighbours[c] if n >= 0]
+        others = [n for n in reached if n != c]
+        assert c in reached and len(reached) == moves.degree[c]
+        if stay is None:
+            matrix[reached, c] = 1.0 / len(reached)
+        else:
+            matrix[others, c] = (1.0 - stay) / max(len(others), 1)
+            matrix[c, c] = stay if others else 1.0
+    return matrix
+
+
+@pytest.mark.parametrize("stay", [None, 0.5, 0.0, 1.0])
+def test_a_histogram_subclass_sets_its_motion_model_with_stay(stay):
+    """``HistogramTracker.stay``: a cell keeps that share of its mass each step and gives the rest
+    evenly to the other cells it reaches; the prediction is the leaky two-step mix of that model."""
+    from pursuit_physics.sensors.histogram import LEAK
+
+    pp.register_tracker("stay_test", type("Stay", (HistogramTracker,), {"stay": stay}), replace=True)
+    game = Game("paper", 2, tracker="stay_test")
+    game.reset(np.random.default_rng(0))
+    tracker = game.tracker
+    moves = tracker._moves
+    assert moves.degree.max() > 2  # cells with several others to reach, so the models differ
+    post = np.random.default_rng(1).random(tracker._post.shape)
+    post /= post.sum(axis=-1, keepdims=True)
+    tracker._post[...] = post
+    tracker.predict()
+    one = _transition(moves, stay)
+    expected = post @ ((1.0 - LEAK) * one + LEAK * one @ one).T
+    np.testing.assert_allclose(tracker._prior, expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(tracker._prior.sum(axis=-1), 1.0, rtol=1e-12)  # no mass made or lost
+
+
+@pytest.mark.parametrize("stay", [1.5, -0.1, "half", math.nan])
+def test_a_motion_model_that_is_not_a_probability_is_a_one_line_error(stay):
+    pp.register_tracker("stay_bad_test", type("StayBad", (HistogramTracker,), {"stay": stay}), replace=True)
+    game = Game("small", 2, tracker="stay_bad_test")
+    message = r"^tracker 'stay_bad_test': reset raised ValueError: StayBad\.stay is .+: a probability in \[0, 1\] \("
+    with pytest.raises(PluginError, match=message):
+        game.reset(np.random.default_rng(0))
+
+
+def test_the_motion_model_example_registers_its_tracker_and_runs():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "tracker_motion_model.py")], capture_output=True, text=True, cwd=ROOT
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "histogram_stay: pursuer_0 observes" in proc.stdout and "its belief sums to 1.000" in proc.stdout
+
+
 @pytest.mark.slow
 def test_custom_tracker_example_runs(tmp_path):
     proc = subprocess.run(

@@ -2,7 +2,7 @@
 
 Predict: the opponent moves at most its top speed in a step and never through a wall: a step later
 it is in one of the cells it can reach, its own included (:mod:`~pursuit_physics.sensors.cells`),
-each equally likely (measured better than favouring its own cell); with a small
+each equally likely (:attr:`HistogramTracker.stay` sets another share for its own cell); with a small
 probability (:data:`LEAK`) it went two steps' worth, so that the rare physics overshoot of a
 step's reach never rules its cell out. Update: the field of view's likelihood, 0 or 1 per cell.
 Seen, the opponent is in no cell wholly outside the field (nor, with a sensor that reads the
@@ -58,6 +58,10 @@ class HistogramTracker(Tracker):
     """
 
     compiled_kind = HISTOGRAM
+    stay: float | None = None
+    """The motion model: the probability that the opponent stays in its cell in a step, the rest
+    shared equally among the other cells it can reach; ``None`` (the default, measured better):
+    every reachable cell, its own included, equally likely. A subclass sets it."""
 
     def __init__(self) -> None:
         self._moves: CellMoves | None = None
@@ -86,9 +90,21 @@ class HistogramTracker(Tracker):
             self._post = np.zeros(shape)
             self._mode = np.zeros((*shape[:2], 2))
             self._confident = np.zeros(shape[:2], dtype=bool)
-            # each reachable cell equally likely: the share kept and the share given are the same
-            self._move = 1.0 / self._moves.degree.astype(np.float64)
-            self._stay = self._move.copy()
+            degree = self._moves.degree.astype(np.float64)
+            if self.stay is None:
+                # each reachable cell equally likely: the share kept and the share given are the same
+                self._move = 1.0 / degree
+                self._stay = self._move.copy()
+            else:
+                try:
+                    stay = float(self.stay)
+                except (TypeError, ValueError):
+                    stay = math.nan
+                if not 0.0 <= stay <= 1.0:
+                    raise ValueError(f"{type(self).__name__}.stay is {self.stay!r}: a probability in [0, 1]")
+                self._stay = np.full(len(degree), stay)
+                self._move = np.where(degree > 1, (1.0 - stay) / np.maximum(degree - 1.0, 1.0), 0.0)
+                self._stay[degree <= 1] = 1.0  # a cell that reaches no other keeps its mass
             self._record = None  # made for these arrays on first use
             games = np.arange(shape[0])
         self._prior[games] = 1.0 / self._prior.shape[2]

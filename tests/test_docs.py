@@ -365,6 +365,16 @@ def test_a_sweep_figure_gives_the_seeds_own_figures_where_the_summary_keeps_them
     docs.write(copy)
     text = page.read_text()
     assert "-->63, 46.5, 301<" in text and "-->301<" in text and "-->85.0%<" in text
+    # the deadlock rate, one less the capture rate: its interval turned over, its seeds' too
+    marks = "".join(
+        f"<!-- data: sweep-figure seeds learned random deadlock_rate {stat} -->0<!-- /data -->; "
+        for stat in ("mean", "low", "high", "seeds", "max")
+    )
+    page.write_text(f"deadlocks {marks}\n")
+    docs.write(copy)
+    text = page.read_text()
+    for shown in ("10.0%", "0.0%", "20.0%", "15.0%, 5.0%", "15.0%"):
+        assert f"-->{shown}<" in text, (shown, text)
 
 
 def test_a_tracking_table_keeps_the_trackers_it_is_told(copy):

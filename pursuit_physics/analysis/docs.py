@@ -589,15 +589,19 @@ def arms_tenths(root: Path, path: str, slug: str, first: str, last: str = "", se
 def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str, stat: str = "mean") -> str:
     """One evaluation figure of a sweep's ``docs/data/FOLDER/summary.json`` (its one setting, or
     with ``FOLDER:SETTING`` the setting of that folder, ``tracker-none``): ``capture_rate`` or
-    ``median_steps`` of a pairing, its ``mean`` over seeds or the interval's ``low`` or ``high``,
-    as the paper table shows it, or the seeds' own (``seeds``, in the sweep's order, or their
-    ``min`` or ``max``) from a summary that keeps them."""
+    ``median_steps`` of a pairing, or ``deadlock_rate``, the share of its episodes left uncaught
+    (one less the capture rate, as the tracking table's deadlock column); its ``mean`` over seeds
+    or the interval's ``low`` or ``high``, as the paper table shows it, or the seeds' own
+    (``seeds``, in the sweep's order, or their ``min`` or ``max``) from a summary that keeps them."""
     from pursuit_physics.analysis.paper_table import cell
 
     if stat not in ("mean", "low", "high", "seeds", "min", "max"):
         raise DataError(f"sweep-figure: statistic {stat!r}, expected mean, low, high, seeds, min or max")
     folder, _, wanted = folder.partition(":")
     summary = _json(root, f"{folder}/summary.json")
+    uncaught = metric == "deadlock_rate"
+    if uncaught:
+        metric = "capture_rate"
     try:
         if wanted:
             setting = next((s for s in summary["settings"] if s["folder"] == wanted), None)
@@ -619,6 +623,9 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
                     " sweeps kept them; run the sweep's command again to write it anew)"
                 )
             values = [float(v) for v in row["values"]]
+        if uncaught:
+            mean, low, high = 1.0 - mean, 1.0 - high, 1.0 - low
+            values = [1.0 - v for v in values] if stat in ("seeds", "min", "max") else []
     except StopIteration:
         raise DataError(f"{DATA / folder / 'summary.json'}: no {metric} of {pursuer} vs {evader}") from None
     except (KeyError, TypeError, ValueError) as exc:

@@ -377,6 +377,29 @@ def test_a_sweep_figure_gives_the_seeds_own_figures_where_the_summary_keeps_them
         assert f"-->{shown}<" in text, (shown, text)
 
 
+def test_a_tracking_exploit_figure_is_the_mean_of_the_seeds_best_responses(copy):
+    import json
+
+    settings = [{"setting": {"tracker": "none"}, "folder": "tracker-none", "seeds": [0, 1, 2], "metrics": []}]
+    folder = _summary(copy, "both", settings)
+    page = copy / "docs" / "both.md"
+    marks = "".join(
+        f"<!-- data: tracking-exploit both:tracker-none {stat} -->0<!-- /data -->; " for stat in ("mean", "low", "high")
+    )
+    page.write_text(f"caught {marks}\n")
+    assert any("both/tracker-none: no seed's exploit_pursuer.json" in p for p in docs.check(copy))
+    for seed, rate in enumerate((0.40, 0.50, 0.45)):  # mean 0.45, t interval 0.45 -+ 0.124
+        (folder / "tracker-none" / f"seed-{seed}").mkdir(parents=True)
+        result = {"best_response": {"capture_rate": rate}}
+        (folder / "tracker-none" / f"seed-{seed}" / "exploit_pursuer.json").write_text(json.dumps(result))
+    docs.write(copy)
+    assert "-->45.0%<" in page.read_text() and "-->32.6%<" in page.read_text() and "-->57.4%<" in page.read_text()
+    (folder / "tracker-none" / "seed-1" / "exploit_pursuer.json").write_text("{not json")
+    assert any("both: not a tracker sweep's results (JSONDecodeError" in p for p in docs.check(copy))
+    page.write_text("<!-- data: tracking-exploit both:tracker-oracle -->0<!-- /data -->\n")
+    assert any("no setting 'tracker-oracle' (it has tracker-none)" in p for p in docs.check(copy))
+
+
 def test_a_tracking_table_keeps_the_trackers_it_is_told(copy):
 
     def setting(tracker, rate, steps):

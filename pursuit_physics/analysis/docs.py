@@ -297,6 +297,32 @@ def tracking_cost(root: Path, folder: str) -> str:
     return "\n".join(lines)
 
 
+def tracking_exploit(root: Path, folder: str, stat: str = "mean") -> str:
+    """The capture rate of a tracker sweep's frozen learned pursuer against its best-response
+    evader, as the tracking table's last column shows it: ``FOLDER:SETTING`` (``track-both:tracker-none``)
+    names the setting of ``docs/data/FOLDER/summary.json``, whose seeds' folders hold
+    ``exploit_pursuer.json``; ``mean`` over those seeds or the interval's ``low`` or ``high``."""
+    from pursuit_physics.analysis import tracking_table as tracking
+
+    if stat not in ("mean", "low", "high"):
+        raise DataError(f"tracking-exploit: statistic {stat!r}, expected mean, low or high")
+    folder, _, wanted = folder.partition(":")
+    summary = _json(root, f"{folder}/summary.json")
+    try:
+        setting = next((s for s in summary["settings"] if s["folder"] == wanted), None)
+        if setting is None:
+            folders = ", ".join(str(s["folder"]) for s in summary["settings"])
+            raise DataError(f"{DATA / folder / 'summary.json'}: no setting {wanted!r} (it has {folders})")
+        found = tracking._exploit(root / DATA / folder, setting)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{DATA / folder}: not a tracker sweep's results ({type(exc).__name__}: {exc})"[:200]) from None
+    if found is None:
+        raise DataError(f"{DATA / folder / wanted}: no seed's exploit_pursuer.json")
+    mean, (low, high), _ = found
+    value = {"mean": mean, "low": max(low, 0.0), "high": min(high, 1.0)}[stat]
+    return f"{100 * value:.1f}%"
+
+
 _TRACKER_LABELS = {"none": "none (the paper's state)", "oracle": "oracle (the true bearing)"}
 
 
@@ -649,6 +675,7 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "exploit-table": exploit_table,
     "sweep-figure": sweep_figure,
     "tracking-table": tracking_table,
+    "tracking-exploit": tracking_exploit,
     "tracking-cost": tracking_cost,
     "bench-trainer": bench_trainer,
     "bench": bench_value,

@@ -341,7 +341,10 @@ def test_a_sweep_figure_picks_a_setting_of_a_sweep_of_several(copy):
     docs.write(copy)
     assert "-->583.7<" in page.read_text() and "-->590.0<" in page.read_text()
     page.write_text("<!-- data: sweep-figure rooms:tracker-kalman random random median_steps -->0<!-- /data -->\n")
-    assert any("no setting 'tracker-kalman' (it has tracker-none, tracker-oracle)" in p for p in docs.check(copy))
+    (problem,) = docs.check(copy)
+    wanted = "docs/data/rooms/summary.json: no setting 'tracker-kalman' (it has tracker-none, tracker-oracle)"
+    assert problem.endswith(wanted)
+    assert "not a one-setting" not in problem  # the generator's own message, not wrapped in another
     page.write_text("<!-- data: sweep-figure rooms random random median_steps -->0<!-- /data -->\n")
     assert any("not a one-setting sweep's summary" in p for p in docs.check(copy))
 

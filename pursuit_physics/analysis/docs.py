@@ -42,8 +42,9 @@ DATA = Path("docs") / "data"
 _MARK = re.compile(r"<!-- data: (?P<name>[^>]*?) -->(?P<body>.*?)<!-- /data -->", re.DOTALL)
 
 
-class DataError(ValueError):
-    """A marked figure whose generator or data file is missing or malformed (one line)."""
+class DataError(Exception):
+    """A marked figure whose generator or data file is missing or malformed (one line). Not a
+    ValueError, so that a generator's own message passes its handlers for malformed data unwrapped."""
 
 
 @dataclass(frozen=True)

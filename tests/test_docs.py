@@ -403,6 +403,24 @@ def test_a_tracking_exploit_figure_is_the_mean_of_the_seeds_best_responses(copy)
     assert any("no setting 'tracker-oracle' (it has tracker-none)" in p for p in docs.check(copy))
 
 
+def test_a_figure_range_spans_the_files_it_names(copy):
+    folder = copy / "docs" / "data" / "runs"
+    folder.mkdir()
+    for seed, seconds in enumerate((144, 288, 183)):
+        (folder / f"grid-{seed}.json").write_text(f'{{"seed": {seed}, "wall_s": {seconds}}}')
+    page = copy / "docs" / "range.md"
+    page.write_text(
+        "took <!-- data: figure-range runs/grid-*.json wall_s .1f 60 -->0<!-- /data --> minutes, "
+        "<!-- data: figure-range runs/grid-0.json wall_s .0f -->0<!-- /data --> s\n"
+    )
+    docs.write(copy)
+    assert "-->2.4-4.8<" in page.read_text() and "-->144<" in page.read_text()  # one file: one value
+    (folder / "grid-1.json").write_text('{"seed": 1}')
+    assert any("docs/data/runs/grid-1.json: no number at 'wall_s'" in p for p in docs.check(copy))
+    page.write_text("<!-- data: figure-range runs/none-*.json wall_s .1f -->0<!-- /data -->\n")
+    assert any("runs/none-*.json: no data file matches" in p for p in docs.check(copy))
+
+
 def test_a_tracking_table_keeps_the_trackers_it_is_told(copy):
 
     def setting(tracker, rate, steps):

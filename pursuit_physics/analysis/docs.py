@@ -256,6 +256,30 @@ def data_figure(root: Path, path: str, key: str, spec: str, over: str = "") -> s
         raise DataError(f"figure {key!r} of {DATA / path}: cannot format as {spec!r} ({exc})") from None
 
 
+def figure_range(root: Path, pattern: str, key: str, spec: str, divisor: str = "1") -> str:
+    """The least and the greatest of one number (dotted ``key``) over the files of ``docs/data/``
+    that ``pattern`` matches (``paper-arms/grid-none-*.json``), each divided by ``divisor`` (``60``:
+    seconds to minutes) and shown in Python's format ``spec``: ``lo-hi``, or one value where they agree."""
+    files = sorted((root / DATA).glob(pattern))
+    if not files:
+        raise DataError(f"{DATA / pattern}: no data file matches")
+    try:
+        scale = float(divisor)
+    except ValueError:
+        raise DataError(f"figure-range divisor {divisor!r}: expected a number") from None
+    values = []
+    for file in files:
+        value = _lookup(_json(root, str(file.relative_to(root / DATA))), key)
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise DataError(f"{file.relative_to(root)}: no number at {key!r}")
+        values.append(value / scale)
+    try:
+        low, high = format(min(values), spec), format(max(values), spec)
+    except (ValueError, ZeroDivisionError) as exc:
+        raise DataError(f"figure-range {key!r}: cannot format as {spec!r} ({exc})") from None
+    return low if low == high else f"{low}-{high}"
+
+
 def _bench_table(benchmark: str, formatter: Callable[[Any], str]) -> Callable[[Path, str], str]:
     """A generator of one of :mod:`bench_tables`' tables from ``benchmarks.BENCHMARK --json``'s
     output, ``docs/data/PATH``."""
@@ -687,6 +711,7 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "paper-run": paper_run_figure,
     "first-command": first_command_figure,
     "figure": data_figure,
+    "figure-range": figure_range,
     "physics-table": _bench_table("bench_physics", lambda data: bench_tables.physics_table(data["settings"])),
     "drive-table": _bench_table("probe_drive", lambda data: bench_tables.drive_table(data["variants"])),
     "render-table": _bench_table("bench_render", bench_tables.render_table),

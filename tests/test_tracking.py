@@ -419,12 +419,13 @@ def test_a_motion_model_that_is_not_a_probability_is_a_one_line_error(stay):
         game.reset(np.random.default_rng(0))
 
 
-def test_the_motion_model_example_registers_its_tracker_and_runs():
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "tracker_motion_model.py")], capture_output=True, text=True, cwd=ROOT
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert "histogram_stay: pursuer_0 observes" in proc.stdout and "its belief sums to 1.000" in proc.stdout
+def test_the_motion_model_example_registers_its_tracker_and_runs(capsys):
+    import runpy
+
+    runpy.run_path(str(ROOT / "examples" / "tracker_motion_model.py"), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "histogram_stay: pursuer_0 observes" in out and "its belief sums to 1.000" in out
+    assert make_tracker("histogram_stay").stay == 0.5
 
 
 @pytest.mark.slow

@@ -322,6 +322,30 @@ def tracking_cost(root: Path, folder: str) -> str:
     return "\n".join(lines)
 
 
+def _sweep_setting(summary: Any, folder: str, wanted: str) -> dict[str, Any]:
+    """The setting of a sweep's summary (``docs/data/FOLDER/summary.json``) whose folder is
+    ``wanted``, or its one setting where ``wanted`` is empty."""
+    if not wanted:
+        (setting,) = summary["settings"]
+        return setting
+    setting = next((s for s in summary["settings"] if s["folder"] == wanted), None)
+    if setting is None:
+        folders = ", ".join(str(s["folder"]) for s in summary["settings"])
+        raise DataError(f"{DATA / folder / 'summary.json'}: no setting {wanted!r} (it has {folders})")
+    return setting
+
+
+def _interval_figure(metric: str, mean: float, low: float, high: float, stat: str) -> str:
+    """``mean``, ``low`` or ``high`` of a figure and its interval as the paper table shows them
+    (:func:`~pursuit_physics.analysis.paper_table.cell`: a rate in percent, the interval clipped)."""
+    from pursuit_physics.analysis.paper_table import cell
+
+    shown, _, interval = cell(metric, mean, [low, high]).partition(" (")
+    unit = "%" if metric.startswith("capture") else ""
+    low_shown, _, high_shown = interval.rstrip(")").partition(" to ")
+    return {"mean": shown, "low": low_shown + unit, "high": high_shown + unit}[stat]
+
+
 def tracking_exploit(root: Path, folder: str, stat: str = "mean") -> str:
     """The capture rate of a tracker sweep's frozen learned pursuer against its best-response
     evader, as the tracking table's last column shows it: ``FOLDER:SETTING`` (``track-both:tracker-none``)
@@ -334,18 +358,13 @@ def tracking_exploit(root: Path, folder: str, stat: str = "mean") -> str:
     folder, _, wanted = folder.partition(":")
     summary = _json(root, f"{folder}/summary.json")
     try:
-        setting = next((s for s in summary["settings"] if s["folder"] == wanted), None)
-        if setting is None:
-            folders = ", ".join(str(s["folder"]) for s in summary["settings"])
-            raise DataError(f"{DATA / folder / 'summary.json'}: no setting {wanted!r} (it has {folders})")
-        found = tracking._exploit(root / DATA / folder, setting)
+        found = tracking._exploit(root / DATA / folder, _sweep_setting(summary, folder, wanted))
     except (KeyError, TypeError, ValueError) as exc:
         raise DataError(f"{DATA / folder}: not a tracker sweep's results ({type(exc).__name__}: {exc})"[:200]) from None
     if found is None:
         raise DataError(f"{DATA / folder / wanted}: no seed's exploit_pursuer.json")
     mean, (low, high), _ = found
-    value = {"mean": mean, "low": max(low, 0.0), "high": min(high, 1.0)}[stat]
-    return f"{100 * value:.1f}%"
+    return _interval_figure("capture_rate", mean, low, high, stat)
 
 
 _TRACKER_LABELS = {"none": "none (the paper's state)", "oracle": "oracle (the true bearing)"}
@@ -644,8 +663,6 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
     (one less the capture rate, as the tracking table's deadlock column); its ``mean`` over seeds
     or the interval's ``low`` or ``high``, as the paper table shows it, or the seeds' own
     (``seeds``, in the sweep's order, or their ``min`` or ``max``) from a summary that keeps them."""
-    from pursuit_physics.analysis.paper_table import cell
-
     if stat not in ("mean", "low", "high", "seeds", "min", "max"):
         raise DataError(f"sweep-figure: statistic {stat!r}, expected mean, low, high, seeds, min or max")
     folder, _, wanted = folder.partition(":")
@@ -654,13 +671,7 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
     if uncaught:
         metric = "capture_rate"
     try:
-        if wanted:
-            setting = next((s for s in summary["settings"] if s["folder"] == wanted), None)
-            if setting is None:
-                folders = ", ".join(str(s["folder"]) for s in summary["settings"])
-                raise DataError(f"{DATA / folder / 'summary.json'}: no setting {wanted!r} (it has {folders})")
-        else:
-            (setting,) = summary["settings"]
+        setting = _sweep_setting(summary, folder, wanted)
         row = next(
             r
             for r in setting["metrics"]
@@ -673,10 +684,7 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
                     f"{DATA / folder / 'summary.json'}: keeps no seed's own {metric} (a summary from before"
                     " sweeps kept them; run the sweep's command again to write it anew)"
                 )
-            values = [float(v) for v in row["values"]]
-        if uncaught:
-            mean, low, high = 1.0 - mean, 1.0 - high, 1.0 - low
-            values = [1.0 - v for v in values] if stat in ("seeds", "min", "max") else []
+            values = [1.0 - float(v) if uncaught else float(v) for v in row["values"]]
     except StopIteration:
         raise DataError(f"{DATA / folder / 'summary.json'}: no {metric} of {pursuer} vs {evader}") from None
     except (KeyError, TypeError, ValueError) as exc:
@@ -684,10 +692,9 @@ def sweep_figure(root: Path, folder: str, pursuer: str, evader: str, metric: str
     if stat in ("seeds", "min", "max"):
         picked = {"seeds": values, "min": [min(values)], "max": [max(values)]}[stat]
         return ", ".join(f"{100 * v:.1f}%" if metric == "capture_rate" else f"{v:g}" for v in picked)
-    shown, _, interval = cell(metric, mean, [low, high]).partition(" (")  # the table's clipped interval
-    unit = "%" if metric == "capture_rate" else ""
-    low_shown, _, high_shown = interval.rstrip(")").partition(" to ")
-    return {"mean": shown, "low": low_shown + unit, "high": high_shown + unit}[stat]
+    if uncaught:  # the share uncaught: its interval turned over
+        mean, low, high = 1.0 - mean, 1.0 - high, 1.0 - low
+    return _interval_figure(metric, mean, low, high, stat)
 
 
 GENERATORS: dict[str, Callable[..., str]] = {
